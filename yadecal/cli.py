@@ -23,7 +23,8 @@ def main():
 
 def _register():
     from .cli_lab import params_cmd, run_cmd, store_cmd
-    for cmd in (run_cmd, params_cmd, store_cmd):
+    from .cli_stats import optimize_cmd, range_cmd, rsm_cmd
+    for cmd in (run_cmd, params_cmd, store_cmd, rsm_cmd, optimize_cmd, range_cmd):
         main.add_command(cmd)
 
 

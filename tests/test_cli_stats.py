@@ -1,0 +1,82 @@
+"""yadecal rsm / optimize / range through click's CliRunner."""
+import json
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from _reference import REFERENCE
+from yadecal.cli import main
+
+BBD_CSV = str(REFERENCE / "bbdfo_sandstone_design.csv")
+L25_CSV = str(REFERENCE / "l25_granite_design.csv")
+FACTORS = "bond_strength_MPa,contact_modulus_GPa,stiffness_ratio"
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def test_rsm_prints_tables_and_writes_json(tmp_path):
+    out = tmp_path / "rsm.json"
+    r = invoke("rsm", BBD_CSV, "--factors", FACTORS, "--responses", "ucs_MPa,youngs_modulus_GPa",
+               "--json", str(out))
+    assert r.exit_code == 0, r.output
+    assert "Fit summary" in r.output and "ANOVA" in r.output and "Equation in actual factors" in r.output
+    d = json.loads(out.read_text())
+    y1 = d["ucs_MPa"]
+    assert y1["model_f"] == pytest.approx(1480.09, abs=0.005)
+    assert y1["adequate_precision"] == pytest.approx(113.49, abs=0.005)
+    assert y1["cv_percent"] == pytest.approx(1.23, abs=0.005)
+    assert y1["residual_ss"] == pytest.approx(16.62, abs=0.005)
+    f = {row["term"]: row["f"] for row in y1["anova"]}
+    assert f["AC"] == pytest.approx(19.53, abs=0.005) and f["B^2"] == pytest.approx(31.01, abs=0.005)
+    assert set(d["youngs_modulus_GPa"]) >= {"r2", "adj_r2", "pred_r2", "model_p", "anova"}
+
+
+def test_optimize_json_shape(tmp_path):
+    out = tmp_path / "opt.json"
+    r = invoke("optimize", BBD_CSV, "--factors", FACTORS, "--target", "ucs_MPa=102.61",
+               "--target", "youngs_modulus_GPa=20.78", "--target", "poissons_ratio=0.258",
+               "--importance", "ucs_MPa=5", "--importance", "youngs_modulus_GPa=5",
+               "--importance", "poissons_ratio=5", "--n-starts", "6", "--json", str(out))
+    assert r.exit_code == 0, r.output
+    d = json.loads(out.read_text())
+    best = d["best"]
+    assert best["factors"]["bond_strength_MPa"] == pytest.approx(82.07, abs=0.01)
+    assert best["factors"]["contact_modulus_GPa"] == pytest.approx(20.0, abs=0.01)
+    assert best["predicted"]["ucs_MPa"] == pytest.approx(102.61, abs=0.01)
+    assert 0 < best["desirability"] <= 1 and d["solutions"][0] == best
+
+
+def test_optimize_with_limits_changes_d():
+    r = invoke("optimize", BBD_CSV, "--factors", FACTORS, "--target", "youngs_modulus_GPa=20.78",
+               "--limits", "youngs_modulus_GPa=16:25", "--n-starts", "4")
+    assert r.exit_code == 0, r.output
+    assert "D = " in r.output
+
+
+def test_range_command(tmp_path):
+    out = tmp_path / "range.json"
+    r = invoke("range", L25_CSV, "--factors",
+               "contact_modulus_GPa,stiffness_ratio,friction_coefficient,bond_tensile_strength_MPa,"
+               "bond_cohesion_MPa,bond_friction_angle_deg", "--responses", "cohesion_MPa", "--json", str(out))
+    assert r.exit_code == 0, r.output
+    d = json.loads(out.read_text())
+    assert d["orthogonal"] is True
+    assert d["responses"]["cohesion_MPa"]["range"]["bond_cohesion_MPa"] == pytest.approx(9.14, abs=5e-4)
+
+
+def test_bad_csv_errors_name_file_and_column(tmp_path):
+    r = invoke("rsm", BBD_CSV, "--factors", FACTORS, "--responses", "strength")
+    assert r.exit_code != 0 and "bbdfo_sandstone_design.csv" in r.output and "'strength'" in r.output
+    df = pd.read_csv(BBD_CSV)
+    df.loc[4, "ucs_MPa"] = None
+    bad = tmp_path / "gap.csv"
+    df.to_csv(bad, index=False)
+    r = invoke("rsm", str(bad), "--factors", FACTORS, "--responses", "ucs_MPa")
+    assert r.exit_code != 0 and "gap.csv" in r.output and "'ucs_MPa'" in r.output and "[5]" in r.output
+    r = invoke("optimize", BBD_CSV, "--factors", FACTORS, "--target", "ucs_MPa=500")
+    assert r.exit_code != 0 and "outside the limits" in r.output
+    r = invoke("optimize", BBD_CSV, "--factors", FACTORS)
+    assert r.exit_code != 0 and "at least one goal" in r.output
