@@ -129,30 +129,114 @@ box_min, box_max = SPEC["box_min"], SPEC["box_max"]
 dims = [box_max[i] - box_min[i] for i in range(3)]
 
 
-def mark_joint(joint):
-    """Smooth-joint logic (JCFpm): spheres whose centre lies within their radius of the plane
-    get the joint normal; contacts across it become joint contacts."""
+def joint_normal(joint):
+    """Unit normal of a joint given as {"normal": [x, y, z]} (scene axes) or {"dip", "dip_direction"}
+    (deg; dip measured from the specimen end faces, the x-z plane; load axis y)."""
+    if joint.get("normal") is not None:
+        nrm = Vector3(*[float(v) for v in joint["normal"]])
+        return nrm / nrm.norm()
     dip, ddir = math.radians(joint["dip"]), math.radians(joint.get("dip_direction", 0.0))
-    # plane normal; dip measured from the specimen end faces (the x-z plane), load axis y
-    nrm = Vector3(math.sin(dip) * math.cos(ddir), math.cos(dip), math.sin(dip) * math.sin(ddir))
-    c = Vector3(*joint.get("position", [0.5 * (box_min[i] + box_max[i]) for i in range(3)]))
-    for i in sphere_ids:
-        b = O.bodies[i]
-        d = (b.state.pos - c).dot(nrm)
-        if abs(d) < b.shape.radius:
-            b.state.onJoint = True
-            b.state.joint = 1
-            b.state.jointNormal1 = nrm if d >= 0 else -nrm
-    return nrm
+    return Vector3(math.sin(dip) * math.cos(ddir), math.cos(dip), math.sin(dip) * math.sin(ddir))
 
 
-if RUN.get("joint") and MODEL == "jcfpm":
-    mark_joint(RUN["joint"])
+def mark_joints(joints):
+    """Smooth-joint logic (JCFpm).  Each joint is a plane ({normal or dip/dip_direction,
+    centre (default: the specimen centre; old key "position"), radius None}) or a finite disc
+    (radius in m).  JCFpm makes a contact a joint contact when its two spheres carry opposite
+    normals of one joint, so both spheres of every candidate contact (centre distance below
+    bond_detection_factor x (R1 + R2), the bonding range) whose centre-to-centre segment
+    crosses the plane - inside the disc for a finite joint - are marked, each with the normal
+    oriented from the plane towards it, in its next free slot jointNormal1..3.  (Marking only
+    the spheres the plane cuts would leave bonded contacts across the joint.)  Marked spheres
+    on one side share the normal, so their mutual contacts stay ordinary bonds.
+    A sphere already carrying a (nearly) parallel normal keeps it (JCFpm could not tell the two
+    joints apart: |n1 x n2| < 0.1); one on more than 3 joints keeps the first 3 (counted).
+    Returns per-joint counts of marked spheres, candidate joint contacts and the overflows."""
+    import numpy as np
+    centre0 = [0.5 * (box_min[i] + box_max[i]) for i in range(3)]
+    counts, pairs_per_joint, overflow, skipped_parallel = [], [], 0, 0
+    reach = float(NUM.get("bond_detection_factor", 1.0))
+    P = np.array([[O.bodies[i].state.pos[k] for k in range(3)] for i in sphere_ids])
+    R = np.array([O.bodies[i].shape.radius for i in sphere_ids])
+    ii, jj = [], []
+    for k in range(len(sphere_ids)):              # candidate contacts, one row at a time
+        dist = np.linalg.norm(P[k + 1:] - P[k], axis=1)
+        near = np.nonzero(dist < reach * (R[k] + R[k + 1:]))[0] + k + 1
+        ii.extend([k] * len(near))
+        jj.extend(near.tolist())
+    ii, jj = np.array(ii, dtype=int), np.array(jj, dtype=int)
 
-O.engines = engines(float(NUM.get("bond_detection_factor", 1.3))) + [
+    def mark(k, side):
+        nonlocal overflow, skipped_parallel
+        st = O.bodies[sphere_ids[k]].state
+        slots = [st.jointNormal1, st.jointNormal2, st.jointNormal3][:int(st.joint)] if st.onJoint else []
+        if any(v.cross(side).norm() < 0.1 for v in slots):
+            skipped_parallel += int(all(v.dot(side) < 0 for v in slots if v.cross(side).norm() < 0.1))
+            return 0
+        if len(slots) >= 3:
+            overflow += 1
+            return 0
+        st.onJoint = True
+        st.joint = len(slots) + 1
+        if st.joint == 1:
+            st.jointNormal1 = side
+        elif st.joint == 2:
+            st.jointNormal2 = side
+        else:
+            st.jointNormal3 = side
+        return 1
+
+    for joint in joints:
+        nrm = joint_normal(joint)
+        n = np.array([nrm[0], nrm[1], nrm[2]])
+        c = np.array([float(v) for v in (joint.get("centre") or joint.get("position") or centre0)])
+        radius = joint.get("radius")
+        d = (P - c).dot(n)
+        cross = np.nonzero(d[ii] * d[jj] < 0)[0] if len(ii) else np.array([], dtype=int)
+        if radius is not None and len(cross):
+            t = d[ii[cross]] / (d[ii[cross]] - d[jj[cross]])
+            x = P[ii[cross]] + (P[jj[cross]] - P[ii[cross]]) * t[:, None]
+            cross = cross[np.linalg.norm(x - c, axis=1) <= float(radius)]
+        ks = np.unique(np.concatenate([ii[cross], jj[cross]])) if len(cross) else []
+        n_marked = 0
+        for k in ks:
+            n_marked += mark(int(k), nrm if d[k] >= 0 else -nrm)
+        counts.append(n_marked)
+        pairs_per_joint.append(int(len(cross)))
+    return {"spheres_marked_per_joint": counts, "joint_contact_candidates_per_joint": pairs_per_joint,
+            "spheres_on_joint": sum(1 for i in sphere_ids if O.bodies[i].state.onJoint),
+            "spheres_over_3_joints": overflow, "parallel_markings_skipped": skipped_parallel,
+            "candidate_contacts": int(len(ii))}
+
+
+def mark_joint(joint):
+    """The single-plane form (joint_dip / joint_dip_direction); kept for old run files."""
+    return mark_joints([joint])
+
+
+JOINTS = RUN.get("joint") or []
+if isinstance(JOINTS, dict):
+    JOINTS = [JOINTS]
+if JOINTS and MODEL == "jcfpm":
+    JOINT_INFO = mark_joints(JOINTS)
+    JOINT_INFO["joints"] = len(JOINTS)
+    json.dump(JOINT_INFO, open(OUT + "/joints.json", "w"), indent=1)
+
+O.engines = engines(float(NUM.get("bond_detection_factor", 1.0))) + [
     NewtonIntegrator(damping=float(NUM.get("damping", 0.4)), label="newton")]
 O.dt = float(NUM.get("timestep_safety", 0.5)) * PWaveTimeStep()
-O.step()  # creates the bonds within the enlarged detection range
+# Bonding step: every pair within the enlarged detection range gets a bond.  CohFrictMat bonds
+# start at zero equilibrium overlap, so a bond across a gap is in tension during this step;
+# with its real strength it would break at once.  The bonds are therefore created unbreakable,
+# then made stress-free and given their strengths below.
+if MODEL == "cohfrict":
+    grains_mat.normalCohesion = grains_mat.shearCohesion = 1e30
+positions = {i: Vector3(O.bodies[i].state.pos) for i in sphere_ids}
+O.step()
+for i in sphere_ids:      # undo the bonding step's motion: the bonds' geometry is that of the packing
+    O.bodies[i].state.pos = positions[i]
+    O.bodies[i].state.vel = Vector3(0, 0, 0)
+    O.bodies[i].state.angVel = Vector3(0, 0, 0)
 bo1.aabbEnlargeFactor = 1.0
 ig2.interactionDetectionFactor = 1.0
 
@@ -161,16 +245,17 @@ cv = float(MAT.get("strength_cv", 0.0))
 unbonded = float(MAT.get("unbonded_fraction", 0.0))
 for i in bonds:
     p = i.phys
-    if MODEL == "cohfrict":
-        p.unp = i.geom.penetrationDepth  # stress-free bond at its current separation
     factor = max(0.05, rng.gauss(1.0, cv)) if cv > 0 else 1.0
     leave_unbonded = unbonded > 0 and rng.random() < unbonded
     if MODEL == "cohfrict":
+        p.unp = i.geom.penetrationDepth  # stress-free bond at its current separation
+        p.shearForce = Vector3(0, 0, 0)
         if leave_unbonded:
             p.cohesionBroken, p.normalAdhesion, p.shearAdhesion = True, 0.0, 0.0
         else:
-            p.normalAdhesion *= factor
-            p.shearAdhesion *= factor
+            area = math.pi * min(O.bodies[i.id1].shape.radius, O.bodies[i.id2].shape.radius) ** 2
+            p.normalAdhesion = MAT["bond_tensile_strength"] * area * factor
+            p.shearAdhesion = MAT["bond_shear_strength"] * area * factor
     else:
         if leave_unbonded and not p.isOnJoint:
             p.isCohesive, p.FnMax, p.FsMax = False, 0.0, 0.0
@@ -178,36 +263,62 @@ for i in bonds:
             p.FnMax *= factor
             p.FsMax *= factor
 N_BONDS = sum(1 for i in bonds if (not i.phys.cohesionBroken if MODEL == "cohfrict" else i.phys.isCohesive))
+if MODEL == "cohfrict":
+    grains_mat.normalCohesion = math.pi * MAT["bond_tensile_strength"]
+    grains_mat.shearCohesion = math.pi * MAT["bond_shear_strength"]
 
 
 # --------------------------------------------------------------------------------------------
 # Broken-bond bookkeeping, split by mode
 # --------------------------------------------------------------------------------------------
 class CrackCounter:
-    """JCFpm counts cracks by mode itself.  CohFrictMat does not, so intact bonds are sampled
-    every few steps and a bond that breaks is classed by which limit it was closer to
-    (normal tension / normalAdhesion vs shear / shearAdhesion) at its last sample."""
+    """Every bond breakage, by mode, with where and when it happened.
+
+    JCFpm: its Law2 counts cracks by mode (nbTensCracks, nbShearCracks) and, with
+    recordCracks, writes each one (iteration, contact point, type 1 tensile / 0 shear) to
+    cracks_<Key>.txt in the run directory, from C++ (no Python cost).
+    CohFrictMat does not, so intact bonds are sampled every few steps and a bond that breaks is
+    classed by which limit it was closer to (normal tension / normalAdhesion vs shear /
+    shearAdhesion) at its last sample; its position is the contact point estimated from the
+    sphere centres when the break is found (x1 + (x2 - x1) R1 / (R1 + R2)) and its iteration
+    is that of the sample that found it (at most record_every steps late).
+    Each update() also notes (iteration, index of the curve row recorded next): the axial
+    strain of a crack is interpolated in iteration between the curve rows (write())."""
 
     def __init__(self):
         self.tensile = self.shear = 0
         self.alive = {}
+        self.events = []            # (iteration, x, y, z, mode)
+        self.samples = []           # (iteration, index of the curve row recorded after it)
         if MODEL == "cohfrict":
             for i in O.interactions:
                 if i.isReal and not i.phys.cohesionBroken:
                     self.alive[(i.id1, i.id2)] = "tensile"
+        else:
+            law.Key = "lab"
+            law.recordCracks = True
+            self.file = "cracks_lab.txt"
+            import os
+            if os.path.exists(self.file):
+                os.remove(self.file)
 
     def update(self):
+        self.samples.append((O.iter, len(ROWS)))
         if MODEL == "jcfpm":
             self.tensile, self.shear = int(law.nbTensCracks), int(law.nbShearCracks)
             return
         for key in list(self.alive):
-            i = O.interactions[key[0], key[1]]
+            i = O.interactions[key[0], key[1]] if O.interactions.has(key[0], key[1]) else None
             if i is None or not i.isReal or i.phys.cohesionBroken:
                 mode = self.alive.pop(key)
                 if mode == "tensile":
                     self.tensile += 1
                 else:
                     self.shear += 1
+                b1, b2 = O.bodies[key[0]], O.bodies[key[1]]
+                r1, r2 = b1.shape.radius, b2.shape.radius
+                x = b1.state.pos + (b2.state.pos - b1.state.pos) * (r1 / (r1 + r2))
+                self.events.append((O.iter, x[0], x[1], x[2], mode))
                 continue
             p = i.phys
             fn = p.normalForce.dot(i.geom.normal)  # > 0 compression in YADE's convention
@@ -215,13 +326,61 @@ class CrackCounter:
             rs = p.shearForce.norm() / max(p.shearAdhesion + max(fn, 0.0) * p.tangensOfFrictionAngle, 1e-30)
             self.alive[key] = "tensile" if rt >= rs else "shear"
 
+    def jcfpm_events(self):
+        import os
+        if not os.path.exists(self.file):
+            return []
+        out = []
+        with open(self.file) as f:
+            for line in f:
+                w = line.split()
+                if len(w) < 6 or not w[0].lstrip("-").isdigit():
+                    continue               # the header line
+                out.append((int(w[0]), float(w[2]), float(w[3]), float(w[4]),
+                            "tensile" if int(float(w[5])) == 1 else "shear"))
+        return out
+
+    def write(self, path):
+        """cracks.csv: iteration, x, y, z (m), mode, and the axial strain (or the first column
+        of the curve, e.g. shear displacement) at that iteration."""
+        events = self.jcfpm_events() if MODEL == "jcfpm" else self.events
+        col = None
+        if ROWS:
+            col = "axial_strain" if "axial_strain" in ROWS[0] else list(ROWS[0].keys())[0]
+        pts = [(it, ROWS[k][col]) for it, k in self.samples if k < len(ROWS)] if col else []
+        its = [it for it, _ in pts]
+
+        def at(it):
+            import bisect
+            if not pts:
+                return float("nan")
+            k = bisect.bisect_left(its, it)
+            if k == 0:
+                return pts[0][1]
+            if k == len(pts):
+                return pts[-1][1]
+            (i0, v0), (i1, v1) = pts[k - 1], pts[k]
+            return v0 + (v1 - v0) * (it - i0) / max(i1 - i0, 1)
+
+        try:
+            with open(path, "w") as f:
+                f.write("iteration,x,y,z,mode,%s\n" % (col or "axial_strain"))
+                for it, x, y, z, mode in sorted(events, key=lambda e: e[0]):
+                    f.write("%d,%r,%r,%r,%s,%r\n" % (it, float(x), float(y), float(z), mode, float(at(it))))
+        except Exception as exc:   # the crack log must never cost the run its result
+            print("cracks.csv not written: %s" % exc)
+
 
 cracks = CrackCounter()
 ROWS = []
 
 
 def finish(status, properties, message=""):
-    cracks.update()
+    try:
+        cracks.update()
+    except Exception as exc:      # the bookkeeping must never cost the run its result file
+        status, message = "failed", message or "crack bookkeeping failed: %s" % exc
+    cracks.write(OUT + "/cracks.csv")
     properties.update({"broken_bonds_tensile": cracks.tensile, "broken_bonds_shear": cracks.shear,
                        "porosity": SPEC.get("porosity")})
     cols = list(ROWS[0].keys()) if ROWS else []
@@ -293,6 +452,12 @@ def walled_test(confining):
     # otherwise load the stiff specimen before the test starts.
     lo = Vector3(*[min(O.bodies[i].state.pos[k] - O.bodies[i].shape.radius for i in sphere_ids) for k in range(3)])
     hi = Vector3(*[max(O.bodies[i].state.pos[k] + O.bodies[i].shape.radius for i in sphere_ids) for k in range(3)])
+    if TEST == "ucs":
+        # Unconfined: the lateral walls stand off and never touch (a zero-stress servo still
+        # holds protruding spheres); the axial stress is then the platen force / initial area.
+        for k in (0, 2):
+            lo[k] -= 5 * r_mean
+            hi[k] += 5 * r_mean
     walls = O.bodies.append(aabbWalls([lo, hi], thickness=0, material=walls_mat))
     triax = TriaxialStressController(thickness=0, internalCompaction=False, stressMask=7,
                                      max_vel=float(NUM.get("confining_wall_velocity", 0.005)),
@@ -308,13 +473,13 @@ def walled_test(confining):
                 break
     else:
         triax.goal1 = triax.goal2 = triax.goal3 = 0.0
-    return triax
+    return triax, walls
 
 
 class StrainGauge:
     """Homogeneous strain of the middle half of the specimen along one axis, fitted by least
     squares to the particle displacements (a strain gauge that does not need walls in
-    contact: the lateral walls of a UCS test carry no stress and do not follow the specimen)."""
+    contact: the lateral walls of a UCS test stand off the specimen)."""
 
     def __init__(self):
         y0, y1 = box_min[AXIS] + 0.25 * dims[AXIS], box_max[AXIS] - 0.25 * dims[AXIS]
@@ -338,9 +503,10 @@ def compression_test():
     rate = float(COND.get("strain_rate", 0.1))
     stop_fraction = float(COND.get("stop_fraction", 0.8))
     max_strain = float(COND.get("max_strain", 0.03 if TEST != "uniaxial_strain" else 0.002))
-    triax = walled_test(p)
+    triax, walls = walled_test(p)
     triax.max_vel = float(NUM.get("loading_wall_velocity", 1.0))
-    if TEST == "uniaxial_strain":
+    area0 = cross_section_area()
+    if TEST in ("uniaxial_strain", "ucs"):
         triax.stressMask = 0                      # every wall strain-controlled
         triax.goal1 = triax.goal3 = 0.0           # lateral walls held still
         triax.goal2 = -rate
@@ -365,6 +531,8 @@ def compression_test():
         if TEST in ("ucs", "triaxial_compression"):
             e[0], e[2] = gauge.strain(0), gauge.strain(2)     # lateral: from the particles
         s = [-triax.stress(2 * k + 1)[k] for k in range(3)]  # walls 1, 3, 5: right, top, front
+        if TEST == "ucs":
+            s = [0.0, O.forces.f(walls[3])[AXIS] / area0, 0.0]
         if TEST == "triaxial_extension":
             ax, lat = 0.5 * (e[0] + e[2]), e[1]
             s1, s3 = 0.5 * (s[0] + s[2]), s[1]
@@ -476,9 +644,13 @@ def brazilian_test():
 
 
 def direct_shear_test():
-    """Shear box on a prism: the lower half (y below the joint) is held, the upper half is
-    driven along x, the normal stress on the top layer held by a servo on its y velocity.
-    Shear stress = x force on the upper block / plan area."""
+    """Shear box on a prism with a joint (give one, e.g. joint_dip = 0: the plane y = mid):
+    the spheres more than clamp_thickness_radii mean radii below / above the mid plane form
+    rigid lower / upper blocks; the lower one is held, the upper one first seated at the
+    normal stress (confining_pressure) and then driven along x at shear_velocity while a
+    servo on its y velocity holds the normal stress (constant normal load).
+    Shear stress = -(x force on the upper block) / plan area; normal displacement
+    (dilation positive) = upward travel of the upper block since shearing began."""
     sigma_n = float(COND.get("confining_pressure", 1e6))
     shear_rate = float(COND.get("shear_velocity", 0.01 * dims[0] * 10))   # m/s
     max_disp = float(COND.get("max_shear_displacement", 0.1 * dims[0]))
@@ -490,31 +662,92 @@ def direct_shear_test():
         O.bodies[i].state.blockedDOFs = "xyzXYZ"
         O.bodies[i].state.vel = Vector3(0, 0, 0)
     area = dims[0] * dims[2]
-    gain = float(NUM.get("normal_servo_gain", 0.2)) * shear_rate / sigma_n   # (m/s) per Pa of error
     every = int(NUM.get("record_every", 100))
-    ux, peak, ipk = 0.0, 0.0, 0
-    while ux < max_disp:
-        O.run(every, True)
-        cracks.update()
+    chunk = max(1, min(every, 20))          # servo update interval, steps
+    ref = upper[0]
+
+    def forces():
         fy = sum(O.forces.f(i)[AXIS] for i in upper)
         fx = sum(O.forces.f(i)[0] for i in upper)
-        sn = fy / area                                  # compression pushes the upper block up
-        vy = gain * (sn - sigma_n)                      # too little normal stress: move down
-        vy = max(-shear_rate, min(shear_rate, vy))
-        moving = ux > 0 or abs(sn - sigma_n) < 0.02 * sigma_n
-        vx = shear_rate if moving else 0.0
+        return fx, fy / area                 # compression pushes the upper block up
+
+    def drive(vx, vy):
         for i in upper:
             O.bodies[i].state.vel = Vector3(vx, vy, 0)
-        ux += vx * every * O.dt
-        tau = -fx / area
-        record(shear_displacement=ux, shear_stress=tau, normal_stress=sn)
-        if tau > peak:
-            peak, ipk = tau, len(ROWS) - 1
-        if O.iter > 5_000_000:
-            break
-    tail = [r["shear_stress"] for r in ROWS[int(0.8 * len(ROWS)):]]
-    return {"peak_shear_stress": peak, "residual_shear_stress": sum(tail) / max(len(tail), 1),
-            "normal_stress": sigma_n, "shear_displacement_at_peak": ROWS[ipk]["shear_displacement"]}
+
+    class Servo:
+        """Velocity servo on the normal stress with a secant estimate of the normal
+        stiffness (Pa per m of closure): each update asks for half the closure still missing."""
+        def __init__(self):
+            self.k = None
+            self.last = None
+            self.frozen = False
+            self.v_int = 0.0
+
+        def vy(self, sn):
+            y = O.bodies[ref].state.pos[AXIS]
+            if self.last is not None and not self.frozen:
+                dy, ds = y - self.last[0], sn - self.last[1]
+                if abs(dy) > 1e-12 and -ds / dy > 0 and sn > 0.05 * sigma_n:
+                    k = -ds / dy
+                    self.k = k if self.k is None else 0.5 * (self.k + k)
+            self.last = (y, sn)
+            if self.k is None:
+                return -shear_rate if sn < sigma_n else 0.0
+            v = -0.5 * (sigma_n - sn) / self.k / (chunk * O.dt)
+            if self.frozen:            # integral part: follows dilation without a lag
+                self.v_int = max(-shear_rate, min(shear_rate, self.v_int + 0.2 * v))
+                v += self.v_int
+            return max(-shear_rate, min(shear_rate, v))
+
+    servo = Servo()
+    # 1. seating: close the joint until the normal stress is held within 2 % for 5 updates
+    ok, sn, n_seat = 0, 0.0, 0
+    while ok < 5 and O.iter < 2_000_000:
+        drive(0.0, servo.vy(sn))
+        O.run(chunk, True)
+        fx, sn = forces()
+        ok = ok + 1 if abs(sn - sigma_n) < 0.02 * sigma_n else 0
+        n_seat += 1
+    if ok < 5:
+        raise RuntimeError("direct shear: normal stress %.3g Pa not reached while seating" % sigma_n)
+    y0 = O.bodies[ref].state.pos[AXIS]
+    servo.frozen = True        # shear changes the normal stress too: keep the seating stiffness
+    n_joint = sum(1 for i in O.interactions if i.isReal and getattr(i.phys, "isOnJoint", False))
+    # 2. shearing at constant normal stress
+    ux, peak, ipk, k = 0.0, 0.0, 0, 0
+    max_steps = O.iter + int(max_disp / (shear_rate * O.dt)) + 10 * every
+    while ux < max_disp and O.iter < max_steps:
+        drive(shear_rate, servo.vy(sn))
+        O.run(chunk, True)
+        ux += shear_rate * chunk * O.dt
+        fx, sn = forces()
+        k += chunk
+        if k >= every:
+            k = 0
+            cracks.update()
+            tau = -fx / area
+            record(shear_displacement=ux, shear_stress=tau, normal_stress=sn,
+                   normal_displacement=O.bodies[ref].state.pos[AXIS] - y0)
+            if tau > peak:
+                peak, ipk = tau, len(ROWS) - 1
+    if len(ROWS) < 5:
+        raise RuntimeError("direct shear: too few curve points (raise max_shear_displacement)")
+    tail = ROWS[int(0.8 * len(ROWS)):]
+    late = ROWS[len(ROWS) // 2:]
+    dil = slope([r["shear_displacement"] for r in late], [r["normal_displacement"] for r in late])
+    sn_mean = sum(r["normal_stress"] for r in ROWS) / len(ROWS)
+    return {"peak_shear_stress": peak,
+            "residual_shear_stress": sum(r["shear_stress"] for r in tail) / len(tail),
+            "normal_stress": sigma_n, "normal_stress_mean": sn_mean,
+            "normal_stress_error_max": max(abs(r["normal_stress"] - sigma_n) for r in ROWS) / sigma_n,
+            "shear_displacement_at_peak": ROWS[ipk]["shear_displacement"],
+            "peak_friction_angle": math.degrees(math.atan2(peak, sigma_n)),
+            "dilation_angle_measured": math.degrees(math.atan(dil)),
+            "normal_displacement_final": ROWS[-1]["normal_displacement"],
+            "normal_stiffness_estimate": servo.k,
+            "joint_contacts": n_joint, "seating_updates": n_seat,
+            "upper_block_spheres": len(upper), "lower_block_spheres": len(lower)}
 
 
 TESTS = {"ucs": compression_test, "triaxial_compression": compression_test,

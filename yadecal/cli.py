@@ -22,9 +22,12 @@ def main():
 
 
 def _register():
+    from .cli_calibrate import calibrate_cmd
+    from .cli_diagnose import compare_cmd, diagnose_cmd, effects_cmd
     from .cli_lab import params_cmd, run_cmd, store_cmd
     from .cli_stats import optimize_cmd, range_cmd, rsm_cmd
-    for cmd in (run_cmd, params_cmd, store_cmd, rsm_cmd, optimize_cmd, range_cmd):
+    from .cli_dfn import dfn_cmd
+    for cmd in (run_cmd, params_cmd, store_cmd, calibrate_cmd, compare_cmd, diagnose_cmd, effects_cmd, rsm_cmd, optimize_cmd, range_cmd, dfn_cmd):
         main.add_command(cmd)
 
 

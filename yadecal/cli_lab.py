@@ -50,7 +50,9 @@ def parse_assignments(items) -> tuple[dict, dict, dict]:
 @click.option("--height", type=float, default=0.10, show_default=True, help="Specimen length along the load, m.")
 @click.option("--size-ratio", type=float, default=1.66, show_default=True, help="Rmax/Rmin of the uniform size distribution.")
 @click.option("--seed", type=int, default=1, show_default=True, help="Packing seed (also seeds unbonded-contact choice).")
-@click.option("--engine", type=click.Choice(["yade"]), default="yade", show_default=True, help="DEM engine.")
+@click.option("--engine", type=click.Choice(["yade", "liggghts"]), default="yade", show_default=True,
+              help="DEM engine: yade (bonded rock models) or liggghts (granular, non-bonded: "
+                   "triaxial_compression, uniaxial_strain = oedometer; see docs/liggghts.md).")
 @click.option("--timeout", type=float, default=3600, show_default=True, help="Kill the engine after this many seconds.")
 @store_option
 @click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
@@ -68,6 +70,50 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
     strain_at_peak, tensile_strength (Pa), porosity, broken_bonds_tensile/_shear.
     A repeated run is served from the run store.
     """
+    if engine == "liggghts":     # the granular laboratory (yadecal.granular, docs/liggghts.md)
+        from .engines.liggghts import LiggghtsEngine
+        from .granular import CHOICES_LG, CONDITIONS_LG, MATERIAL_LG, NUMERICS_LG, GranularLab, GranularSpecimen
+        material, conditions, numerics = {}, {}, {}
+        for item in assignments:
+            if "=" not in item:
+                raise click.BadParameter(f"{item!r} is not name=value", param_hint="--set")
+            name, value = (s.strip() for s in item.split("=", 1))
+            if name in CHOICES_LG:
+                material[name] = value
+                continue
+            try:
+                v = float(value)
+            except ValueError:
+                raise click.BadParameter(f"{name}: {value!r} is not a number", param_hint="--set") from None
+            if name in MATERIAL_LG or name in MATERIAL:
+                material[name] = v
+            elif name in CONDITIONS_LG or name in CONDITIONS:
+                conditions[name] = v
+            elif name in NUMERICS_LG:
+                numerics[name] = v
+            else:
+                raise click.BadParameter(f"unknown parameter {name!r} for --engine liggghts "
+                                         "(see docs/liggghts.md for the names)", param_hint="--set")
+        try:
+            spec = GranularSpecimen(width=width, height=height, n_particles=particles,
+                                    size_ratio=size_ratio, seed=seed)
+            lab = GranularLab(store, LiggghtsEngine(timeout=timeout))
+            req = lab.request(test, material=material, conditions=conditions, specimen=spec, numerics=numerics)
+        except ParameterError as exc:
+            raise click.UsageError(str(exc)) from None
+        res = lab.run(req)
+        click.echo(f"{test} (liggghts granular, {spec.n_particles} grains, seed {seed}): "
+                   f"{res.status}{' (from the store)' if res.cached else ''}, run {res.key}, {res.wall_time_s:.1f} s")
+        if not res.ok:
+            click.echo(f"failure: {res.message}", err=True)
+        for k, v in res.properties.items():
+            click.echo(f"  {k:24s} {format_quantity(k, v)}")
+        if res.curve:
+            click.echo(f"  curve: {res.curve}")
+        if json_out:
+            with open(json_out, "w") as f:
+                json.dump(res.to_json(), f, indent=1)
+        sys.exit(0 if res.ok else 1)
     from .lab import Laboratory
     from .engines.yade import YadeEngine
     from .specimen import Specimen

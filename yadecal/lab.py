@@ -53,20 +53,43 @@ class LabRequest:
     specimen: Specimen
     numerics: dict
     seed: int = 0               # random choices in the scene (unbonded contacts, strengths)
+    # Extra joints (jcfpm only), each {"normal": [x, y, z]} or {"dip", "dip_direction"} (deg),
+    # "centre": [x, y, z] (m, scene axes; None = specimen centre), "radius": m or None (plane);
+    # e.g. DFN discs from yadecal.dfn.DFN.scene_joints().  Part of the store key when given.
+    joints: tuple = ()
 
     @property
-    def joint(self) -> dict | None:
-        if "joint_dip" not in self.conditions or self.model != "jcfpm":
+    def joint(self) -> list[dict] | None:
+        """Every joint of the run (the joint_dip plane first), or None (no joints / not jcfpm)."""
+        if self.model != "jcfpm":
             return None
-        return {"dip": self.conditions["joint_dip"],
-                "dip_direction": self.conditions.get("joint_dip_direction", 0.0)}
+        out = []
+        if "joint_dip" in self.conditions:
+            out.append({"dip": self.conditions["joint_dip"],
+                        "dip_direction": self.conditions.get("joint_dip_direction", 0.0),
+                        "centre": None, "radius": None})
+        out.extend(dict(j) for j in self.joints)
+        return out or None
+
+    def with_joints(self, joints) -> "LabRequest":
+        """This request with these extra joints (see ``joints``); jcfpm only."""
+        if self.model != "jcfpm":
+            raise ParameterError("joints need the jcfpm model (smooth-joint contacts)")
+        clean = []
+        for j in joints:
+            if j.get("normal") is None and "dip" not in j:
+                raise ParameterError(f"joint {j!r} has neither a normal nor a dip")
+            if j.get("radius") is not None and not float(j["radius"]) > 0:
+                raise ParameterError(f"joint radius {j['radius']!r} must be > 0 m (or None for a plane)")
+            clean.append(json.loads(json.dumps(dict(j))))
+        return replace(self, joints=tuple(clean))
 
     def key(self, engine_version: str) -> str:
         return content_key({
             "scene": specimens._file_hash(LAB_SCENE), "test": self.test, "model": self.model,
             "material": self.material, "conditions": self.conditions,
             "specimen": self.specimen.key(), "numerics": self.numerics, "seed": self.seed,
-            "engine": engine_version})
+            "engine": engine_version, **({"joints": list(self.joints)} if self.joints else {})})
 
     def as_dict(self) -> dict:
         d = asdict(self)

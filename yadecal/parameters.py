@@ -89,7 +89,9 @@ NUMERICS = {p.name: p for p in [
     _P("timestep_safety", "-", 0.5, 0.01, 1.0, "time step as a fraction of PWaveTimeStep()"),
     _P("damping", "-", 0.4, 0.0, 0.9, "non-viscous (Cundall) local damping of NewtonIntegrator"),
     _P("record_every", "steps", 100, 1, 100000, "steps between two recorded curve points"),
-    _P("bond_detection_factor", "-", 1.3, 1.0, 2.0, "interaction range factor at bonding (then reset to 1)"),
+    _P("bond_detection_factor", "-", 1.0, 1.0, 2.0,
+       "bond every pair closer than this factor x (R1 + R2) at bonding (1: the packing's contacts only, as "
+       "parallel bonds in PFC; larger bonds near neighbours across gaps: stiffer, stronger, lower nu)"),
     _P("clamp_thickness_radii", "-", 3.0, 1.0, 10.0, "thickness of glued end layers, in mean radii"),
     _P("confining_wall_velocity", "m/s", 0.005, 1e-6, 10.0, "wall speed limit while confining"),
     _P("loading_wall_velocity", "m/s", 1.0, 1e-6, 100.0, "lateral servo speed limit while loading"),

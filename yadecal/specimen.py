@@ -8,6 +8,20 @@ The file is keyed by a hash of every parameter and of the packing scene itself.
 
 The load axis is y.  Shapes: ``prism`` W x H x W, ``cylinder`` diameter W, height H (axis y),
 ``disc`` diameter W, thickness H (axis z, for the Brazilian test).
+
+Openings (prisms only): a through-opening along z at the centre of the x-y face, cut from the
+intact prism's packing (the same spheres, so that intact and holed specimens differ only by
+the hole).  ``opening`` is ``circle`` (``opening_size`` = radius r), ``square`` (side a, sides
+parallel to the axes) or ``d_shape`` (a tunnel section: flat floor at low y, vertical sidewalls,
+semicircular roof; ``opening_size`` = width w, ``opening_height`` = total height h >= w/2,
+default ``D_SHAPE_HEIGHT_RATIO`` x w).  ``equal_area_openings(area)`` gives the three sizes of
+equal area.  Cut rule: a sphere is removed when its *centre* lies inside the nominal opening
+(not the opening grown by its radius): the hole edge is then as rough as the specimen faces,
+and the mean void equals the nominal area, so equal-area openings stay equal-area whatever
+their perimeter (growing by the radius would add a strip of ~R along the perimeter, more for
+the square than for the circle).  ``n_particles`` counts the *intact* prism: the opening
+removes its share.  ``thickness`` (prisms only) sets the z extent (default W): a thin plate
+W x H x T resolves the opening with more particles across it, as in the paper's plates.
 """
 from __future__ import annotations
 
@@ -16,6 +30,7 @@ import hashlib
 import json
 import math
 import os
+import threading
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -24,6 +39,11 @@ import numpy as np
 from .parameters import ParameterError
 
 SHAPES = ("prism", "cylinder", "disc")
+OPENINGS = ("circle", "square", "d_shape")
+# Paper 000, Sec. 5: circle r = 10 mm, square 17.72 mm, D-shape 16.59 x 22.11 mm, equal areas
+# (314 mm^2).  A D (flat floor, semicircular roof) has that area only as 22.11 wide x 16.59
+# high (w (h - w/2) + pi w^2 / 8 = 314.4 mm^2), so the height/width ratio is 16.59 / 22.11.
+D_SHAPE_HEIGHT_RATIO = 16.59 / 22.11
 PSDS = ("uniform", "power_law")
 PACK_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "pack.py"
 NOMINAL_SOLID_FRACTION = 0.6   # used only to choose the cloud size before compaction
@@ -41,6 +61,10 @@ class Specimen:
     seed: int = 1
     compaction_friction_deg: float = 0.0   # lower friction while compacting -> denser packing
     target_porosity: float | None = None   # if given, friction is lowered until it is reached
+    thickness: float | None = None         # prism only: z extent (default: width)
+    opening: str | None = None             # None | circle | square | d_shape (prism only)
+    opening_size: float = 0.0              # m: circle radius, square side, D-shape width
+    opening_height: float | None = None    # m: D-shape total height (default ratio x width)
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -57,19 +81,92 @@ class Specimen:
             raise ParameterError(f"compaction_friction_deg = {self.compaction_friction_deg} outside [0, 60]")
         if self.target_porosity is not None and not 0.2 <= self.target_porosity <= 0.6:
             raise ParameterError(f"target_porosity = {self.target_porosity} outside [0.2, 0.6]")
+        if self.thickness is not None and (self.shape != "prism" or not 0 < self.thickness < 10):
+            raise ParameterError(f"thickness = {self.thickness} m: only for prisms, in (0, 10) m")
+        if self.opening is not None:
+            if self.opening not in OPENINGS:
+                raise ParameterError(f"opening {self.opening!r} unknown; choose one of {OPENINGS}")
+            if self.shape != "prism":
+                raise ParameterError("openings are cut in prisms only")
+            hx, hy = self.opening_half_extents()
+            if not (self.opening_size > 0 and hx < 0.5 * self.width and hy < 0.5 * self.height):
+                raise ParameterError(f"opening {self.opening} of size {self.opening_size} m does not "
+                                     f"fit in the {self.width} x {self.height} m face")
+            if self.opening == "d_shape" and self.d_shape_height() < 0.5 * self.opening_size:
+                raise ParameterError("D-shape height must be at least half its width")
 
     # -- geometry -------------------------------------------------------------------------
     @property
     def volume(self) -> float:
+        """Gross volume (an opening is not subtracted: n_particles counts the intact prism)."""
         if self.shape == "prism":
-            return self.width ** 2 * self.height
+            return self.width * self.height * self.depth
         return math.pi / 4 * self.width ** 2 * self.height
+
+    @property
+    def depth(self) -> float:
+        """z extent of a prism (its thickness), the axis of an opening."""
+        return self.width if self.thickness is None else self.thickness
 
     def box(self) -> tuple[float, float, float]:
         """The compaction box (x, y, z); y is the load axis."""
         if self.shape == "disc":
             return (self.width, self.width, self.height)
+        if self.shape == "prism":
+            return (self.width, self.height, self.depth)
         return (self.width, self.height, self.width)
+
+    # -- opening --------------------------------------------------------------------------
+    def d_shape_height(self) -> float:
+        h = self.opening_height
+        return D_SHAPE_HEIGHT_RATIO * self.opening_size if h is None else h
+
+    def opening_half_extents(self) -> tuple[float, float]:
+        """Half-width (x) and half-height (y) of the opening's bounding box (0, 0 if none)."""
+        a = self.opening_size
+        if self.opening is None:
+            return (0.0, 0.0)
+        if self.opening == "circle":
+            return (a, a)
+        if self.opening == "square":
+            return (0.5 * a, 0.5 * a)
+        return (0.5 * a, 0.5 * self.d_shape_height())
+
+    def opening_area(self) -> float:
+        a = self.opening_size
+        if self.opening is None:
+            return 0.0
+        if self.opening == "circle":
+            return math.pi * a * a
+        if self.opening == "square":
+            return a * a
+        return a * (self.d_shape_height() - 0.5 * a) + math.pi * a * a / 8
+
+    def inside_opening(self, dx, dy):
+        """True where the point (dx, dy), relative to the face centre, lies inside the opening
+        (the bounding box of a D-shape is centred; its floor is at dy = -h/2)."""
+        dx, dy = np.asarray(dx, float), np.asarray(dy, float)
+        a = self.opening_size
+        if self.opening is None:
+            return np.zeros(np.broadcast(dx, dy).shape, bool)
+        if self.opening == "circle":
+            return dx * dx + dy * dy < a * a
+        if self.opening == "square":
+            return (np.abs(dx) < 0.5 * a) & (np.abs(dy) < 0.5 * a)
+        h = self.d_shape_height()
+        spring = 0.5 * h - 0.5 * a           # y of the roof's spring line
+        arch = dx * dx + (dy - spring) ** 2 < 0.25 * a * a
+        return (np.abs(dx) < 0.5 * a) & (dy > -0.5 * h) & ((dy <= spring) | arch)
+
+    def intact(self) -> "Specimen":
+        return replace(self, opening=None, opening_size=0.0, opening_height=None)
+
+    def with_opening(self, opening: str | None, size: float = 0.0,
+                     height: float | None = None) -> "Specimen":
+        if opening is None:
+            return self.intact()
+        return replace(self, opening=opening, opening_size=float(size),
+                       opening_height=None if height is None else float(height))
 
     def box_particles(self) -> int:
         box_volume = float(np.prod(self.box()))
@@ -82,7 +179,7 @@ class Specimen:
     def like(self, shape: str, width: float, height: float) -> "Specimen":
         """The same material (size distribution, resolution, seed) in another shape:
         the particle count is scaled with the volume so that the particle size is kept."""
-        other = replace(self, shape=shape, width=width, height=height)
+        other = replace(self.intact(), shape=shape, width=width, height=height, thickness=None)
         n = max(20, int(round(self.n_particles * other.volume / self.volume)))
         return replace(other, n_particles=n)
 
@@ -93,7 +190,13 @@ class Specimen:
         return replace(self, seed=int(seed))
 
     def key(self) -> str:
-        blob = json.dumps({"spec": asdict(self), "scene": _file_hash(PACK_SCENE)}, sort_keys=True)
+        spec = asdict(self)
+        for name in ("thickness", "opening", "opening_height"):   # keys of older specimens kept
+            if spec[name] is None:
+                del spec[name]
+        if self.opening is None:
+            del spec["opening_size"]
+        blob = json.dumps({"spec": spec, "scene": _file_hash(PACK_SCENE)}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
     def as_dict(self) -> dict:
@@ -116,25 +219,45 @@ def cut(packing: dict, spec: Specimen) -> dict:
         keep = np.hypot(s[:, 0] - c[0], s[:, 1] - c[1]) <= 0.5 * spec.width
         volume = math.pi / 4 * spec.width ** 2 * (hi[2] - lo[2])
     else:
-        keep = np.ones(len(s), bool)
-        volume = float(np.prod(hi - lo))
+        keep = ~spec.inside_opening(s[:, 0] - c[0], s[:, 1] - c[1])
+        volume = float(np.prod(hi - lo)) - spec.opening_area() * float(hi[2] - lo[2])
     kept = s[keep]
     solid = float(np.sum(4 / 3 * math.pi * kept[:, 3] ** 3))
     return {"shape": spec.shape, "box_min": lo.tolist(), "box_max": hi.tolist(),
             "spheres": kept.tolist(), "porosity": 1.0 - solid / volume,
-            "porosity_box": packing["porosity"],
+            "porosity_box": packing.get("porosity_box", packing["porosity"]),
             "compaction_friction_deg": packing["compaction_friction_deg"],
             "compaction_converged": packing["compaction_converged"],
             "specimen": spec.as_dict(), "n_particles": int(len(kept)),
-            "mean_radius": float(kept[:, 3].mean())}
+            "mean_radius": float(kept[:, 3].mean()),
+            "opening": None if spec.opening is None else {
+                "type": spec.opening, "centre": c[:2].tolist(), "area": spec.opening_area(),
+                "half_extents": list(spec.opening_half_extents()), "removed": int((~keep).sum())}}
+
+
+def equal_area_openings(area: float, d_shape_ratio: float = D_SHAPE_HEIGHT_RATIO) -> dict:
+    """Sizes of a circle, a square and a D-shape (height = ratio x width) of the same area:
+    {"circle": (r, None), "square": (a, None), "d_shape": (w, h)}, for ``with_opening``."""
+    if not area > 0:
+        raise ParameterError(f"opening area {area} must be positive")
+    w = math.sqrt(area / (d_shape_ratio - 0.5 + math.pi / 8))
+    return {"circle": (math.sqrt(area / math.pi), None), "square": (math.sqrt(area), None),
+            "d_shape": (w, d_shape_ratio * w)}
 
 
 def prepare(spec: Specimen, cache_dir: Path, engine) -> Path:
     """Path of the cached specimen file, generating it with YADE the first time."""
     cache_dir = Path(cache_dir) / "specimens"
     cache_dir.mkdir(parents=True, exist_ok=True)
-    path = cache_dir / f"{spec.shape}-{spec.n_particles}-s{spec.seed}-{spec.key()}.json"
+    tag = spec.shape if spec.opening is None else f"{spec.shape}-{spec.opening}"
+    path = cache_dir / f"{tag}-{spec.n_particles}-s{spec.seed}-{spec.key()}.json"
     if path.exists():
+        return path
+    if spec.opening is not None:         # cut from the intact prism: the very same spheres
+        base = load(prepare(spec.intact(), cache_dir.parent, engine))
+        tmp = path.with_suffix(f".part{os.getpid()}-{threading.get_ident()}")   # threads too
+        tmp.write_text(json.dumps(cut(base, spec)))
+        tmp.replace(path)
         return path
     with open(cache_dir / ".lock", "w") as lock:       # two workers, one generation
         fcntl.flock(lock, fcntl.LOCK_EX)

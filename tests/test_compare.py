@@ -1,0 +1,85 @@
+"""Findings in plain words and the diagnosis arithmetic, on synthetic numbers (no DEM)."""
+import numpy as np
+import pytest
+
+from yadecal.compare import compare, findings_for
+from yadecal.diagnose import Diagnoser, bic
+from yadecal.measurements import load_measurements
+from yadecal.strength import hoek_brown, mogi, mohr_coulomb_shear, mohr_coulomb_triaxial
+
+
+def meas(tmp_path, rows):
+    p = tmp_path / "m.csv"
+    p.write_text("test,confining_pressure_MPa,property,value,unit,std,joint_dip_deg\n" + "\n".join(rows) + "\n")
+    return load_measurements(p)
+
+
+def test_triaxial_peaks_too_low_growing_with_confinement(tmp_path):
+    m = meas(tmp_path, [f"triaxial_compression,{p},peak_stress,{100 + 5 * p},MPa,1," for p in (0, 5, 10, 20, 30)]
+             + ["direct_tension,0,tensile_strength,5,MPa,0.1,"])
+    sim = {r.key: r.value for r in m}
+    for r in m:
+        if r.test == "triaxial_compression":
+            sim[r.key] = r.value * (1 - 0.012 * r.confining_pressure / 1e6)
+    sim["direct_tension_p0_tensile_strength"] = 14e6
+    comp = compare(m, sim, {})
+    text = " | ".join(comp.findings)
+    assert "triaxial peak stress too low at σ3 ≥ 5 MPa, growing with σ3" in text
+    assert "direct tension tensile strength 2.8× too high" in text
+    names = {d["name"]: d for d in comp.derived}
+    assert names["UCS / tensile strength"]["measured"] == pytest.approx(20)
+    assert names["Mohr–Coulomb friction angle, deg"]["model"] < names["Mohr–Coulomb friction angle, deg"]["measured"]
+
+
+def test_dip_independence_against_a_u_shape(tmp_path):
+    dips = [0, 30, 60, 90]
+    measured = [120, 80, 45, 100]
+    m = meas(tmp_path, [f"ucs,0,peak_stress,{v},MPa,2,{d}" for d, v in zip(dips, measured)])
+    sim = {r.key: 90e6 for r in m}
+    text = " | ".join(compare(m, sim, {}).findings)
+    assert "independent of joint dip, measured U-shape with minimum at 60°" in text
+
+
+def test_a_model_within_uncertainty_has_no_failure(tmp_path):
+    m = meas(tmp_path, ["ucs,0,peak_stress,100,MPa,3,", "ucs,0,youngs_modulus,20,GPa,0.5,"])
+    comp = compare(m, {r.key: r.value * 1.01 for r in m}, {})
+    assert not comp.failing and "within its uncertainty" in comp.findings[0]
+
+
+def test_screen_projection_and_penalty():
+    # two quantities; the base can only move both together, the effect moves them apart
+    rel0 = np.array([0.10, -0.10])
+    J = np.array([[1.0], [1.0]])
+    scale = np.array([1.0])
+    base = Diagnoser._project(rel0, J, scale, None)
+    eff = Diagnoser._project(rel0, J, scale, [np.array([-0.05, 0.05]), np.array([-0.10, 0.10])])
+    assert base["error"] == pytest.approx(0.10, abs=1e-6)
+    assert eff["error"] < 1e-6 and eff["theta"] == pytest.approx(1.0)
+    assert bic(10.0, 3, 6) - bic(10.0, 2, 6) == pytest.approx(np.log(6))
+
+
+def test_strength_envelopes():
+    s3 = np.array([0, 10, 20, 30]) * 1e6
+    phi, c = np.radians(40), 20e6
+    q = (1 + np.sin(phi)) / (1 - np.sin(phi))
+    s1 = 2 * c * np.sqrt(q) + q * s3
+    fit = mohr_coulomb_triaxial(s3, s1)
+    assert fit["friction_angle"] == pytest.approx(40) and fit["cohesion"] == pytest.approx(20e6)
+    sh = mohr_coulomb_shear([1e5, 3e5, 5e5], [30e3 + np.tan(np.radians(20)) * s for s in (1e5, 3e5, 5e5)])
+    assert sh["friction_angle"] == pytest.approx(20) and sh["cohesion"] == pytest.approx(30e3)
+    sc, mi = 100e6, 15.0
+    hb = hoek_brown(s3, s3 + sc * np.sqrt(mi * s3 / sc + 1))
+    assert hb["m_i"] == pytest.approx(15.0) and hb["sigma_c"] == pytest.approx(100e6)
+    # Mogi: data made with beta = 0.2 and a parabolic f
+    rng = np.random.default_rng(0)
+    s3m = rng.uniform(0, 50e6, 12)
+    s2m = s3m + rng.uniform(0, 60e6, 12)
+    x = None
+    tau_of = lambda xx: -1e-9 * xx ** 2 + 0.6 * xx + 20e6
+    s1m = []
+    for a, b in zip(s2m, s3m):   # solve (s1 - s3)/2 = f((s1 + 0.2 s2 + s3)/2) for s1 by fixed point
+        s1v = b + 100e6
+        for _ in range(200):
+            s1v = b + 2 * tau_of(0.5 * (s1v + 0.2 * a + b))
+        s1m.append(s1v)
+    assert mogi(s1m, s2m, s3m)["beta"] == pytest.approx(0.2, abs=0.02)

@@ -1,0 +1,75 @@
+"""Measurements files: every error reported with file, line and field; units to SI."""
+import pytest
+
+from yadecal.measurements import MeasurementError, load_measurements
+
+GOOD = """test,confining_pressure_MPa,property,value,unit,std
+ucs,0,peak_stress,102.61,MPa,2
+ucs,0,youngs_modulus,20.78,GPa,
+ucs,0,poissons_ratio,0.258,-,
+triaxial_compression,10,peak_stress,180,MPa,
+triaxial_compression,10-25,friction_angle,41.5,deg,
+brazilian,0,tensile_strength,6650,kPa,
+"""
+
+
+def write(tmp_path, text, name="m.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_good_file_is_converted_to_si(tmp_path):
+    m = load_measurements(write(tmp_path, GOOD))
+    by = {r.key: r for r in m}
+    assert by["ucs_p0_peak_stress"].value == pytest.approx(102.61e6)
+    assert by["ucs_p0_peak_stress"].std == pytest.approx(2e6)
+    assert by["ucs_p0_youngs_modulus"].value == pytest.approx(20.78e9)
+    assert by["brazilian_p0_tensile_strength"].value == pytest.approx(6.65e6)
+    fa = by["triaxial_compression_p10-25_friction_angle"]
+    assert fa.is_envelope and fa.confining_range == (10e6, 25e6)
+    # the envelope needs triaxial runs across 10-25 MPa; the 10 MPa peak is shared
+    conds = m.conditions()
+    assert ("triaxial_compression", 10e6, None) in conds and ("triaxial_compression", 25e6, None) in conds
+    assert len([c for c in conds if c[1] == 10e6]) == 1
+
+
+@pytest.mark.parametrize("line, field", [
+    ("ucs,0,peak_strength,10,MPa,", "property: unknown property 'peak_strength'"),
+    ("uniaxial,0,peak_stress,10,MPa,", "test: unknown test 'uniaxial'"),
+    ("ucs,0,peak_stress,10,deg,", "unit: 'deg' does not fit peak_stress"),
+    ("ucs,0,peak_stress,nan,MPa,", "value: nan is not finite"),
+    ("ucs,0,peak_stress,-5,MPa,", "must not be negative"),
+    ("ucs,0,poissons_ratio,0.7,-,", "outside 0-0.5"),
+    ("ucs,0,peak_stress,abc,MPa,", "value: 'abc' is not a number"),
+    ("ucs,0,peak_stress,102.61,MPa,", "duplicate of line 2"),
+    ("brazilian,0,peak_stress,5,MPa,", "a brazilian test does not give peak_stress"),
+])
+def test_errors_name_file_line_and_field(tmp_path, line, field):
+    p = write(tmp_path, GOOD + line + "\n")
+    with pytest.raises(MeasurementError) as exc:
+        load_measurements(p)
+    msg = str(exc.value)
+    assert f"{p}:8:" in msg and field in msg
+
+
+def test_missing_column_and_all_errors_at_once(tmp_path):
+    with pytest.raises(MeasurementError, match="missing column"):
+        load_measurements(write(tmp_path, "test,property,value\nucs,peak_stress,1\n"))
+    bad = GOOD + "ucs,0,peak_strength,10,MPa,\nucs,0,poissons_ratio,0.9,-,\n"
+    with pytest.raises(MeasurementError) as exc:
+        load_measurements(write(tmp_path, bad))
+    assert len(exc.value.problems) == 2
+
+
+def test_reference_table_by_rock():
+    path = "../shared/reference/lab_measurements.csv"
+    import os
+    here = os.path.dirname(__file__)
+    path = os.path.join(here, "..", "..", "shared", "reference", "lab_measurements.csv")
+    m = load_measurements(path, rock="shuichang_granite")
+    assert m.density == 2640
+    keys = {r.key for r in m}
+    assert "triaxial_compression_p10-25_cohesion" in keys and "brazilian_p0_tensile_strength" in keys
+    j = load_measurements(path, rock="shuichang_granite_joint")
+    assert {r.property for r in j} == {"cohesion", "friction_angle"}

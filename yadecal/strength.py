@@ -1,0 +1,65 @@
+"""Strength envelopes fitted to peak stresses (pure functions, SI units).
+
+- Mohr–Coulomb from triaxial peaks: sigma1 = UCS + q sigma3, q = (1 + sin phi)/(1 - sin phi),
+  cohesion c = UCS / (2 sqrt q).
+- Mohr–Coulomb from direct shear: tau = c + sigma_n tan phi.
+- Hoek–Brown (intact rock, s = 1, a = 0.5): sigma1 = sigma3 + sigma_c sqrt(m_i sigma3/sigma_c + 1).
+- Mogi (1967), 003_da92f10f9c887c06.txt Eq. 3: (sigma1 - sigma3)/2 = f[(sigma1 + beta sigma2 + sigma3)/2],
+  f parabolic (A x^2 + B x + C); beta chosen to minimise the misfit.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+
+def mohr_coulomb_triaxial(sigma3, sigma1) -> dict:
+    """Least-squares line sigma1 = a + q sigma3 through the peaks."""
+    s3, s1 = np.asarray(sigma3, float), np.asarray(sigma1, float)
+    if len(s3) < 2 or np.ptp(s3) <= 0:
+        raise ValueError("a Mohr–Coulomb fit needs peaks at two or more confining pressures")
+    q, a = np.polyfit(s3, s1, 1)
+    q = max(q, 1.0 + 1e-12)
+    sin_phi = (q - 1.0) / (q + 1.0)
+    return {"friction_angle": math.degrees(math.asin(sin_phi)), "cohesion": a / (2.0 * math.sqrt(q)),
+            "intercept_ucs": a, "slope_q": q}
+
+
+def mohr_coulomb_shear(normal_stress, shear_stress) -> dict:
+    sn, tau = np.asarray(normal_stress, float), np.asarray(shear_stress, float)
+    if len(sn) < 2 or np.ptp(sn) <= 0:
+        raise ValueError("a shear envelope needs peaks at two or more normal stresses")
+    tan_phi, c = np.polyfit(sn, tau, 1)
+    return {"friction_angle": math.degrees(math.atan(max(tan_phi, 0.0))), "cohesion": c}
+
+
+def hoek_brown(sigma3, sigma1, ucs: float | None = None) -> dict:
+    """Fit m_i (and sigma_c unless given) of the intact Hoek–Brown criterion."""
+    s3, s1 = np.asarray(sigma3, float), np.asarray(sigma1, float)
+    y = (s1 - s3) ** 2                       # = sigma_c m sigma3 + sigma_c^2 : linear in sigma3
+    if ucs is None:
+        slope, icpt = np.polyfit(s3, y, 1)
+        sc = math.sqrt(max(icpt, 1e-30))
+    else:
+        sc = ucs
+        slope = float(np.sum((y - sc ** 2) * s3) / max(np.sum(s3 ** 2), 1e-30))
+    return {"m_i": slope / sc, "sigma_c": sc}
+
+
+def mogi(sigma1, sigma2, sigma3) -> dict:
+    """Best-fit beta of Mogi's criterion with a parabolic f (003, Eq. 3)."""
+    s1, s2, s3 = (np.asarray(v, float) for v in (sigma1, sigma2, sigma3))
+    tau = 0.5 * (s1 - s3)
+
+    def misfit(beta):
+        x = 0.5 * (s1 + beta * s2 + s3)
+        coef = np.polyfit(x, tau, 2)
+        return float(np.sum((np.polyval(coef, x) - tau) ** 2))
+
+    if len(s1) < 4:
+        raise ValueError("a Mogi fit needs at least four peaks (a parabola and beta)")
+    best = minimize_scalar(misfit, bounds=(0.0, 1.0), method="bounded")
+    x = 0.5 * (s1 + best.x * s2 + s3)
+    return {"beta": float(best.x), "coefficients": np.polyfit(x, tau, 2).tolist(), "sse": float(best.fun)}
