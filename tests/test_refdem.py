@@ -175,10 +175,13 @@ def test_lattices_give_the_same_numbers_in_both_engines(lattice_runs):
 # ------------------------------------------------------------------------------------------
 # 3. The same random specimen in both engines
 # ------------------------------------------------------------------------------------------
-# Tolerances (docs/refdem.md): both engines integrate the same equations on the same spheres,
-# so before the first bond breaks they agree to round-off (E within 0.2 % measured); failure
-# is a chaotic cascade, so the peaks may drift apart by a fraction of the seed-to-seed
-# scatter (UCS +-6 %, tension +-8-10 % at 2000 spheres, more at 300): 5 % on both peaks.
+# Tolerances (docs/refdem.md): both engines integrate the same equations on the same spheres
+# (stress-free bonding, the same bonds), so before the first bond breaks they agree to
+# round-off (this specimen: E within 0.02 %, nu within 0.0014).  Failure is a chaotic cascade:
+# once one bond breaks a step earlier in one engine the trajectories drift apart, so the
+# peaks may differ (measured: UCS 0.01 %, UCS kn/ks = 3 1.3 %, tension 0.01 %).  5 % on E and
+# on both peaks keeps that room; it stays well inside the seed-to-seed scatter (+-6 % UCS at
+# 2000 spheres, measured with the earlier bonding rule).
 TOL = {"youngs_modulus": 0.05, "peak_stress": 0.05, "tensile_strength": 0.05}
 CASES = {
     "ucs": ("ucs", {}),

@@ -13,10 +13,12 @@ bond_detection_factor (R1 + R2) of the specimen file, none is lost at bonding) a
 lateral walls, which stand 5 mean radii off the specimen, never touch it (reference DEM).
 """
 import argparse
+import csv
 import json
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -38,7 +40,9 @@ QUANTITIES = [
     ("nu (ucs)", "ucs", "poissons_ratio", ("abs", 0.02)),
     ("UCS [Pa]", "ucs", "peak_stress", 0.05),
     ("strain at peak (ucs)", "ucs", "strain_at_peak", 0.15),   # argmax of a flat peak
-    ("broken bonds at stop (ucs)", "ucs", "broken_bonds", 0.30),
+    ("broken bonds at peak (ucs)", "ucs", "broken_bonds_at_peak", 0.30),
+    # not compared: where the post-peak curve first drops below stop_fraction x peak
+    ("broken bonds at stop (ucs)", "ucs", "broken_bonds", None),
     ("E (ucs, kn/ks=3) [Pa]", "ucs kn/ks=3", "youngs_modulus", 0.05),
     ("nu (ucs, kn/ks=3)", "ucs kn/ks=3", "poissons_ratio", ("abs", 0.02)),
     ("UCS (kn/ks=3) [Pa]", "ucs kn/ks=3", "peak_stress", 0.05),
@@ -57,9 +61,28 @@ def _get(props, name):
     return props[name]
 
 
+def _broken_at_peak(rows) -> int:
+    """Broken bonds in the curve row of the (first) peak of the deviatoric stress."""
+    if not rows:
+        return -1
+    key = "deviatoric_stress" if "deviatoric_stress" in rows[0] else "axial_stress"
+    ipk = max(range(len(rows)), key=lambda k: (rows[k][key], -k))
+    return int(rows[ipk]["broken_bonds_tensile"] + rows[ipk]["broken_bonds_shear"])
+
+
+def _csv_rows(path) -> list:
+    """The rows of a stored curve (RunResult.curve is the path of its CSV file)."""
+    if not path or not Path(path).exists():
+        return []
+    with open(path) as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
 def _row(quantity, y, r, tol):
     diff = (r - y) / abs(y) if y else (0.0 if r == y else math.inf)
-    if isinstance(tol, tuple):
+    if tol is None:
+        ok, tol_text, diff_out = True, "info", diff
+    elif isinstance(tol, tuple):
         ok, tol_text, diff_out = abs(r - y) <= tol[1], f"abs {tol[1]}", r - y
     else:
         ok, tol_text, diff_out = abs(diff) <= tol, tol, diff
@@ -97,8 +120,10 @@ def main():
     for n, y in yade.items():
         if not y.ok:
             raise SystemExit(f"YADE run {n} failed: {y.message}")
-    rows = [_row(q, _get(yade[c].properties, p), _get(ref[c]["properties"], p), tol)
-            for q, c, p, tol in QUANTITIES]
+    props_y = {c: dict(y.properties, broken_bonds_at_peak=_broken_at_peak(_csv_rows(y.curve)))
+               for c, y in yade.items()}
+    props_r = {c: dict(r["properties"], broken_bonds_at_peak=_broken_at_peak(r["curve"])) for c, r in ref.items()}
+    rows = [_row(q, _get(props_y[c], p), _get(props_r[c], p), tol) for q, c, p, tol in QUANTITIES]
     for q, a_, b_, p, tol in TRENDS:
         rows.append(_row(q, yade[a_].properties[p] / yade[b_].properties[p],
                          ref[a_]["properties"][p] / ref[b_]["properties"][p], tol))

@@ -101,19 +101,7 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
             req = lab.request(test, material=material, conditions=conditions, specimen=spec, numerics=numerics)
         except ParameterError as exc:
             raise click.UsageError(str(exc)) from None
-        res = lab.run(req)
-        click.echo(f"{test} (liggghts granular, {spec.n_particles} grains, seed {seed}): "
-                   f"{res.status}{' (from the store)' if res.cached else ''}, run {res.key}, {res.wall_time_s:.1f} s")
-        if not res.ok:
-            click.echo(f"failure: {res.message}", err=True)
-        for k, v in res.properties.items():
-            click.echo(f"  {k:24s} {format_quantity(k, v)}")
-        if res.curve:
-            click.echo(f"  curve: {res.curve}")
-        if json_out:
-            with open(json_out, "w") as f:
-                json.dump(res.to_json(), f, indent=1)
-        sys.exit(0 if res.ok else 1)
+        report_run(lab.run(req), f"{test} (liggghts granular, {spec.n_particles} grains, seed {seed})", json_out)
     from .lab import Laboratory
     from .engines.yade import YadeEngine
     from .specimen import Specimen
@@ -126,9 +114,13 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
                           specimen=spec, numerics=numerics)
     except ParameterError as exc:
         raise click.UsageError(str(exc)) from None
-    res = lab.run(req)
-    click.echo(f"{test} ({model}, {req.specimen.shape}, {req.specimen.n_particles} spheres, seed {seed}): "
-               f"{res.status}{' (from the store)' if res.cached else ''}, run {res.key}, "
+    report_run(lab.run(req), f"{test} ({model}, {req.specimen.shape}, {req.specimen.n_particles} spheres, "
+                             f"seed {seed})", json_out)
+
+
+def report_run(res, header: str, json_out) -> None:
+    """Print a run's properties (field units), write --json, exit 1 on a failed run."""
+    click.echo(f"{header}: {res.status}{' (from the store)' if res.cached else ''}, run {res.key}, "
                f"{res.wall_time_s:.1f} s")
     if not res.ok:
         click.echo(f"failure: {res.message}", err=True)

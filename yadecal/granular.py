@@ -256,8 +256,7 @@ class GranularLab:
         key = req.key(self.engine.version)
         rec = self.store.get(key)
         if rec is not None:
-            return RunResult(key, rec["status"], rec["properties"], rec["curve"], rec["message"] or "",
-                             rec["wall_time_s"], rec["dem_time_s"], True, req)
+            return RunResult.from_record(key, rec, req)
         t0 = time.perf_counter()
         status, props, message, log_tail, curve = "failed", {}, "", "", None
         try:

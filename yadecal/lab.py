@@ -113,6 +113,12 @@ class RunResult:
     def ok(self) -> bool:
         return self.status == "ok"
 
+    @classmethod
+    def from_record(cls, key: str, rec: dict, request=None) -> "RunResult":
+        """A result served from the run store."""
+        return cls(key, rec["status"], rec["properties"], rec["curve"], rec["message"] or "",
+                   rec["wall_time_s"], rec["dem_time_s"], True, request)
+
     def to_json(self) -> dict:
         return {"run_id": self.key, "status": self.status, "properties": self.properties,
                 "curve": self.curve, "message": self.message, "wall_time_s": self.wall_time_s,
@@ -146,8 +152,7 @@ class Laboratory:
         key = req.key(self.engine.version)
         rec = self.store.get(key)
         if rec is not None:
-            return RunResult(key, rec["status"], rec["properties"], rec["curve"], rec["message"] or "",
-                             rec["wall_time_s"], rec["dem_time_s"], True, req)
+            return RunResult.from_record(key, rec, req)
         t0 = time.perf_counter()
         status, props, message, log_tail, dem_time = "failed", {}, "", "", 0.0
         curve = None
