@@ -45,6 +45,6 @@ shift || true
 case "$cmd" in
     install) log "ready: $venv/bin/yadecal --help" ;;
     demo)    exec "$venv/bin/python" workflows/calibrate_red_sandstone.py "$@" ;;
-    test)    exec "$venv/bin/python" -m pytest -q "$@" tests ;;
+    test)    exec "$venv/bin/python" -m pytest -q "$@" ;;      # testpaths = tests (pyproject)
     *)       echo "usage: bash setup.sh [install|demo|test]" >&2; exit 2 ;;
 esac

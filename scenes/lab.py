@@ -139,12 +139,16 @@ def joint_normal(joint):
     return Vector3(math.sin(dip) * math.cos(ddir), math.cos(dip), math.sin(dip) * math.sin(ddir))
 
 
+JOINT_REACH = 1.3   # pairs closer than this x (R1 + R2) that straddle a joint are joint contacts
+
+
 def mark_joints(joints):
     """Smooth-joint logic (JCFpm).  Each joint is a plane ({normal or dip/dip_direction,
     centre (default: the specimen centre; old key "position"), radius None}) or a finite disc
     (radius in m).  JCFpm makes a contact a joint contact when its two spheres carry opposite
     normals of one joint, so both spheres of every candidate contact (centre distance below
-    bond_detection_factor x (R1 + R2), the bonding range) whose centre-to-centre segment
+    JOINT_REACH x (R1 + R2), at least the bonding range: near neighbours that come into
+    contact across the joint while it slides must meet it as a joint too) whose segment
     crosses the plane - inside the disc for a finite joint - are marked, each with the normal
     oriented from the plane towards it, in its next free slot jointNormal1..3.  (Marking only
     the spheres the plane cuts would leave bonded contacts across the joint.)  Marked spheres
@@ -155,7 +159,7 @@ def mark_joints(joints):
     import numpy as np
     centre0 = [0.5 * (box_min[i] + box_max[i]) for i in range(3)]
     counts, pairs_per_joint, overflow, skipped_parallel = [], [], 0, 0
-    reach = float(NUM.get("bond_detection_factor", 1.0))
+    reach = max(JOINT_REACH, float(NUM.get("bond_detection_factor", 1.0)))
     P = np.array([[O.bodies[i].state.pos[k] for k in range(3)] for i in sphere_ids])
     R = np.array([O.bodies[i].shape.radius for i in sphere_ids])
     ii, jj = [], []
@@ -409,7 +413,7 @@ def record(**row):
 def failed_enough():
     """Post-peak stop is allowed only once the specimen has really started to fail (some
     bonds broken), not during the seating of the platens."""
-    return cracks.tensile + cracks.shear >= max(10, 0.01 * N_BONDS)
+    return cracks.tensile + cracks.shear >= max(5, 0.01 * N_BONDS)
 
 
 def steps_for(strain, rate):
@@ -624,8 +628,20 @@ def brazilian_test():
     d, t = dims[AXIS], dims[2]
     cx, cz = 0.5 * (box_min[0] + box_max[0]), 0.5 * (box_min[2] + box_max[2])
     ext = Vector3(d, 0, t)
-    bottom = O.bodies.append(box((cx, box_min[AXIS], cz), ext, fixed=True, material=walls_mat))
-    top = O.bodies.append(box((cx, box_max[AXIS], cz), ext, fixed=True, material=walls_mat))
+    # Platens touching the disc's outermost spheres, with the grains' friction: frictionless
+    # platens let a coarse disc slide out sideways instead of splitting.
+    lo = min(O.bodies[i].state.pos[AXIS] - O.bodies[i].shape.radius for i in sphere_ids)
+    hi = max(O.bodies[i].state.pos[AXIS] + O.bodies[i].shape.radius for i in sphere_ids)
+    fric = math.radians(MAT["friction_angle"])
+    if MODEL == "cohfrict":
+        platen_mat = CohFrictMat(young=walls_mat.young, poisson=walls_mat.poisson, frictionAngle=fric,
+                                 density=0.0, isCohesive=False, label="platens")
+    else:
+        platen_mat = JCFpmMat(young=walls_mat.young, poisson=walls_mat.poisson, frictionAngle=fric,
+                              density=0.0, type=0, label="platens")
+    O.materials.append(platen_mat)
+    bottom = O.bodies.append(box((cx, lo, cz), ext, fixed=True, material=platen_mat))
+    top = O.bodies.append(box((cx, hi, cz), ext, fixed=True, material=platen_mat))
     v = rate * d
     O.bodies[top].state.vel = Vector3(0, -v, 0)
     every = int(NUM.get("record_every", 100))

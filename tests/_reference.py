@@ -5,7 +5,7 @@ import pandas as pd
 
 from yadecal.problem import Problem
 
-REFERENCE = Path("/work/shared/reference")
+REFERENCE = Path(__file__).resolve().parent.parent.parent / "shared" / "reference"   # shared/ beside the checkout
 BBD = pd.read_csv(REFERENCE / "bbdfo_sandstone_design.csv")
 L25 = pd.read_csv(REFERENCE / "l25_granite_design.csv")
 BBD_PROBLEM = Problem.from_dict({"bond_strength_MPa": (50, 150, "MPa"), "contact_modulus_GPa": (20, 60, "GPa"),

@@ -29,7 +29,7 @@ from yadecal.problem import Problem
 from yadecal.range_analysis import range_analysis
 from yadecal.rsm import ResponseSurface, model_matrix, model_terms, term_name
 
-REFERENCE = Path("/work/shared/reference")
+REFERENCE = Path(__file__).resolve().parent.parent.parent / "shared" / "reference"   # shared/ beside the checkout
 
 # ---------------------------------------------------------------------------------
 # What the papers print (quoted; "<x" means printed as an upper bound)

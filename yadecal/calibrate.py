@@ -315,7 +315,8 @@ class Calibrator:
             if p["factors"] == factors and p["seed"] == seed:
                 curves = {f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else ""): r.curve
                           for c, r in p["runs"].items() if r.curve}
-        parameters = {**pr.material(factors), **{k: v for k, v in factors.items() if k not in pr.material(factors)}}
+        material = pr.material(factors)
+        parameters = {**material, **{k: v for k, v in factors.items() if k not in material}}   # + packing factors
         return Calibration(pr, self.measurements, parameters, rows, err, self.dem_runs,
                            self.cached_runs, iterations, stop, curves,
                            [{k: v for k, v in p.items() if k != "runs"} for p in self.points])

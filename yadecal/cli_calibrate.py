@@ -1,7 +1,6 @@
 """``yadecal calibrate``: calibrate micro-parameters against lab measurements on YADE."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click

@@ -207,9 +207,13 @@ class Diagnoser:
         base_score = bic(base.chi2, k_base, n)
         self.log(f"baseline: rms error {100 * base.error:.1f} %, χ² {base.chi2:.1f}, "
                  f"{len(base.failing)} of {n} quantities fail; " + "; ".join(base.findings))
-        cands = self.screen(base)
-        screened = sorted([c for c in cands if c.screened_error is not None], key=lambda c: c.screened_error)
         fits = not base.failing
+        if fits:        # nothing to explain: no screen, no candidate, no DEM run spent
+            cands = [Candidate(name, list(get(name).free), evidence="not screened: the base model fits")
+                     for name in self.effects]
+        else:
+            cands = self.screen(base)
+        screened = sorted([c for c in cands if c.screened_error is not None], key=lambda c: c.screened_error)
         if not fits:
             for c in screened[: self.confirm]:
                 if c.screened_error < 0.9 * base.error:

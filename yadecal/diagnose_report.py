@@ -36,8 +36,8 @@ def write_diagnosis(diag, measurements, out_dir) -> Path:
             e = comp.rows[n]["relative_error"]
             cells.append("-" if e is None else f"{100 * e:+.1f} %")
         md.append(f"| {row['label']} | " + " | ".join(cells) + " |")
-    hist = plot_error_history([(k, v.error) for k, v in versions.items()], out / "figures" / "error_history.png")
-    res = plot_residuals(versions, out / "figures" / "residuals.png", "normalised residuals before and after")
+    plot_error_history([(k, v.error) for k, v in versions.items()], out / "figures" / "error_history.png")
+    plot_residuals(versions, out / "figures" / "residuals.png", "normalised residuals before and after")
     md += ["", "## Baseline findings", ""] + [f"- {f}" for f in diag.baseline.findings]
     md += ["", "![error across model versions](figures/error_history.png)", "",
            "![residuals before and after](figures/residuals.png)", ""]

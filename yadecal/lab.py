@@ -40,6 +40,7 @@ TEST_DEFAULTS = {
     "brazilian": {"stop_fraction": 0.7, "max_strain": 0.05},
     "direct_shear": {"confining_pressure": 1e6},
 }
+MIN_DISC_PARTICLES = 50     # a coarser Brazilian disc crushes at the platens (39 spheres did)
 DEFAULT_STRAIN_RATE = 0.4   # 1/s: halving it moves the UCS peak by < 2 % (workflows/quasi_static.py)
 
 
@@ -143,6 +144,12 @@ class Laboratory:
         spec = specimen or Specimen()
         if test == "brazilian" and spec.shape != "disc":
             spec = spec.brazilian_disc()
+        if test == "brazilian" and spec.n_particles < MIN_DISC_PARTICLES:
+            main = (specimen or spec).n_particles
+            needed = math.ceil(main * MIN_DISC_PARTICLES / spec.n_particles)
+            raise ParameterError(
+                f"brazilian: the disc would hold only {spec.n_particles} spheres; below {MIN_DISC_PARTICLES} "
+                f"it crushes instead of splitting (use a specimen of at least {needed} spheres)")
         return LabRequest(test=test, model=model, material=validate_material(model, material or {}),
                           conditions=cond, specimen=spec, numerics=validate_numerics(numerics or {}),
                           seed=int(spec.seed if seed is None else seed))

@@ -16,7 +16,7 @@ from __future__ import annotations
 import csv
 import math
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 TESTS = ("ucs", "triaxial_compression", "triaxial_extension", "direct_tension", "brazilian",

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from . import rsm_plots  # noqa: E402
-from .measurements import DISPLAY_UNIT, load_curve  # noqa: E402
+from .measurements import load_curve  # noqa: E402
 from .parameters import MATERIAL  # noqa: E402
 from .project import SPECIMEN_FACTORS  # noqa: E402
 

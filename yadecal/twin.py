@@ -71,6 +71,8 @@ HIDDEN = {"rolling_resistance": {"rolling_stiffness": 1.0, "rolling_strength": 0
           "joint_set": {"joint_friction_angle": 15.0, "joint_normal_stiffness": 2.5e10,
                         "joint_shear_stiffness": 2.5e10}}
 TWIN_QUANTITIES = DEFAULT_QUANTITIES + [("ucs", 0.0, None, "poissons_ratio")]
+# Unconfined only (UCS peak, E, nu and direct tension): the cheap set the CI twins use.
+UNCONFINED_QUANTITIES = [q for q in TWIN_QUANTITIES if q[0] != "triaxial_compression"]
 JOINT_QUANTITIES = [("ucs", 0.0, d, "peak_stress") for d in (0.0, 30.0, 60.0, 90.0)] + \
                    [("ucs", 0.0, 0.0, "youngs_modulus")]
 
@@ -88,7 +90,8 @@ def base_project(particles: int = 150, **kw) -> Project:
 
 
 def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int = 150, noise: float = 0.02,
-                   effects=None, confirm: int = 1, budget: int = 600, progress: bool = False, log=print):
+                   effects=None, confirm: int = 1, budget: int = 600, progress: bool = False, log=print,
+                   quantities=None):
     """Measurements made with ``hidden`` switched on (None: the base model itself) -> base
     calibration -> diagnosis.  Returns (diagnosis, base calibration, measurements path)."""
     from dataclasses import replace as _replace
@@ -97,13 +100,12 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
     from .diagnose import Diagnoser
     from .diagnose_report import write_diagnosis
     from .measurements import load_measurements
-    from .effects import get
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     project = base_project(particles)
     truth = dict(TWIN_BASE)
     truth_project = project
-    quantities = TWIN_QUANTITIES
+    quantities = quantities or TWIN_QUANTITIES
     spec_overrides = {}
     if hidden:
         values = HIDDEN[hidden]
