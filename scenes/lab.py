@@ -664,12 +664,18 @@ def direct_shear_test():
     the spheres more than clamp_thickness_radii mean radii below / above the mid plane form
     rigid lower / upper blocks; the lower one is held, the upper one first seated at the
     normal stress (confining_pressure) and then driven along x at shear_velocity while a
-    servo on its y velocity holds the normal stress (constant normal load).
+    servo on its y velocity holds the normal stress (constant normal load).  Before shearing
+    the servo holds the normal stress until it has settled (within 1 % for 10 updates); the
+    shear velocity then rises linearly from 0 over the first 10 % of max_shear_displacement
+    (the travel during the ramp counts as shear displacement) so that no start-up
+    kick (inertia, a normal-stress overshoot) is taken for a peak.
     Shear stress = -(x force on the upper block) / plan area; normal displacement
     (dilation positive) = upward travel of the upper block since shearing began."""
     sigma_n = float(COND.get("confining_pressure", 1e6))
     shear_rate = float(COND.get("shear_velocity", 0.01 * dims[0] * 10))   # m/s
     max_disp = float(COND.get("max_shear_displacement", 0.1 * dims[0]))
+    ramp = 0.1 * max_disp      # the shear velocity is ramped up over the first 10 % of travel
+    sn_tol = 0.01              # settled: normal stress within 1 % for 10 servo updates
     thick = float(NUM.get("clamp_thickness_radii", 3.0)) * r_mean
     ymid = 0.5 * (box_min[AXIS] + box_max[AXIS])
     lower = [i for i in sphere_ids if O.bodies[i].state.pos[AXIS] < ymid - thick]
@@ -727,16 +733,29 @@ def direct_shear_test():
         n_seat += 1
     if ok < 5:
         raise RuntimeError("direct shear: normal stress %.3g Pa not reached while seating" % sigma_n)
-    y0 = O.bodies[ref].state.pos[AXIS]
     servo.frozen = True        # shear changes the normal stress too: keep the seating stiffness
-    n_joint = sum(1 for i in O.interactions if i.isReal and getattr(i.phys, "isOnJoint", False))
-    # 2. shearing at constant normal stress
-    ux, peak, ipk, k = 0.0, 0.0, 0, 0
-    max_steps = O.iter + int(max_disp / (shear_rate * O.dt)) + 10 * every
-    while ux < max_disp and O.iter < max_steps:
-        drive(shear_rate, servo.vy(sn))
+    # 1b. settling: hold the normal stress (servo with its integral part) until it is steady
+    ok, n_settle = 0, 0
+    while (ok < 10 or n_settle < 20) and n_settle < 1000:
+        drive(0.0, servo.vy(sn))
         O.run(chunk, True)
-        ux += shear_rate * chunk * O.dt
+        fx, sn = forces()
+        ok = ok + 1 if abs(sn - sigma_n) < sn_tol * sigma_n else 0
+        n_settle += 1
+    y0 = O.bodies[ref].state.pos[AXIS]
+    joint_ctc = [i for i in O.interactions if i.isReal and getattr(i.phys, "isOnJoint", False)]
+    n_joint = len(joint_ctc)
+    joint_area = sum(i.phys.crossSection for i in joint_ctc)
+    # 2. shearing at constant normal stress, velocity ramped up over `ramp`
+    ux, peak, ipk, k, n_shear = 0.0, 0.0, 0, 0, 0
+    ramp_steps = 2.0 * ramp / (shear_rate * O.dt)   # linear ramp: travel `ramp` while accelerating
+    max_steps = O.iter + int((max_disp + ramp) / (shear_rate * O.dt)) + 10 * every
+    while ux < max_disp and O.iter < max_steps:
+        vx = shear_rate * min(1.0, (n_shear + 0.5 * chunk) / ramp_steps) if ramp_steps > 0 else shear_rate
+        drive(vx, servo.vy(sn))
+        O.run(chunk, True)
+        n_shear += chunk
+        ux += vx * chunk * O.dt
         fx, sn = forces()
         k += chunk
         if k >= every:
@@ -758,11 +777,14 @@ def direct_shear_test():
             "normal_stress": sigma_n, "normal_stress_mean": sn_mean,
             "normal_stress_error_max": max(abs(r["normal_stress"] - sigma_n) for r in ROWS) / sigma_n,
             "shear_displacement_at_peak": ROWS[ipk]["shear_displacement"],
+            "normal_stress_at_peak": ROWS[ipk]["normal_stress"],
             "peak_friction_angle": math.degrees(math.atan2(peak, sigma_n)),
             "dilation_angle_measured": math.degrees(math.atan(dil)),
             "normal_displacement_final": ROWS[-1]["normal_displacement"],
             "normal_stiffness_estimate": servo.k,
-            "joint_contacts": n_joint, "seating_updates": n_seat,
+            "joint_contacts": n_joint, "joint_contact_area": joint_area,
+            "joint_contacts_final": sum(1 for i in O.interactions if i.isReal and getattr(i.phys, "isOnJoint", False)),
+            "shear_ramp_displacement": ramp, "seating_updates": n_seat, "settling_updates": n_settle,
             "upper_block_spheres": len(upper), "lower_block_spheres": len(lower)}
 
 

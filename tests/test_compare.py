@@ -56,6 +56,12 @@ def test_screen_projection_and_penalty():
     assert base["error"] == pytest.approx(0.10, abs=1e-6)
     assert eff["error"] < 1e-6 and eff["theta"] == pytest.approx(1.0)
     assert bic(10.0, 3, 6) - bic(10.0, 2, 6) == pytest.approx(np.log(6))
+    # the top level's runs failed: only the middle one is used, linearly, and theta stops there
+    half = Diagnoser._project(rel0, J, scale, [np.array([-0.05, 0.05])])
+    assert half["theta"] == pytest.approx(0.5) and half["error"] < 0.05 + 1e-6
+    # a quantity the base could not simulate is left out, not propagated as NaN
+    gap = Diagnoser._project(np.array([0.10, np.nan]), J, scale, None)
+    assert gap["error"] == pytest.approx(0.0, abs=1e-6) and np.isnan(gap["residual"][1])
 
 
 def test_strength_envelopes():

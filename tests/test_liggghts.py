@@ -216,3 +216,91 @@ def test_cross_engine_peak_friction_angle(triax, lab):
     assert abs(phi["yade"] - phi["liggghts"]) < CROSS_ENGINE_TOLERANCE_DEG
     assert phi["yade_rolling"] > phi["yade"] + 3
     assert phi["liggghts_rolling"] > phi["liggghts"] + 3
+
+
+# --- use in calibration: a measured test run on LIGGGHTS (project `engines:`) ------------------
+GRANULAR_PROJECT = {"engines": {"triaxial_compression": "liggghts"},
+                    "free": {"friction_angle": [20, 45], "compaction_friction_deg": [0, 30]},
+                    "liggghts": {"rolling_model": "off"},
+                    "specimen": {"n_particles": 500}, "engine": {"workers": 1}}
+
+
+def test_project_engines_validation():
+    """Pure Python: the project file's engine selection is checked, errors name the field."""
+    from yadecal.project import project_from_mapping
+    p = project_from_mapping(GRANULAR_PROJECT)
+    assert p.engine_of("triaxial_compression") == "liggghts" and p.engine_of("ucs") == "yade"
+    assert project_from_mapping(p.to_dict()).engines == p.engines          # round trip
+    # bare `off` in YAML is False: read as the choice "off"
+    assert project_from_mapping(dict(GRANULAR_PROJECT, liggghts={"rolling_model": False})).liggghts == {
+        "rolling_model": "off"}
+    mat = p.granular_material({"friction_angle": 33.0, "compaction_friction_deg": 10.0})
+    assert mat["friction_angle"] == 33.0 and mat["contact_modulus"] == 1e8   # granular default, not YADE's
+    assert p.granular_specimen_for({"friction_angle": 33.0, "compaction_friction_deg": 10.0}, 4) == \
+        GranularSpecimen(n_particles=500, seed=4, compaction_friction_deg=10.0)
+    bad = [({"engines": {"ucs": "liggghts"}}, "engines: ucs: LIGGGHTS has no bonds"),
+           ({"engines": {"triaxial_compression": "pfc"}}, "engines: triaxial_compression: engine 'pfc' unknown"),
+           ({"engines": {"triaxial": "liggghts"}}, "engines: unknown test 'triaxial'"),
+           ({"engines": "liggghts"}, "engines: must be a mapping"),
+           ({"liggghts": {"rolling_model": "spring"}}, "liggghts: rolling_model = 'spring'"),
+           ({"liggghts": {"youngs": 1e8}}, "liggghts: unknown micro-parameter 'youngs'"),
+           ({"liggghts": {"max_strain": 5.0}}, "liggghts: max_strain"),
+           ({"free": {"rolling_strength": [0.1, 3.0]}}, r"free: rolling_strength \(LIGGGHTS range\)"),
+           ({"specimen": {"n_particles": 500, "psd": "power_law"}}, "specimen: LIGGGHTS tests need a plain prism"),
+           ({"engines": {}, "liggghts": {"rolling_model": "epsd2"}}, "no test runs on LIGGGHTS")]
+    for change, message in bad:
+        with pytest.raises(ParameterError, match=message):
+            project_from_mapping({**GRANULAR_PROJECT, **change})
+
+
+def test_measurements_granular_friction_angle(tmp_path):
+    from yadecal.measurements import MeasurementError, load_measurements
+    f = tmp_path / "m.csv"
+    f.write_text("test,confining_pressure_MPa,property,value,unit\n"
+                 "triaxial_compression,0.1,friction_angle_peak,30,deg\n"
+                 "triaxial_compression,0.1,porosity,0.37,-\n")
+    m = load_measurements(f)
+    assert [(r.key, r.value) for r in m] == [("triaxial_compression_p0.1_friction_angle_peak", 30.0),
+                                             ("triaxial_compression_p0.1_porosity", 0.37)]
+    assert m.conditions() == [("triaxial_compression", 1e5, None)]        # one run serves both
+    f.write_text("test,confining_pressure_MPa,property,value,unit\n"
+                 "triaxial_compression,0.1,friction_angle_peak,95,deg\n"
+                 "ucs,0,porosity,0.37,-\n"
+                 "triaxial_compression,0.1,porosity,1.4,-\n")
+    with pytest.raises(MeasurementError) as err:
+        load_measurements(f)
+    text = str(err.value)
+    assert "m.csv:2: value: friction angle 95.0 deg" in text
+    assert "m.csv:3: property: a ucs test does not give porosity" in text
+    assert "m.csv:4: value: porosity 1.4 outside (0, 1)" in text
+
+
+def test_calibrator_runs_liggghts_test_from_the_project(triax, tmp_path):
+    """A project with `engines: {triaxial_compression: liggghts}` through the Calibrator: the
+    request is keyed as a direct GranularLab run (the fixture's run is served from the store),
+    a higher grain friction gives a higher peak friction angle, a repeat runs nothing."""
+    from yadecal.calibrate import Calibrator
+    from yadecal.lab import Laboratory
+    from yadecal.measurements import load_measurements
+    from yadecal.project import project_from_mapping
+    glab, req, res = triax
+    f = tmp_path / "m.csv"
+    f.write_text("test,confining_pressure_MPa,property,value,unit\n"
+                 "triaxial_compression,0.1,friction_angle_peak,30,deg\n"
+                 "triaxial_compression,0.1,porosity,0.37,-\n")
+    project = project_from_mapping(GRANULAR_PROJECT)
+    cal = Calibrator(Laboratory(glab.store), project, load_measurements(f), progress=False)
+    points = [({"friction_angle": SAND["friction_angle"], "compaction_friction_deg": 0.0}, 1),
+              ({"friction_angle": 40.0, "compaction_friction_deg": 0.0}, 1)]
+    assert cal.requests(*points[0])[("triaxial_compression", 1e5, None)].key("3.8.0") == res.key
+    responses, failed = cal.evaluate(points, "two friction angles")
+    assert not failed, failed
+    assert (cal.dem_runs, cal.cached_runs) == (1, 1)
+    phi = [r["triaxial_compression_p0.1_friction_angle_peak"] for r in responses]
+    porosity = [r["triaxial_compression_p0.1_porosity"] for r in responses]
+    print("Calibrator on LIGGGHTS: friction 26.57 / 40 deg -> peak", phi, "porosity", porosity)
+    assert phi[0] == pytest.approx(res.properties["friction_angle_peak"])
+    assert phi[1] > phi[0] + 2.0
+    assert porosity[0] == pytest.approx(porosity[1], abs=1e-3)     # one shared packing
+    cal.evaluate(points, "again")
+    assert (cal.dem_runs, cal.cached_runs) == (1, 3)

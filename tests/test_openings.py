@@ -160,7 +160,7 @@ def test_an_opening_lowers_the_peak_and_cracks_are_recorded(lab, tiny):
     holed = tiny.with_opening("circle", 0.3 * tiny.width)
     reqs = [lab.request("ucs", specimen=tiny), lab.request("ucs", specimen=holed),
             lab.request("ucs", model="jcfpm", specimen=holed)]
-    res = lab.run_many(reqs, workers=2, progress=False)
+    res = lab.run_many(reqs, workers=1, progress=False)   # one engine at a time (shared machine)
     for r in res:
         assert r.ok, r.message
     intact, hole, hole_jc = res
@@ -171,3 +171,31 @@ def test_an_opening_lowers_the_peak_and_cracks_are_recorded(lab, tiny):
     for r in (hole, hole_jc):
         cr = _check_cracks_csv(r, data)
         assert not holed.inside_opening(cr["x"] - 0.025, cr["y"] - 0.05).all()
+
+
+def test_combine_puts_seeds_side_by_side(tmp_path):
+    """workflows/openings.py --combine: per-seed rows, mean and range of each reduction and
+    the strength order per seed, from the files of earlier runs (no engine)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "workflows" / "openings.py"
+    spec = importlib.util.spec_from_file_location("openings_workflow", path)
+    wf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(wf)
+    dirs = []
+    for seed, peaks in ((1, (100.0, 80.0, 70.0, 90.0)), (2, (110.0, 77.0, 88.0, 99.0))):
+        d = tmp_path / f"s{seed}"
+        d.mkdir()
+        rows = [{"specimen": n, "peak_stress_MPa": pk, "youngs_modulus_GPa": 5.0, "strain_at_peak": 0.01,
+                 "cracks_tensile": 1, "cracks_shear": 2} for n, pk in zip(wf.NAMES, peaks)]
+        details = {"seed": seed, "specimens": {n: {"cracks_before_peak": {"tensile": 0, "shear": 0},
+                                                   "order": ["sidewalls"]} for n in wf.NAMES}}
+        (d / "openings.json").write_text(json.dumps(rows))
+        (d / "details.json").write_text(json.dumps(details))
+        dirs.append(d)
+    text = wf.combine(dirs)
+    assert "circle    reduction: mean  25.0 %, range  20.0- 30.0 %" in text     # 20 % and 30 %
+    assert "square    reduction: mean  25.0 %, range  20.0- 30.0 %" in text     # 30 % and 20 %
+    assert "seed 1: d_shape > circle > square; seed 2: d_shape > square > circle" in text
+    assert "range 100.00-110.00 (9.5 % of the mean)" in text

@@ -1,7 +1,7 @@
 """A real rock the base model is known not to fit: the Shuichang granite (UCS/T ~ 19,
 friction angle 41.5 deg).  Calibrate the fully bonded base model, compare, diagnose.
 
-    python workflows/diagnose_granite.py [--out out/granite] [--budget 600] [--store DIR]
+    python workflows/diagnose_granite.py [--out out/granite] [--budget 600] [--confirm 1] [--confirm-by recalibration] [--store DIR]
 """
 import argparse
 from pathlib import Path
@@ -16,6 +16,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="out/granite")
     ap.add_argument("--budget", type=int, default=600)
+    ap.add_argument("--confirm", type=int, default=1, help="candidates confirmed with real DEM runs")
+    ap.add_argument("--confirm-by", choices=["recalibration", "screened_optimum"], default="recalibration")
     ap.add_argument("--measurements", default=str(DATA))
     ap.add_argument("--store", default=None)
     a = ap.parse_args()
@@ -26,6 +28,7 @@ def main():
     cli(["compare", *common, "--calibration", f"{a.out}/base/calibration.json", "--out", f"{a.out}/compare",
          "--quiet"], standalone_mode=False)
     cli(["diagnose", *common, "--calibration", f"{a.out}/base/calibration.json", "--budget", str(a.budget),
+         "--confirm", str(a.confirm), "--confirm-by", a.confirm_by,
          "--out", f"{a.out}/diagnosis", "--quiet"], standalone_mode=False)
 
 

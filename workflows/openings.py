@@ -2,12 +2,18 @@
 (circle, square, D-shape) in uniaxial compression with one parameter set; strength, modulus,
 peak strain, crack counts by mode, crack maps, crack groups and their order of appearance.
 
-    PYTHONPATH=. python workflows/openings.py [--particles N] [--json OUT] [--out DIR]
-        [--calibration calibration.json] [--model cohfrict|jcfpm] [--store DIR]
+    PYTHONPATH=. python workflows/openings.py [--particles N] [--thickness T] [--seed S]
+        [--json OUT] [--out DIR] [--calibration calibration.json] [--model cohfrict|jcfpm]
+        [--store DIR] [--workers K] [--tension]
+    PYTHONPATH=. python workflows/openings.py --combine DIR [DIR ...]   # seeds side by side
 
 Geometry: the paper's plate, 100 mm wide (x) x 150 mm high (y, the load axis); thickness
-(z, the opening's axis) ``--thickness`` (default 12.5 mm: half the paper's 25 mm, so that the
-few thousand spheres affordable here give more particles across the face); openings of the
+(z, the opening's axis) ``--thickness`` (default the paper's 25 mm; the default 4000 spheres
+have a mean radius of about 2.3 mm, so that the circle's radius is about 4.4 mean radii).  A
+thinner plate resolves the hole with fewer spheres but buckles out of its plane: the lateral
+walls of the UCS test stand off, and a 10 mm plate of 2500 spheres buckled at 8 MPa, before
+any bond broke.  The table flags a run whose Poisson's ratio is outside [0, 0.5] (the lateral
+strain of a buckling plate grows out of proportion); openings of the
 paper's area 314.16 mm^2 (circle r = 10 mm, square 17.72 mm, D-shape 22.10 x 16.58 mm),
 centred.  All four specimens are cut from one packing (``yadecal.specimen``).
 
@@ -20,6 +26,11 @@ the comparison is of ratios (strength reduction) and of the crack pattern.
 
 Outputs in ``--out`` (default out/openings): table.txt, openings.json (or ``--json``),
 details.json (groups, order, findings), crack_map_<specimen>.png, crack_counts.png.
+
+``--combine DIR ...`` reads the openings.json / details.json of runs with different seeds
+(one ``--out`` each) and prints the table per seed, the mean reduction per shape and the
+seed-to-seed range of the intact strength, without running anything (no run keys involved, so
+it also works after the scene has changed).
 """
 from __future__ import annotations
 
@@ -72,16 +83,28 @@ def specimens(args) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--particles", type=int, default=1500, help="spheres in the intact plate")
-    ap.add_argument("--thickness", type=float, default=0.0125, help="plate thickness (m)")
+    ap.add_argument("--particles", type=int, default=4000, help="spheres in the intact plate")
+    ap.add_argument("--thickness", type=float, default=0.025, help="plate thickness (m)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", help="write the table as JSON here (default OUT/openings.json)")
     ap.add_argument("--out", default="out/openings")
     ap.add_argument("--calibration", help="JSON with 'parameters': name -> SI value")
     ap.add_argument("--model", choices=("cohfrict", "jcfpm"))
     ap.add_argument("--store", default=None, help="run store (default: yadecal's)")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=1, help="YADE processes at a time")
+    ap.add_argument("--tension", action="store_true",
+                    help="also pull the intact plate apart (direct_tension): its tensile strength "
+                         "tells whether the roof should crack before the sidewalls (UCS / T > 3)")
+    ap.add_argument("--combine", nargs="+", metavar="DIR",
+                    help="only summarise earlier --out directories (one per seed)")
     args = ap.parse_args(argv)
+    if args.combine:
+        text = combine([Path(d) for d in args.combine])
+        print(text)
+        if args.out != ap.get_default("out"):          # an explicit --out: keep a copy
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            (Path(args.out) / "combined.txt").write_text(text + "\n")
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -89,7 +112,15 @@ def main(argv=None):
     specs = specimens(args)
     lab = Laboratory(args.store)
     reqs = [lab.request("ucs", model=model, material=material, specimen=specs[n]) for n in NAMES]
-    results = dict(zip(NAMES, lab.run_many(reqs, workers=args.workers, desc="openings")))
+    if args.tension:
+        reqs.append(lab.request("direct_tension", model=model, material=material,
+                                specimen=specs["intact"]))
+    done = lab.run_many(reqs, workers=args.workers, desc="openings")
+    results = dict(zip(NAMES, done))
+    tension = done[len(NAMES)] if args.tension else None
+    if tension is not None and not tension.ok:
+        print(f"direct tension: FAILED {tension.message}")
+        tension = None
     bad = [n for n, r in results.items() if not r.ok]
     if bad:
         for n in bad:
@@ -98,7 +129,8 @@ def main(argv=None):
 
     ref_r = math.sqrt(specs["circle"].opening_area() / math.pi)
     rows, details, map_runs = [], {"parameters": material, "model": model, "source": source,
-                                   "specimens": {}}, {}
+                                   "seed": args.seed, "particles": args.particles,
+                                   "thickness": args.thickness, "specimens": {}}, {}
     for n in NAMES:
         r = results[n]
         p = r.properties
@@ -120,6 +152,7 @@ def main(argv=None):
                "cracks_tensile": int(p["broken_bonds_tensile"]), "cracks_shear": int(p["broken_bonds_shear"])}
         rows.append(row)
         pre = cr[cr["axial_strain"] <= e_pk]
+        first = cr.iloc[0] if len(cr) else None
         details["specimens"][n] = {
             "run_id": r.key, "run_dir": str(run_dir), "n_particles": p.get("n_particles"),
             "n_bonds": p.get("n_bonds"), "porosity": data["porosity"],
@@ -127,7 +160,11 @@ def main(argv=None):
             "cracks_before_peak": {"tensile": int((pre["mode"] == "tensile").sum()),
                                    "shear": int((pre["mode"] == "shear").sum())},
             "first_3_cracks_strain": float(cr["axial_strain"].iloc[2]) if len(cr) >= 3 else None,
+            "first_crack": None if first is None else {
+                "strain": float(first["axial_strain"]), "mode": first["mode"], "group": groups[0]},
             "groups": table.to_dict(orient="records"), "order": order,
+            "poissons_ratio": p.get("poissons_ratio"),
+            "suspect_buckling": not 0.0 <= float(p.get("poissons_ratio", 0.0)) <= 0.5,
             "dem_time_s": r.dem_time_s, "steps": p.get("steps")}
     counts_plot(map_runs, out / "crack_counts.png")
 
@@ -147,7 +184,18 @@ def main(argv=None):
         lines.append(f"{n:9s} {row['peak_stress_MPa']:9.2f} {row_red:>9s} {pap:>14s} "
                      f"{row['youngs_modulus_GPa']:7.2f} {PAPER[n][1]:6.2f} {1e3 * row['strain_at_peak']:8.2f} "
                      f"{PAPER[n][2]:6.2f} {row['cracks_tensile']:5d} {row['cracks_shear']:5d}  "
-                     f"{' > '.join(details['specimens'][n]['order'])}")
+                     f"{' > '.join(details['specimens'][n]['order'])}"
+                     + (f"   [nu = {details['specimens'][n]['poissons_ratio']:.2f}: buckled out of "
+                        "plane? not a compression result]" if details["specimens"][n]["suspect_buckling"] else ""))
+
+    if tension is not None:
+        t = tension.properties["tensile_strength"] / 1e6
+        ratio = intact["peak_stress_MPa"] / t
+        details["direct_tension"] = {"run_id": tension.key, "tensile_strength_MPa": t,
+                                     "strain_at_peak": tension.properties["strain_at_peak"],
+                                     "ucs_over_tensile": ratio}
+        lines.append(f"direct tension of the intact plate: {t:.2f} MPa; UCS / T = {ratio:.2f} "
+                     "(an elastic plate cracks at the roof before the sidewalls only if > 3)")
 
     # the paper's qualitative findings, checked on these numbers
     red = {n: 100 * (1 - r["peak_stress_MPa"] / intact["peak_stress_MPa"]) for n, r in zip(NAMES, rows)}
@@ -183,6 +231,51 @@ def main(argv=None):
     Path(args.json or out / "openings.json").write_text(json.dumps(rows, indent=1))
     (out / "details.json").write_text(json.dumps(details, indent=1, default=float))
     return 0
+
+
+def _seed_of(details: dict) -> int | None:
+    if "seed" in details:
+        return details["seed"]
+    run = Path(details["specimens"]["intact"]["run_dir"]) / "run.json"   # older outputs
+    return json.loads(run.read_text())["numerics"].get("seed") if run.exists() else None
+
+
+def combine(dirs: list[Path]) -> str:
+    """The tables of several seeds side by side (from their openings.json / details.json)."""
+    runs = []
+    for d in dirs:
+        details = json.loads((d / "details.json").read_text())
+        rows = {r["specimen"]: r for r in json.loads((d / "openings.json").read_text())}
+        runs.append((_seed_of(details), rows, details))
+    lines = [f"{'specimen':9s} {'seed':>4s} {'peak MPa':>9s} {'reduction':>9s} {'E GPa':>7s} "
+             f"{'eps_p ‰':>8s} {'tens':>5s} {'shear':>5s} {'pre-peak t/s':>12s}  crack order"]
+    red = {n: [] for n in NAMES[1:]}
+    for n in NAMES:
+        for seed, rows, details in runs:
+            r, d = rows[n], details["specimens"][n]
+            rd = 100 * (1 - r["peak_stress_MPa"] / rows["intact"]["peak_stress_MPa"])
+            if n != "intact":
+                red[n].append(rd)
+            pre = d["cracks_before_peak"]
+            lines.append(f"{n:9s} {seed!s:>4s} {r['peak_stress_MPa']:9.2f} "
+                         f"{'' if n == 'intact' else f'{rd:8.1f}%':>9s} {r['youngs_modulus_GPa']:7.2f} "
+                         f"{1e3 * r['strain_at_peak']:8.2f} {r['cracks_tensile']:5d} {r['cracks_shear']:5d} "
+                         f"{pre['tensile']:>6d}/{pre['shear']:<5d}  {' > '.join(d['order'])}")
+    peaks = [rows["intact"]["peak_stress_MPa"] for _, rows, _ in runs]
+    mean_pk = sum(peaks) / len(peaks)
+    lines.append("")
+    lines.append(f"intact peak over {len(runs)} seed(s): mean {mean_pk:.2f} MPa, range "
+                 f"{min(peaks):.2f}-{max(peaks):.2f} ({100 * (max(peaks) - min(peaks)) / mean_pk:.1f} % of the mean)")
+    for n in NAMES[1:]:
+        pred = 100 * (1 - PAPER[n][0] / PAPER["intact"][0])
+        lines.append(f"{n:9s} reduction: mean {sum(red[n]) / len(red[n]):5.1f} %, range "
+                     f"{min(red[n]):5.1f}-{max(red[n]):5.1f} %   (paper {pred:.1f} %)")
+    orders = []
+    for seed, rows, _ in runs:
+        by = sorted(NAMES[1:], key=lambda n: -rows[n]["peak_stress_MPa"])
+        orders.append(f"seed {seed}: " + " > ".join(by))
+    lines.append("strength order (strongest first): " + "; ".join(orders) + "   (paper: d_shape > circle > square)")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

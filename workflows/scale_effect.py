@@ -85,7 +85,7 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=3, help="DFN realisations per size")
     ap.add_argument("--spheres-per-m3", type=float, default=800.0)
     ap.add_argument("--rev-tol", type=float, default=0.05)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--store", default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from yadecal.lab import Laboratory
-from yadecal.twin import HIDDEN, twin_diagnosis
+from yadecal.twin import HIDDEN, UNCONFINED_QUANTITIES, twin_diagnosis
 
 
 def main():
@@ -20,6 +20,11 @@ def main():
     ap.add_argument("--particles", type=int, default=150)
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--confirm", type=int, default=1)
+    ap.add_argument("--confirm-by", choices=["recalibration", "screened_optimum"], default="recalibration")
+    ap.add_argument("--known-base", action="store_true",
+                    help="start from the twin's base parameters instead of calibrating them first")
+    ap.add_argument("--quantities", choices=["default", "unconfined"], default="default",
+                    help="unconfined: UCS peak, E, nu and direct tension only (no triaxial)")
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="out/twin")
     ap.add_argument("--json", default=None)
@@ -31,7 +36,9 @@ def main():
         t0 = time.perf_counter()
         hidden = None if name == "none" else name
         diag, base, _ = twin_diagnosis(lab, hidden, Path(a.out) / name, particles=a.particles, noise=a.noise,
-                                       confirm=a.confirm, progress=True)
+                                       confirm=a.confirm, progress=True,
+                                       calibrate_base=not a.known_base, confirm_by=a.confirm_by,
+                                       quantities=UNCONFINED_QUANTITIES if a.quantities == "unconfined" else None)
         first = diag.ranking[0] if diag.ranking else None
         confirmed = next((c for c in diag.ranking if c.confirmed_error is not None), None)
         rows.append({"hidden": name, "missing_effect": diag.missing_effect,
@@ -39,7 +46,7 @@ def main():
                      "baseline_error": diag.baseline_error,
                      "confirmed_effect": confirmed.effect if confirmed else None,
                      "confirmed_error": confirmed.confirmed_error if confirmed else None,
-                     "dem_runs": diag.dem_runs + base.dem_runs, "wall_time_s": time.perf_counter() - t0})
+                     "dem_runs": diag.dem_runs + (base.dem_runs if base else 0), "wall_time_s": time.perf_counter() - t0})
         print("\n".join(diag.explanation))
     print(f"\n{'hidden':24s} {'found missing':24s} {'base err':>9s} {'with it':>9s} {'runs':>5s} {'wall s':>7s}")
     for r in rows:

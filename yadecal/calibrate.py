@@ -8,6 +8,10 @@
 Every DEM run goes through the laboratory's run store, so a repeated calibration performs no
 new runs and a killed one resumes where it stopped.  Responses are the measured quantities
 themselves (one per row of the measurements file), keyed by ``Measurement.key``.
+
+A test the project assigns to LIGGGHTS (``engines: {triaxial_compression: liggghts}``) is
+requested from a ``yadecal.granular.GranularLab`` on the same run store; everything else
+(keys, budget, caching, failures) is the same for both engines.
 """
 from __future__ import annotations
 
@@ -22,6 +26,7 @@ from .desirability import Goal, optimize
 from .design import make_design
 from .lab import Laboratory, LabRequest, RunResult
 from .measurements import Measurement, Measurements
+from .parameters import MATERIAL
 from .problem import Problem
 from .project import Project
 from .rsm import ResponseSurface, model_terms
@@ -119,7 +124,9 @@ class Calibration:
                 "project": self.project.to_dict(), "measurements": self.measurements.path}
 
     def summary(self) -> str:
-        lines = [f"calibration of {self.project.model} ({', '.join(self.project.free)}), "
+        engines = {self.project.engine_of(c[0]) for c in self.measurements.conditions()}
+        model = "the LIGGGHTS granular model" if engines == {"liggghts"} else self.project.model
+        lines = [f"calibration of {model} ({', '.join(self.project.free)}), "
                  f"{len(self.iterations)} iteration(s), {self.dem_runs} new DEM runs, "
                  f"{self.cached_runs} from the store; {self.stop_reason}",
                  f"rms relative error of the validation runs: {100 * self.error:.2f} %", "parameters:"]
@@ -159,17 +166,28 @@ def save_calibration(cal: Calibration, path) -> None:
 # ------------------------------------------------------------------------------------------
 class Calibrator:
     def __init__(self, lab: Laboratory, project: Project, measurements: Measurements,
-                 client=None, progress: bool = True, log: Callable[[str], None] = print):
+                 client=None, progress: bool = True, log: Callable[[str], None] = print,
+                 granular_lab=None):
         self.lab, self.project, self.measurements = lab, project, measurements
+        self.granular = granular_lab          # the LIGGGHTS laboratory, if a test runs there
+        if self.granular is None and project.uses_liggghts:
+            from .engines.liggghts import LiggghtsEngine
+            from .granular import GranularLab
+            self.granular = GranularLab(lab.store, LiggghtsEngine(timeout=project.timeout))
         self.client, self.progress, self.log = client, progress, log
         self.conditions = measurements.conditions()
         self.dem_runs = self.cached_runs = 0
         self.points: list[dict] = []     # every evaluated point: factors, seed, responses
 
     # -- DEM evaluation ---------------------------------------------------------------
+    def lab_for(self, test: str):
+        """The laboratory that runs a measured test: YADE, or LIGGGHTS if the project says so."""
+        return self.granular if self.project.engine_of(test) == "liggghts" else self.lab
+
     def requests(self, factors: dict, seed: int) -> dict[Condition, LabRequest]:
-        material = self.project.material(factors)
-        spec = self.project.specimen_for(factors, seed)
+        pr = self.project
+        material = pr.material(factors)
+        spec = pr.specimen_for(factors, seed)
         out = {}
         for cond in self.conditions:
             test, cp, dip = cond
@@ -178,25 +196,41 @@ class Calibrator:
                 conditions["confining_pressure"] = cp
             if dip is not None:
                 conditions["joint_dip"] = dip
-            out[cond] = self.lab.request(test, model=self.project.model, material=material,
-                                         conditions=conditions, specimen=spec)
+            if pr.engine_of(test) == "liggghts":
+                out[cond] = self.granular.request(test, material=pr.granular_material(factors),
+                                                  conditions=pr.granular_conditions(conditions),
+                                                  specimen=pr.granular_specimen_for(factors, seed))
+            else:
+                out[cond] = self.lab.request(test, model=pr.model, material=material,
+                                             conditions=conditions, specimen=spec)
         return out
+
+    def run_many(self, labs: list, requests: list, desc: str) -> list[RunResult]:
+        """Each request on its laboratory (one batch per laboratory); results in request order."""
+        results: list = [None] * len(requests)
+        for lab in dict.fromkeys(labs):
+            idx = [n for n, lb in enumerate(labs) if lb is lab]
+            cluster = {"client": self.client} if lab is self.lab else {}     # Dask: YADE runs only
+            out = lab.run_many([requests[n] for n in idx], workers=self.project.workers,
+                               progress=self.progress, desc=desc, **cluster)
+            for n, r in zip(idx, out):
+                results[n] = r
+        return results
 
     def evaluate(self, points: list[tuple[dict, int]], desc: str, budget_left: int | None = None):
         """Run every test at every (factors, seed) point; return responses per point and the
         failed runs.  Raises BudgetExhausted before starting if the new runs would exceed it."""
         per_point = [self.requests(f, s) for f, s in points]
-        version = self.lab.engine.version
-        keys = [{c: q.key(version) for c, q in reqs.items()} for reqs in per_point]
-        unique: dict[str, LabRequest] = {}       # the same run asked twice is run once
+        labs = {c: self.lab_for(c[0]) for c in self.conditions}
+        keys = [{c: q.key(labs[c].engine.version) for c, q in reqs.items()} for reqs in per_point]
+        unique: dict[str, tuple] = {}       # the same run asked twice is run once
         for reqs, ks in zip(per_point, keys):
             for c, q in reqs.items():
-                unique.setdefault(ks[c], q)
+                unique.setdefault(ks[c], (labs[c], q))
         new = sum(1 for k in unique if self.lab.store.get(k) is None)
         if budget_left is not None and new > budget_left:
             raise BudgetExhausted(f"{desc} needs {new} new DEM runs, {budget_left} left in the budget")
-        results = self.lab.run_many(list(unique.values()), workers=self.project.workers,
-                                    client=self.client, progress=self.progress, desc=desc)
+        results = self.run_many([lb for lb, _ in unique.values()], [q for _, q in unique.values()], desc)
         by_key = dict(zip(unique, results))
         self.dem_runs += sum(not r.cached for r in results)
         self.cached_runs += sum(r.cached for r in results)
@@ -316,6 +350,8 @@ class Calibrator:
                 curves = {f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else ""): r.curve
                           for c, r in p["runs"].items() if r.curve}
         material = pr.material(factors)
+        if all(pr.engine_of(c[0]) == "liggghts" for c in self.conditions):   # no YADE test: the
+            material = {k: v for k, v in pr.granular_material(factors).items() if k in MATERIAL}  # shared names
         parameters = {**material, **{k: v for k, v in factors.items() if k not in material}}   # + packing factors
         return Calibration(pr, self.measurements, parameters, rows, err, self.dem_runs,
                            self.cached_runs, iterations, stop, curves,

@@ -75,12 +75,16 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
               help="Base calibration.json; without it the base model is calibrated first.")
 @click.option("--effects", default=None, metavar="A,B,...", help="Candidate effects (default: all; see `yadecal effects`).")
 @click.option("--budget", type=int, default=400, show_default=True, help="New DEM runs at most.")
-@click.option("--confirm", type=int, default=2, show_default=True, help="Candidates to confirm by recalibration.")
+@click.option("--confirm", type=int, default=2, show_default=True, help="Candidates to confirm with real DEM runs.")
+@click.option("--confirm-by", type=click.Choice(["recalibration", "screened_optimum"]), default="recalibration",
+              show_default=True, help="Recalibrate with the effect, or only run the validation seeds at the "
+                                      "screen's optimum (a few runs instead of a design).")
 @click.option("--particles", type=int, default=None, help="Sphere count when the base model is calibrated here.")
 @store_option
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True)
-def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, particles, store, out_dir, quiet):
+def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, store,
+                 out_dir, quiet):
     """Which physical effect is missing?  Screen each candidate effect with a few DEM runs
     (its parameter's effect on the failing quantities, projected on the residual with the base
     re-tuned), confirm the best by recalibrating with the effect, rank by BIC (penalty for
@@ -104,7 +108,7 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, part
         factors = {k: base.parameters[k] for k in project.free}
     names = [e for e in (effects or "").split(",") if e] or None
     diag = Diagnoser(lab, meas, project, factors, effects=names, budget=budget, confirm=confirm,
-                     progress=not quiet, log=click.echo).run()
+                     confirm_by=confirm_by, progress=not quiet, log=click.echo).run()
     write_diagnosis(diag, meas, out)
     click.echo("\n".join(diag.explanation))
     click.echo(f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")

@@ -22,7 +22,8 @@ from .strength import mohr_coulomb_triaxial
 Z_FAIL = 2.0
 NAMES = {"peak_stress": "peak stress", "youngs_modulus": "Young's modulus", "poissons_ratio": "Poisson's ratio",
          "tensile_strength": "tensile strength", "cohesion": "cohesion", "friction_angle": "friction angle",
-         "peak_shear_stress": "peak shear stress", "residual_shear_stress": "residual shear stress"}
+         "peak_shear_stress": "peak shear stress", "residual_shear_stress": "residual shear stress",
+         "strain_at_peak": "strain at peak"}
 TESTS = {"ucs": "UCS", "triaxial_compression": "triaxial", "triaxial_extension": "triaxial extension",
          "direct_tension": "direct tension", "brazilian": "Brazilian", "uniaxial_strain": "uniaxial strain",
          "direct_shear": "direct shear"}

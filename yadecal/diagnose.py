@@ -8,8 +8,11 @@ recalibrating with it, rank with a penalty for the extra parameters, explain in 
    linearised residual r0 + J_base db + g(theta) is minimised over db and theta in its range:
    the screened error is how far the misfit could fall with the effect added and the base
    re-tuned.
-3. Confirm: the top candidates are recalibrated with the effect switched on (the real loop,
-   validation runs over several seeds) -> confirmed error.
+3. Confirm the top candidates with real DEM runs over the validation seeds -> confirmed error.
+   ``confirm_by="recalibration"`` (default) recalibrates with the effect switched on (the
+   real loop); ``confirm_by="screened_optimum"`` runs the model once, on every validation
+   seed, at the screen's own optimum (effect value and re-tuned base): a few runs instead of
+   a design, which shows the error falls but not how far a full recalibration would take it.
 4. Rank by BIC with known measurement uncertainty: chi2 + k ln n (k free parameters, n
    measured quantities).  An effect is judged missing only if it beats the base model after
    that penalty; if the base already fits within the uncertainty, nothing is missing.
@@ -43,12 +46,15 @@ class Candidate:
     applicable: bool = True
     calibration: object = None          # the confirming Calibration
     comparison: Comparison | None = None
+    screened_point: dict | None = None  # the screen's optimum: base factors re-tuned + effect value
 
     def to_json(self) -> dict:
         return {"effect": self.effect, "screened_error": self.screened_error,
                 "confirmed_error": self.confirmed_error, "parameters": self.parameters,
                 "evidence": self.evidence, "score": self.score, "applicable": self.applicable,
-                "confirmed_parameters": None if self.calibration is None else self.calibration.parameters}
+                "screened_point": self.screened_point,
+                "confirmed_parameters": (self.calibration.parameters if self.calibration is not None
+                                         else self.screened_point if self.confirmed_error is not None else None)}
 
 
 @dataclass
@@ -70,15 +76,22 @@ class Diagnosis:
                 "baseline_findings": self.baseline.findings if self.baseline else []}
 
 
+CONFIRM_BY = ("recalibration", "screened_optimum")
+
+
 def bic(chi2: float, k: int, n: int) -> float:
     return chi2 + k * math.log(max(n, 2))
 
 
 class Diagnoser:
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
-                 effects=None, budget: int = 400, confirm: int = 2, progress: bool = True, log=print):
+                 effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "recalibration",
+                 progress: bool = True, log=print):
+        if confirm_by not in CONFIRM_BY:
+            raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
         self.effects = list(effects or EFFECTS)
+        self.confirm_by = confirm_by
         self.budget, self.confirm, self.progress, self.log = budget, confirm, progress, log
         self.dem_runs = 0
 
@@ -131,6 +144,7 @@ class Diagnoser:
         r0 = np.array([base_resp[0][k] for k in keys])
         J = np.column_stack([(np.array([resp[k] for k in keys]) - r0) / steps[n]
                              for resp, n in zip(base_resp[1:], self.factors)]) / meas[:, None]
+        J = np.nan_to_num(J, nan=0.0)         # a failed step run: that parameter is not re-tuned there
         rel0 = (r0 - meas) / np.abs(meas)
         scale = np.array([max(abs(v), 1e-30) for v in self.factors.values()])
         base_proj = self._project(rel0, J, scale, None)
@@ -141,15 +155,32 @@ class Diagnoser:
             proj, pts, levels = effect_points[c.effect]
             resp = self._evaluate(proj, pts, f"screen: {c.effect}")
             g = [(np.array([r[k] for k in keys]) - r0) / np.abs(meas) for r in resp]
-            best = self._project(rel0, J, scale, g)
+            # a level whose runs failed (e.g. a specimen that fell apart) is not used: the
+            # effect is then screened only up to the last level that ran
+            ran = [bool(np.all(np.isfinite(gi[np.isfinite(rel0)]))) for gi in g]
+            usable = g if all(ran) else g[:1] if ran[0] else []
+            failed = [v for v, r in zip(levels, ran) if not r]
+            if not usable:
+                c.evidence = (f"not screened: the screen runs with {', '.join(c.parameters)} = "
+                              f"{levels[0]:.3g} failed")
+                continue
+            best = self._project(rel0, J, scale, usable)
+            (pname, (lo, hi)), = get(c.effect).free.items()
+            c.screened_point = {**{n: v * (1 + dx) for (n, v), dx in zip(self.factors.items(), best["db"])},
+                                pname: lo + best["theta"] * (hi - lo)}
             c.screened_error = best["error"]
-            c.screened_chi2 = float(np.sum((best["residual"] / self._u(base)) ** 2))
-            moved = sorted(zip(keys, g[1]), key=lambda t: -abs(t[1]))[:3]
-            c.evidence = (f"screen: {', '.join(c.parameters)} = {levels[1]:.3g} moves "
+            c.screened_chi2 = float(np.nansum((best["residual"] / self._u(base)) ** 2))
+            top = levels[len(usable) - 1]
+            shown = usable[-1]
+            moved = sorted([(k, v) for k, v in zip(keys, shown) if np.isfinite(v)], key=lambda t: -abs(t[1]))[:3]
+            c.evidence = (f"screen: {', '.join(c.parameters)} = {top:.3g} moves "
                           + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
                           + f"; with the base re-tuned the projected rms error is {100 * best['error']:.1f} % "
                             f"(base re-tuned alone: {100 * base_proj['error']:.1f} %, as calibrated "
                             f"{100 * base.error:.1f} %)")
+            if failed:
+                c.evidence += (f"; the runs at {', '.join(f'{v:.3g}' for v in failed)} failed, so the "
+                               f"effect was screened only up to {top:.3g}")
         return cands
 
     def _u(self, base: Comparison) -> np.ndarray:
@@ -162,23 +193,35 @@ class Diagnoser:
 
     @staticmethod
     def _project(rel0, J, scale, g) -> dict:
-        """min over db (bounded to +-50 % of each base value) and theta in [0, 1] of
-        |rel0 + J db + g(theta)|, g quadratic through 0, g(0.5), g(1)."""
-        thetas = np.linspace(0, 1, 21) if g is not None else [0.0]
+        """min over db (relative change of each base value, bounded to +-50 %) and theta in [0, 1] of
+        |rel0 + J db + g(theta)|.  ``g`` holds the effect's shift at theta = 0.5 and 1 (then
+        g is the quadratic through 0, g(0.5), g(1)), or at 0.5 only (then g is linear and theta
+        stops at 0.5), or is None (the base re-tuned alone).  Quantities the base could not
+        simulate (NaN) are left out."""
+        ok = np.isfinite(rel0)
+        rel0, J = rel0[ok], J[ok]
+        if g is None:
+            thetas, shift_at = [0.0], (lambda th: 0.0)
+        elif len(g) == 1:
+            g1 = g[0][ok]
+            thetas, shift_at = np.linspace(0, 0.5, 11), (lambda th: 2 * th * g1)
+        else:
+            g1, g2 = g[0][ok], g[1][ok]                 # values at theta = 0.5 and 1
+            b = 4 * g1 - g2
+            a = g2 - b
+            thetas, shift_at = np.linspace(0, 1, 21), (lambda th: a * th ** 2 + b * th)
         best = None
         for th in thetas:
-            shift = np.zeros_like(rel0)
-            if g is not None:
-                g1, g2 = g                       # values at theta = 0.5 and 1
-                b = 4 * g1 - g2
-                a = g2 - b
-                shift = a * th ** 2 + b * th
+            shift = shift_at(th)
             target = -(rel0 + shift)
             sol = lsq_linear(J * scale, target, bounds=(-0.5, 0.5)) if J.size else None
-            res = rel0 + shift + (J * scale @ sol.x if sol is not None else 0)
+            db = sol.x if sol is not None else np.zeros(J.shape[1])
+            res = rel0 + shift + J * scale @ db
             err = float(np.sqrt(np.mean(res ** 2)))
             if best is None or err < best["error"]:
-                best = {"error": err, "theta": th, "residual": res}
+                full = np.full(ok.shape, np.nan)
+                full[ok] = res
+                best = {"error": err, "theta": float(th), "residual": full, "db": db}
         return best
 
     # -- confirmation and ranking ---------------------------------------------------------
@@ -200,6 +243,19 @@ class Diagnoser:
         c.evidence += (f"; confirmed by recalibration with the effect: rms error {100 * result.error:.1f} % "
                        f"(χ² {comp.chi2:.1f})")
 
+    def confirm_at_optimum(self, c: Candidate):
+        """Validation runs (every validation seed) at the screen's optimum, with the effect on."""
+        proj = get(c.effect).apply(self.project)
+        try:
+            comp = self.model_comparison(proj, c.screened_point, f"confirm {c.effect} at the screened optimum")
+        except (BudgetExhausted, RuntimeError) as exc:
+            c.evidence += f"; not confirmed: {exc}"
+            return
+        c.comparison, c.confirmed_error, c.confirmed_chi2 = comp, comp.error, comp.chi2
+        point = ", ".join(f"{k} {v:.3g}" for k, v in c.screened_point.items())
+        c.evidence += (f"; confirmed by validation runs at the screened optimum ({point}): rms error "
+                       f"{100 * comp.error:.1f} % (χ² {comp.chi2:.1f})")
+
     def run(self, base: Comparison | None = None) -> Diagnosis:
         n = len(self.measurements)
         k_base = len(self.project.free)
@@ -217,8 +273,12 @@ class Diagnoser:
         if not fits:
             for c in screened[: self.confirm]:
                 if c.screened_error < 0.9 * base.error:
-                    self.log(f"confirming {c.effect} (screened error {100 * c.screened_error:.1f} %)")
-                    self.confirm_candidate(c, self.project)
+                    self.log(f"confirming {c.effect} (screened error {100 * c.screened_error:.1f} %) "
+                             f"by {self.confirm_by.replace('_', ' ')}")
+                    if self.confirm_by == "recalibration":
+                        self.confirm_candidate(c, self.project)
+                    else:
+                        self.confirm_at_optimum(c)
         for c in cands:
             if c.confirmed_chi2 is not None:
                 c.score = bic(c.confirmed_chi2, k_base + len(c.parameters), n)
@@ -239,6 +299,12 @@ class Diagnoser:
                          f"{best.score:.1f} beats the base model's {base_score:.1f} after the penalty of "
                          f"{len(best.parameters) * math.log(max(n, 2)):.1f} for "
                          f"{len(best.parameters)} extra parameter(s)")
+        elif not confirmed and screened:
+            best = min(screened, key=lambda c: c.score)
+            words.append(f"nothing is judged missing because no candidate was confirmed by a recalibration "
+                         f"(screen only); the screen's best is {best.effect} (projected rms error "
+                         f"{100 * best.screened_error:.1f} % against {100 * base.error:.1f} %): confirm it with "
+                         f"`yadecal calibrate --with {best.effect}` or `yadecal diagnose --confirm 1`")
         else:
             words.append("no candidate beats the base model after the penalty for its extra parameters")
         for c in ranking:

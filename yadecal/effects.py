@@ -54,7 +54,7 @@ EFFECTS = {e.name: e for e in [
            "A fraction of contacts left without cement (the crack density of 003): the rock's "
            "microcracks. Tension needs intact bonds across a plane, compression can be carried by "
            "friction, so UCS/T rises; fewer bonds also soften the rock and let it dilate.",
-           free={"unbonded_fraction": (0.0, 0.6)},
+           free={"unbonded_fraction": (0.0, 0.4)},
            signature={"ucs_over_tensile": +1, "youngs_modulus": -1, "poissons_ratio": +1, "tensile_strength": -1}),
     Effect("joint_set",
            "One persistent joint plane (JCFpm smooth contacts) with its own friction: strength then "
@@ -72,7 +72,7 @@ EFFECTS = {e.name: e for e in [
            "Packing density as a calibration variable (compaction friction of the packing stage: "
            "lower friction, denser packing, more contacts per sphere). Denser packings are stiffer, "
            "stronger and more frictional.",
-           free={"compaction_friction_deg": (0.0, 30.0)},
+           free={"compaction_friction_deg": (0.0, 20.0)},
            signature={"youngs_modulus": -1, "friction_angle": -1, "peak_stress": -1}),
 ]}
 

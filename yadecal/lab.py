@@ -138,6 +138,9 @@ class Laboratory:
         cond = dict(TEST_DEFAULTS.get(test, {}))
         cond.setdefault("strain_rate", DEFAULT_STRAIN_RATE)
         cond.update(conditions or {})
+        if model != "jcfpm":          # no joint without smooth-joint contacts: one run, whatever the dip
+            cond.pop("joint_dip", None)
+            cond.pop("joint_dip_direction", None)
         cond = validate_conditions(test, cond)
         if test == "direct_shear" and model != "jcfpm":
             raise ParameterError("direct_shear tests a joint: use the jcfpm model")
@@ -173,6 +176,8 @@ class Laboratory:
                 "numerics": dict(req.numerics, seed=req.seed), "joint": req.joint,
                 "out_dir": str(run_dir)}, indent=1))
             outcome = self.engine.run_script(LAB_SCENE, run_file, run_dir, timeout=timeout)
+            if outcome.stalled:         # a hung YADE (see engines/yade.py): one more try
+                outcome = self.engine.run_script(LAB_SCENE, run_file, run_dir, timeout=timeout)
             log_tail = outcome.log_tail
             status, props, message, dem_time = parse_result(run_dir, outcome)
             if (run_dir / "curve.csv").exists():
@@ -224,6 +229,9 @@ def _attach(res: RunResult, req: LabRequest) -> RunResult:
 def parse_result(run_dir: Path, outcome) -> tuple[str, dict, str, float]:
     """(status, properties, message, dem_time_s) from a scene's result.json and exit code."""
     path = Path(run_dir) / "result.json"
+    if getattr(outcome, "stalled", False):
+        return "failed", {}, ("YADE stalled twice (hung: almost no CPU used over the watchdog window; "
+                              f"killed after {outcome.wall_time_s:.0f} s)"), 0.0
     if outcome.timed_out:
         return "failed", {}, f"timed out after {outcome.wall_time_s:.0f} s (killed)", 0.0
     if not path.exists():

@@ -26,20 +26,28 @@ PROPERTIES = {   # property -> allowed units -> factor to SI
     "peak_stress": STRESS_UNITS, "youngs_modulus": STRESS_UNITS, "tensile_strength": STRESS_UNITS,
     "peak_shear_stress": STRESS_UNITS, "residual_shear_stress": STRESS_UNITS, "cohesion": STRESS_UNITS,
     "poissons_ratio": {"-": 1.0, "": 1.0}, "friction_angle": {"deg": 1.0},
+    # granular (non-bonded) triaxial tests, one run each: the mobilised angle at peak,
+    # sin phi = (s1 - s3)/(s1 + s3), and the porosity of the sample before shearing
+    "friction_angle_peak": {"deg": 1.0}, "porosity": {"-": 1.0, "": 1.0},
+    # axial strain at the peak (compression shortening or tension elongation, positive)
+    "strain_at_peak": {"-": 1.0, "": 1.0, "%": 0.01, "permille": 1e-3},
 }
 ALIASES = {"joint_cohesion": "cohesion", "joint_friction_angle": "friction_angle"}
 ALLOWED = {   # which properties each test can yield
-    "ucs": {"peak_stress", "youngs_modulus", "poissons_ratio"},
-    "triaxial_compression": {"peak_stress", "youngs_modulus", "poissons_ratio", "cohesion", "friction_angle"},
+    "ucs": {"peak_stress", "youngs_modulus", "poissons_ratio", "strain_at_peak"},
+    "triaxial_compression": {"peak_stress", "youngs_modulus", "poissons_ratio", "cohesion", "friction_angle",
+                             "strain_at_peak",
+                             "friction_angle_peak", "porosity"},
     "triaxial_extension": {"peak_stress", "cohesion", "friction_angle"},
-    "direct_tension": {"tensile_strength"},
+    "direct_tension": {"tensile_strength", "strain_at_peak"},
     "brazilian": {"tensile_strength"},
     "uniaxial_strain": {"youngs_modulus", "poissons_ratio"},
     "direct_shear": {"peak_shear_stress", "residual_shear_stress", "cohesion", "friction_angle"},
 }
 DISPLAY_UNIT = {"peak_stress": "MPa", "youngs_modulus": "GPa", "tensile_strength": "MPa",
                 "peak_shear_stress": "MPa", "residual_shear_stress": "MPa", "cohesion": "MPa",
-                "poissons_ratio": "-", "friction_angle": "deg"}
+                "poissons_ratio": "-", "friction_angle": "deg", "friction_angle_peak": "deg", "porosity": "-",
+                "strain_at_peak": "permille"}
 REQUIRED = ("test", "confining_pressure_MPa", "property", "value", "unit")
 
 
@@ -212,10 +220,13 @@ def load_measurements(path: str | Path, rock: str | None = None) -> Measurements
             if prop == "poissons_ratio" and not 0.0 <= value <= 0.5:
                 problems.append(f"{where}: value: Poisson's ratio {value} outside 0-0.5")
                 continue
-            if prop == "friction_angle" and not 0.0 < value < 90.0:
+            if prop in ("friction_angle", "friction_angle_peak") and not 0.0 < value < 90.0:
                 problems.append(f"{where}: value: friction angle {value} deg outside (0, 90)")
                 continue
-            if prop != "poissons_ratio" and prop != "friction_angle" and value < 0:
+            if prop == "porosity" and not 0.0 < value < 1.0:
+                problems.append(f"{where}: value: porosity {value} outside (0, 1)")
+                continue
+            if prop not in ("poissons_ratio", "friction_angle", "friction_angle_peak") and value < 0:
                 problems.append(f"{where}: value: {prop} must not be negative ({value})")
                 continue
             try:

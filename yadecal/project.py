@@ -20,6 +20,12 @@ Read from YAML (every field optional)::
     importance: {ucs_p0_peak_stress: 5}
     engine: {workers: 2, timeout: 1800, scheduler: null, cluster: null}
     with: [rolling_resistance]        # effects switched on (yadecal.effects)
+    engines: {triaxial_compression: liggghts}   # the engine of a measured test (default yade)
+    liggghts: {rolling_model: epsd2, max_strain: 0.08}   # LIGGGHTS-only settings (docs/liggghts.md)
+
+A test run on LIGGGHTS (granular, non-bonded: triaxial_compression, uniaxial_strain) takes
+from the free/fixed/tied values only the names the granular model knows (friction_angle,
+rolling_strength, contact_modulus, density, ...); the rest keep the granular defaults.
 
 Without a file, ``default_project`` builds one from the measurements (see there).
 """
@@ -30,6 +36,8 @@ from pathlib import Path
 
 import yaml
 
+from . import granular
+from .measurements import TESTS as MEASURED_TESTS
 from .parameters import MATERIAL, MODELS, ParameterError, validate_material
 from .problem import Factor, Problem
 from .specimen import Specimen
@@ -37,6 +45,8 @@ from .specimen import Specimen
 DESIGNS = ("box_behnken", "central_composite", "full_factorial", "latin_hypercube")
 # Free factors that describe the packing rather than the contacts (the `porosity` effect).
 SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio": ("-", 1.0, 10.0)}
+ENGINES = ("yade", "liggghts")
+LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 
 
 @dataclass(frozen=True)
@@ -59,6 +69,8 @@ class Project:
     scheduler: str | None = None
     cluster: str | None = None
     effects: tuple = ()
+    engines: dict = field(default_factory=dict)     # measured test -> "yade" | "liggghts"
+    liggghts: dict = field(default_factory=dict)    # LIGGGHTS-only material settings and conditions
     ranges_from: str = "project file"
 
     def __post_init__(self):
@@ -90,6 +102,72 @@ class Project:
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ParameterError(f"project: {name} = {v} outside [{lo:g}, {hi:g}]")
+        self._check_engines()
+
+    def _check_engines(self):
+        for test, engine in self.engines.items():
+            if test not in MEASURED_TESTS:
+                raise ParameterError(f"project: engines: unknown test {test!r}; known: {', '.join(MEASURED_TESTS)}")
+            if engine not in ENGINES:
+                raise ParameterError(f"project: engines: {test}: engine {engine!r} unknown; choose one of {ENGINES}")
+            if engine == "liggghts" and test not in LIGGGHTS_TESTS:
+                raise ParameterError(f"project: engines: {test}: LIGGGHTS has no bonds and runs only "
+                                     f"{', '.join(LIGGGHTS_TESTS)}")
+        if not self.uses_liggghts:
+            if self.liggghts:
+                raise ParameterError("project: liggghts: settings given but no test runs on LIGGGHTS "
+                                     "(set engines: {triaxial_compression: liggghts})")
+            return
+        s = self.specimen
+        if s.shape != "prism" or s.psd != "uniform" or s.opening or s.target_porosity is not None:
+            raise ParameterError("project: specimen: LIGGGHTS tests need a plain prism with a uniform psd "
+                                 f"(got shape {s.shape}, psd {s.psd}, opening {s.opening}, "
+                                 f"target_porosity {s.target_porosity})")
+        try:
+            self.granular_specimen_for({}, s.seed)
+            granular.validate_material(self._liggghts_material())
+            granular.validate_conditions("triaxial_compression", self._liggghts_conditions())
+        except ParameterError as exc:
+            raise ParameterError(f"project: liggghts: {exc}") from None
+        for name, (lo, hi) in self.free.items():
+            if name in granular.MATERIAL_LG:
+                try:
+                    granular.MATERIAL_LG[name].check(lo), granular.MATERIAL_LG[name].check(hi)
+                except ParameterError as exc:
+                    raise ParameterError(f"project: free: {name} (LIGGGHTS range): {exc}") from None
+            elif name == "size_ratio" and hi > 5.0:
+                raise ParameterError(f"project: free: size_ratio up to {hi} but LIGGGHTS packings allow at most 5")
+
+    # -- engines ---------------------------------------------------------------------------
+    @property
+    def uses_liggghts(self) -> bool:
+        return "liggghts" in self.engines.values()
+
+    def engine_of(self, test: str) -> str:
+        return self.engines.get(test, "yade")
+
+    def _liggghts_material(self) -> dict:
+        return {k: v for k, v in self.liggghts.items() if k not in granular.CONDITIONS_LG}
+
+    def _liggghts_conditions(self) -> dict:
+        return {k: float(v) for k, v in self.liggghts.items() if k in granular.CONDITIONS_LG}
+
+    def granular_material(self, free_values: dict) -> dict:
+        """The LIGGGHTS material at one point: the names the granular model knows among the
+        free, fixed and tied values, over the ``liggghts`` settings and the granular defaults."""
+        values = self.material(free_values)
+        given = set(self.free) | set(self.fixed) | set(self.tied)
+        return granular.validate_material({**self._liggghts_material(),
+                                           **{k: values[k] for k in given if k in granular.MATERIAL_LG}})
+
+    def granular_conditions(self, test_conditions: dict) -> dict:
+        return {**self._liggghts_conditions(), **test_conditions}
+
+    def granular_specimen_for(self, free_values: dict, seed: int) -> "granular.GranularSpecimen":
+        s = self.specimen_for(free_values, seed)
+        return granular.GranularSpecimen(width=s.width, height=s.height, n_particles=s.n_particles,
+                                         size_ratio=s.size_ratio, seed=s.seed,
+                                         compaction_friction_deg=s.compaction_friction_deg)
 
     @property
     def problem(self) -> Problem:
@@ -122,11 +200,13 @@ class Project:
                 "shrink": self.shrink, "importance": self.importance,
                 "engine": {"workers": self.workers, "timeout": self.timeout,
                            "scheduler": self.scheduler, "cluster": self.cluster},
-                "with": list(self.effects), "ranges_from": self.ranges_from}
+                "with": list(self.effects), "engines": dict(self.engines), "liggghts": dict(self.liggghts),
+                "ranges_from": self.ranges_from}
 
 
 KNOWN_KEYS = {"model", "free", "fixed", "tied", "specimen", "design", "tolerance", "budget",
-              "validation_seeds", "max_iterations", "shrink", "importance", "engine", "with"}
+              "validation_seeds", "max_iterations", "shrink", "importance", "engine", "with",
+              "engines", "liggghts"}
 
 
 def load_project(path: str | Path) -> Project:
@@ -163,8 +243,18 @@ def project_from_mapping(data, source: str = "project") -> Project:
                        workers=int(engine.get("workers", 2)), timeout=float(engine.get("timeout", 1800)),
                        scheduler=engine.get("scheduler"), cluster=engine.get("cluster"),
                        effects=tuple(data.get("with") or ()),
+                       engines=_mapping(data, "engines"),
+                       liggghts={k: ("off" if v is False else v)     # YAML 1.1 reads a bare off as False
+                                 for k, v in _mapping(data, "liggghts").items()},
                        ranges_from=str(data.get("ranges_from", source)))
     except ParameterError as exc:
         raise ParameterError(f"{source}: {exc}") from None
     except (TypeError, ValueError, KeyError, IndexError) as exc:
         raise ParameterError(f"{source}: malformed field: {type(exc).__name__}: {exc}") from None
+
+
+def _mapping(data: dict, name: str) -> dict:
+    value = data.get(name) or {}
+    if not isinstance(value, dict):
+        raise ParameterError(f"{name}: must be a mapping, got {value!r}")
+    return dict(value)

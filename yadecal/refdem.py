@@ -61,7 +61,7 @@ from typing import Mapping
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .parameters import validate_conditions, validate_material, validate_numerics
+from .parameters import MATERIAL, validate_conditions, validate_material, validate_numerics
 
 AXIS = 1                        # load axis y, as in the YADE scene
 STRAIN_DAMPING = 0.99           # TriaxialStressController.strainDamping (2023.02a default)
@@ -80,19 +80,20 @@ def _dot(a, b):
 
 @dataclass
 class ContactModel:
-    """Micro-parameters of the cohfrict model, in SI units (names as in yadecal.parameters)."""
-    contact_modulus: float = 20e9
-    stiffness_ratio: float = 2.0
-    friction_angle: float = 30.0           # degrees
-    bond_tensile_strength: float = 20e6
-    bond_shear_strength: float = 20e6
-    density: float = 2650.0
-    rolling_stiffness: float = 0.0
-    rolling_strength: float = 0.1
-    twisting_stiffness: float = 0.0
-    twisting_strength: float = 0.1
-    unbonded_fraction: float = 0.0
-    strength_cv: float = 0.0
+    """Micro-parameters of the cohfrict model, in SI units; names and defaults are those of
+    yadecal.parameters.MATERIAL (friction angle in degrees)."""
+    contact_modulus: float = MATERIAL["contact_modulus"].default
+    stiffness_ratio: float = MATERIAL["stiffness_ratio"].default
+    friction_angle: float = MATERIAL["friction_angle"].default
+    bond_tensile_strength: float = MATERIAL["bond_tensile_strength"].default
+    bond_shear_strength: float = MATERIAL["bond_shear_strength"].default
+    density: float = MATERIAL["density"].default
+    rolling_stiffness: float = MATERIAL["rolling_stiffness"].default
+    rolling_strength: float = MATERIAL["rolling_strength"].default
+    twisting_stiffness: float = MATERIAL["twisting_stiffness"].default
+    twisting_strength: float = MATERIAL["twisting_strength"].default
+    unbonded_fraction: float = MATERIAL["unbonded_fraction"].default
+    strength_cv: float = MATERIAL["strength_cv"].default
 
     @classmethod
     def from_material(cls, material: Mapping | None = None) -> "ContactModel":

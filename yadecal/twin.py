@@ -65,9 +65,9 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
 TWIN_BASE = {"bond_tensile_strength": 20e6, "bond_shear_strength": 20e6, "contact_modulus": 20e9,
              "stiffness_ratio": 2.0, "friction_angle": 30.0}
 HIDDEN = {"rolling_resistance": {"rolling_stiffness": 1.0, "rolling_strength": 0.3},
-          "unbonded_contacts": {"unbonded_fraction": 0.4},
+          "unbonded_contacts": {"unbonded_fraction": 0.1},
           "strength_heterogeneity": {"strength_cv": 0.5},
-          "porosity": {"compaction_friction_deg": 25.0},
+          "porosity": {"compaction_friction_deg": 10.0},
           "joint_set": {"joint_friction_angle": 15.0, "joint_normal_stiffness": 2.5e10,
                         "joint_shear_stiffness": 2.5e10}}
 TWIN_QUANTITIES = DEFAULT_QUANTITIES + [("ucs", 0.0, None, "poissons_ratio")]
@@ -91,9 +91,14 @@ def base_project(particles: int = 150, **kw) -> Project:
 
 def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int = 150, noise: float = 0.02,
                    effects=None, confirm: int = 1, budget: int = 600, progress: bool = False, log=print,
-                   quantities=None):
+                   quantities=None, calibrate_base: bool = True, confirm_by: str = "recalibration"):
     """Measurements made with ``hidden`` switched on (None: the base model itself) -> base
-    calibration -> diagnosis.  Returns (diagnosis, base calibration, measurements path)."""
+    calibration -> diagnosis.  Returns (diagnosis, base calibration, measurements path).
+
+    ``calibrate_base=False`` starts the diagnosis from the twin's own base parameters
+    (TWIN_BASE) instead of calibrating them first (base calibration is then None): the
+    diagnosis still re-tunes them, in its screen and in every confirmation.  It saves the
+    base design, and every twin then shares one screen (the same runs, served by the store)."""
     from dataclasses import replace as _replace
 
     from .calibrate import Calibrator, save_calibration
@@ -119,10 +124,14 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
     path = make_twin(lab, truth_project, truth, out / "measurements.csv", quantities=quantities, noise=noise,
                      progress=progress)
     meas = load_measurements(path)
-    base = Calibrator(lab, project, meas, progress=progress, log=log).run()
-    save_calibration(base, out / "base_calibration.json")
-    factors = {k: base.parameters[k] for k in project.free}
+    if calibrate_base:
+        base = Calibrator(lab, project, meas, progress=progress, log=log).run()
+        save_calibration(base, out / "base_calibration.json")
+        factors = {k: base.parameters[k] for k in project.free}
+    else:
+        base, factors = None, {k: TWIN_BASE[k] for k in project.free}
     diag = Diagnoser(lab, meas, project, factors, effects=effects, budget=budget, confirm=confirm,
+                     confirm_by=confirm_by,
                      progress=progress, log=log).run()
     write_diagnosis(diag, meas, out)
     return diag, base, path

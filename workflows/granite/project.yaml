@@ -9,8 +9,8 @@ free:
   contact_modulus: [100.0e9, 400.0e9]
   friction_angle: [15, 50]
 fixed: {stiffness_ratio: 2.0}
-specimen: {n_particles: 500}   # the Brazilian disc needs >= 50 spheres (>= 257 here)
-design: {kind: box_behnken, centre_points: 3}
+specimen: {n_particles: 300}   # the Brazilian disc needs >= 50 spheres (>= 257 here)
+design: {kind: box_behnken, centre_points: 2}
 tolerance: 0.05
 budget: 400
-max_iterations: 2
+max_iterations: 1

@@ -3,6 +3,12 @@
 Parameters travel as a JSON file; the scene writes its results next to it.  A run that
 exceeds its timeout is killed with its whole process group; the tail of YADE's log is kept
 for the failure record.
+
+A run can also hang: seen once in ~200 runs here, the simulation thread waiting on a lock
+and the main thread asleep in ``O.run(n, True)``, using no CPU until the timeout.  A
+watchdog reads the process's CPU time (Linux /proc) and kills a run that used less than
+``STALL_CPU_FRACTION`` of one core over ``stall_s`` seconds (``Outcome.stalled``); the
+laboratory retries such a run once.
 """
 from __future__ import annotations
 
@@ -22,10 +28,24 @@ class EngineMissing(RuntimeError):
 
 @dataclass
 class Outcome:
-    returncode: int | None      # None when killed at the timeout
+    returncode: int | None      # None when killed at the timeout or for stalling
     log_tail: str
     wall_time_s: float
     timed_out: bool = False
+    stalled: bool = False
+
+
+STALL_CPU_FRACTION = 0.05      # a running YADE uses far more, even on an overloaded machine
+POLL_S = 5.0
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of a process (all its threads), or None where /proc is absent."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def tail(path: Path, lines: int = 40) -> str:
@@ -41,6 +61,7 @@ class YadeEngine:
     executable: str = "yade"
     threads: int = 1
     timeout: float = 3600.0
+    stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
 
     def __post_init__(self):
         if int(self.threads) < 1:
@@ -73,11 +94,29 @@ class YadeEngine:
         with open(log, "w") as fh:
             proc = subprocess.Popen(cmd, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True, env=env)
+            rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
+        return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out, stalled)
+
+    def _watch(self, proc, timeout: float, t0: float):
+        """Wait for the process; kill its group at the timeout or when it stalls.
+        Returns (returncode, timed_out, stalled)."""
+        history = []                    # (wall time, cpu seconds) samples over the stall window
+        while True:
             try:
-                rc = proc.wait(timeout=timeout or self.timeout)
-                timed_out = False
+                return proc.wait(timeout=POLL_S), False, False
             except subprocess.TimeoutExpired:
+                pass
+            now = time.perf_counter()
+            timed_out = now - t0 > timeout
+            cpu = cpu_seconds(proc.pid) if self.stall_s > 0 else None
+            stalled = False
+            if cpu is not None:
+                history.append((now, cpu))
+                while len(history) > 1 and now - history[1][0] >= self.stall_s:
+                    history.pop(0)
+                t_old, cpu_old = history[0]
+                stalled = now - t_old >= self.stall_s and cpu - cpu_old < STALL_CPU_FRACTION * (now - t_old)
+            if timed_out or stalled:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
-                rc, timed_out = None, True
-        return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out)
+                return None, timed_out, stalled and not timed_out
