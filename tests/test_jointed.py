@@ -28,7 +28,8 @@ def joint_material(lab, spec):
 def jointed_runs(lab, tiny):
     mat = joint_material(lab, tiny)
     q = lab.request
-    planes = [q("ucs", model="jcfpm", material=mat, specimen=tiny, conditions={"joint_dip": d})
+    # a sliding joint never drops to a fraction of a peak: stop at 1 % strain, not the default 3 %
+    planes = [q("ucs", model="jcfpm", material=mat, specimen=tiny, conditions={"joint_dip": d, "max_strain": 0.01})
               for d in (0.0, 45.0, 90.0)]
     disc = q("ucs", model="jcfpm", material=mat, specimen=tiny).with_joints(
         [{"dip": 0.0, "dip_direction": 0.0, "centre": None, "radius": 0.012}])
@@ -36,7 +37,7 @@ def jointed_runs(lab, tiny):
                numerics=SHEAR_NUMERICS, conditions=SHEAR)
              for c in (0.0, BONDED_JOINT_COHESION)]
     reqs = planes + [disc] + shear
-    res = lab.run_many(reqs, workers=1, progress=False)
+    res = lab.run_many(reqs, workers=2, progress=False)
     for r in res:
         assert r.ok, r.message
     return reqs, res
