@@ -12,7 +12,8 @@ recalibrating with it, rank with a penalty for the extra parameters, explain in 
    ``confirm_by="recalibration"`` (default) recalibrates with the effect switched on (the
    real loop); ``confirm_by="screened_optimum"`` runs the model once, on every validation
    seed, at the screen's own optimum (effect value and re-tuned base): a few runs instead of
-   a design, which shows the error falls but not how far a full recalibration would take it.
+   a design, which shows whether the error falls at the screen's linear guess, not how far a
+   full recalibration would take it.
 4. Rank by BIC with known measurement uncertainty: chi2 + k ln n (k free parameters, n
    measured quantities).  An effect is judged missing only if it beats the base model after
    that penalty; if the base already fits within the uncertainty, nothing is missing.
@@ -301,7 +302,7 @@ class Diagnoser:
                          f"{len(best.parameters)} extra parameter(s)")
         elif not confirmed and screened:
             best = min(screened, key=lambda c: c.score)
-            words.append(f"nothing is judged missing because no candidate was confirmed by a recalibration "
+            words.append(f"nothing is judged missing because no candidate was confirmed by DEM runs "
                          f"(screen only); the screen's best is {best.effect} (projected rms error "
                          f"{100 * best.screened_error:.1f} % against {100 * base.error:.1f} %): confirm it with "
                          f"`yadecal calibrate --with {best.effect}` or `yadecal diagnose --confirm 1`")

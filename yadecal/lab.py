@@ -229,7 +229,7 @@ def _attach(res: RunResult, req: LabRequest) -> RunResult:
 def parse_result(run_dir: Path, outcome) -> tuple[str, dict, str, float]:
     """(status, properties, message, dem_time_s) from a scene's result.json and exit code."""
     path = Path(run_dir) / "result.json"
-    if getattr(outcome, "stalled", False):
+    if outcome.stalled:
         return "failed", {}, ("YADE stalled twice (hung: almost no CPU used over the watchdog window; "
                               f"killed after {outcome.wall_time_s:.0f} s)"), 0.0
     if outcome.timed_out:
