@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from yadecal.problem import Problem
+from yadecal.stats.problem import Problem
 
 REFERENCE = Path(__file__).resolve().parent.parent.parent / "shared" / "reference"   # shared/ beside the checkout
 BBD = pd.read_csv(REFERENCE / "bbdfo_sandstone_design.csv")

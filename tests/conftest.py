@@ -4,8 +4,8 @@ import shutil
 
 import pytest
 
-from yadecal.lab import Laboratory
-from yadecal.specimen import Specimen
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.specimen import Specimen
 
 TINY = Specimen(n_particles=300)     # a few hundred spheres: seconds per run
 

@@ -7,8 +7,8 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from yadecal.cli import main
-from yadecal.twin import make_twin, base_project
+from yadecal.cli.main import main
+from yadecal.diagnosis.twin import make_twin, base_project
 
 TRUTH = {"bond_tensile_strength": 23e6, "bond_shear_strength": 23e6, "contact_modulus": 26e9,
          "stiffness_ratio": 2.0, "friction_angle": 30.0}
@@ -77,8 +77,8 @@ def test_bad_measurements_fail_before_any_dem_run(tmp_path):
 
 
 def test_project_file_errors_name_the_field(tmp_path):
-    from yadecal.parameters import ParameterError
-    from yadecal.project import load_project
+    from yadecal.lab.parameters import ParameterError
+    from yadecal.calibration.project import load_project
     p = tmp_path / "p.yaml"
     p.write_text("free: {bond_strenght: [1, 2]}\n")
     with pytest.raises(ParameterError, match="bond_strenght"):

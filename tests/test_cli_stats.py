@@ -6,7 +6,7 @@ import pytest
 from click.testing import CliRunner
 
 from _reference import REFERENCE
-from yadecal.cli import main
+from yadecal.cli.main import main
 
 BBD_CSV = str(REFERENCE / "bbdfo_sandstone_design.csv")
 L25_CSV = str(REFERENCE / "l25_granite_design.csv")

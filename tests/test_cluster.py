@@ -4,9 +4,9 @@ properties as the local pool and land in the same run store."""
 import pytest
 from dask import distributed          # the [dask] extra, installed by setup.sh: never skipped
 
-from yadecal.cluster import client_for
-from yadecal.lab import Laboratory
-from yadecal.specimen import Specimen
+from yadecal.lab.cluster import client_for
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.specimen import Specimen
 
 
 def test_no_scheduler_means_local():

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from yadecal.compare import compare, findings_for
-from yadecal.diagnose import Diagnoser, bic
-from yadecal.measurements import load_measurements
-from yadecal.strength import hoek_brown, mogi, mohr_coulomb_shear, mohr_coulomb_triaxial
+from yadecal.diagnosis.compare import compare, findings_for
+from yadecal.diagnosis.diagnose import Diagnoser, bic
+from yadecal.calibration.measurements import load_measurements
+from yadecal.stats.strength import hoek_brown, mogi, mohr_coulomb_shear, mohr_coulomb_triaxial
 
 
 def meas(tmp_path, rows):

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from yadecal.design import (DESIGN_KINDS, gf_orthogonal_array, is_orthogonal_array, make_design)
-from yadecal.problem import Problem
+from yadecal.stats.design import (DESIGN_KINDS, gf_orthogonal_array, is_orthogonal_array, make_design)
+from yadecal.stats.problem import Problem
 
 P3 = Problem.from_dict({"A": (50, 150, "MPa"), "B": (20, 60, "GPa"), "C": (1, 3)})
 
@@ -98,9 +98,9 @@ def test_validation_errors_are_clear():
 def test_module_examples_run():
     import doctest
 
-    import yadecal.design
-    import yadecal.desirability
-    import yadecal.range_analysis
-    import yadecal.rsm
-    for mod in (yadecal.design, yadecal.rsm, yadecal.desirability, yadecal.range_analysis):
+    import yadecal.stats.design
+    import yadecal.stats.desirability
+    import yadecal.stats.range_analysis
+    import yadecal.stats.rsm
+    for mod in (yadecal.stats.design, yadecal.stats.rsm, yadecal.stats.desirability, yadecal.stats.range_analysis):
         assert doctest.testmod(mod).failed == 0

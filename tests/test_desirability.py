@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from _reference import BBD, BBD_PROBLEM, RESPONSES
-from yadecal.desirability import Goal, optimize, overall_desirability
-from yadecal.design import make_design
-from yadecal.problem import Problem
-from yadecal.rsm import ResponseSurface
+from yadecal.stats.desirability import Goal, optimize, overall_desirability
+from yadecal.stats.design import make_design
+from yadecal.stats.problem import Problem
+from yadecal.stats.rsm import ResponseSurface
 
 
 def test_goal_shapes_at_and_between_limits():

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from yadecal import dfn
-from yadecal.cli import main
+from yadecal.rockmass import dfn
+from yadecal.cli.main import main
 
 CSV = Path(__file__).resolve().parent.parent.parent / "shared" / "reference" / "joint_sets_shuichang.csv"
 

@@ -13,7 +13,7 @@ sheds spheres and its Poisson's ratio exceeds 0.5): ``workflows/twin_diagnosis.p
 their figures in docs/diagnosis.md."""
 import json
 
-from yadecal.twin import twin_diagnosis
+from yadecal.diagnosis.twin import twin_diagnosis
 
 SMALL = dict(particles=150, calibrate_base=False, confirm=1, confirm_by="screened_optimum", log=print)
 

@@ -4,7 +4,7 @@ executable plays YADE, so this needs no engine."""
 import stat
 import sys
 
-from yadecal.engines.yade import YadeEngine
+from yadecal.lab.engines.yade import YadeEngine
 
 
 def fake_engine(tmp_path, body: str, **kw) -> YadeEngine:

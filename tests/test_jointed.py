@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from yadecal.specimen import load, prepare
+from yadecal.lab.specimen import load, prepare
 
 JOINT = {"joint_friction_angle": math.degrees(math.atan(0.5)), "joint_dilation_angle": 5.0,
          "joint_cohesion": 0.0, "joint_tensile_strength": 0.0}

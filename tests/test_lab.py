@@ -4,10 +4,10 @@ import math
 
 import pytest
 
-from yadecal.lab import Laboratory, parse_result
-from yadecal.parameters import ParameterError
-from yadecal.engines.yade import Outcome, YadeEngine
-from yadecal.specimen import Specimen, load, prepare
+from yadecal.lab.laboratory import Laboratory, parse_result
+from yadecal.lab.parameters import ParameterError
+from yadecal.lab.engines.yade import Outcome, YadeEngine
+from yadecal.lab.specimen import Specimen, load, prepare
 
 
 def run_all(lab, reqs):

@@ -10,9 +10,9 @@ import shutil
 import pytest
 from click.testing import CliRunner
 
-from yadecal.engines.liggghts import LiggghtsEngine, box_plates, diagnose, plate_stl
-from yadecal.granular import GranularLab, GranularSpecimen, friction_envelope, mobilised_angle
-from yadecal.parameters import ParameterError
+from yadecal.lab.engines.liggghts import LiggghtsEngine, box_plates, diagnose, plate_stl
+from yadecal.lab.granular import GranularLab, GranularSpecimen, friction_envelope, mobilised_angle
+from yadecal.lab.parameters import ParameterError
 
 SPEC = GranularSpecimen(n_particles=500)
 SAND = {"friction_angle": 26.57}                               # mu = 0.5, as PFC3D in Schöpfer et al.
@@ -176,7 +176,7 @@ def test_failed_run_is_stored_with_reason(glab):
 
 # --- the command line --------------------------------------------------------------------------
 def test_cli_run_liggghts(triax, tmp_path):
-    from yadecal.cli_lab import run_cmd
+    from yadecal.cli.lab import run_cmd
     glab, _, res = triax
     out = tmp_path / "out.json"
     r = CliRunner().invoke(run_cmd, ["triaxial_compression", "--engine", "liggghts", "--particles", "500",
@@ -192,7 +192,7 @@ def test_cli_run_liggghts(triax, tmp_path):
 def test_cross_engine_peak_friction_angle(triax, lab):
     """The same cohesionless micro-parameters in YADE (CohFrictMat without bonds) and LIGGGHTS:
     peak friction angles within CROSS_ENGINE_TOLERANCE_DEG; rolling resistance raises both."""
-    from yadecal.specimen import Specimen
+    from yadecal.lab.specimen import Specimen
     glab, _, lg = triax
     base = {"bond_tensile_strength": 0, "bond_shear_strength": 0, "unbonded_fraction": 1.0,
             "friction_angle": 26.57, "contact_modulus": 1e8}
@@ -227,7 +227,7 @@ GRANULAR_PROJECT = {"engines": {"triaxial_compression": "liggghts"},
 
 def test_project_engines_validation():
     """Pure Python: the project file's engine selection is checked, errors name the field."""
-    from yadecal.project import project_from_mapping
+    from yadecal.calibration.project import project_from_mapping
     p = project_from_mapping(GRANULAR_PROJECT)
     assert p.engine_of("triaxial_compression") == "liggghts" and p.engine_of("ucs") == "yade"
     assert project_from_mapping(p.to_dict()).engines == p.engines          # round trip
@@ -254,7 +254,7 @@ def test_project_engines_validation():
 
 
 def test_measurements_granular_friction_angle(tmp_path):
-    from yadecal.measurements import MeasurementError, load_measurements
+    from yadecal.calibration.measurements import MeasurementError, load_measurements
     f = tmp_path / "m.csv"
     f.write_text("test,confining_pressure_MPa,property,value,unit\n"
                  "triaxial_compression,0.1,friction_angle_peak,30,deg\n"
@@ -279,10 +279,10 @@ def test_calibrator_runs_liggghts_test_from_the_project(triax, tmp_path):
     """A project with `engines: {triaxial_compression: liggghts}` through the Calibrator: the
     request is keyed as a direct GranularLab run (the fixture's run is served from the store),
     a higher grain friction gives a higher peak friction angle, a repeat runs nothing."""
-    from yadecal.calibrate import Calibrator
-    from yadecal.lab import Laboratory
-    from yadecal.measurements import load_measurements
-    from yadecal.project import project_from_mapping
+    from yadecal.calibration.calibrate import Calibrator
+    from yadecal.lab.laboratory import Laboratory
+    from yadecal.calibration.measurements import load_measurements
+    from yadecal.calibration.project import project_from_mapping
     glab, req, res = triax
     f = tmp_path / "m.csv"
     f.write_text("test,confining_pressure_MPa,property,value,unit\n"

@@ -1,7 +1,7 @@
 """Measurements files: every error reported with file, line and field; units to SI."""
 import pytest
 
-from yadecal.measurements import MeasurementError, load_measurements
+from yadecal.calibration.measurements import MeasurementError, load_measurements
 
 GOOD = """test,confining_pressure_MPa,property,value,unit,std
 ucs,0,peak_stress,102.61,MPa,2

@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from yadecal.cracks import (Frame, appearance_order, classify, counts_over_strain,
+from yadecal.rockmass.cracks import (Frame, appearance_order, classify, counts_over_strain,
                             follows_sequence, group_table, load_cracks)
-from yadecal.parameters import ParameterError
-from yadecal.specimen import Specimen, cut, equal_area_openings, load, prepare
+from yadecal.lab.parameters import ParameterError
+from yadecal.lab.specimen import Specimen, cut, equal_area_openings, load, prepare
 
 PLATE = Specimen(width=0.1, height=0.15, thickness=0.0125, n_particles=600)
 
@@ -129,7 +129,7 @@ def test_cracks_are_grouped_by_location_and_ordered_by_appearance(tmp_path):
 
 
 def test_crack_map_and_counts_plot_are_written(tmp_path):
-    from yadecal.crack_plots import counts_plot, crack_map
+    from yadecal.rockmass.crack_plots import counts_plot, crack_map
     cr = _synthetic()
     curve = pd.DataFrame({"axial_strain": [0, 0.002, 0.005], "axial_stress": [0, 5e7, 3e7]})
     for kind, (hx, hy) in {"circle": (0.01, 0.01), "square": (0.009, 0.009), "d_shape": (0.011, 0.0083)}.items():

@@ -4,7 +4,7 @@ import json
 import pytest
 
 from _reference import L25
-from yadecal.range_analysis import range_analysis
+from yadecal.stats.range_analysis import range_analysis
 
 FACTORS = ["contact_modulus_GPa", "stiffness_ratio", "friction_coefficient", "bond_tensile_strength_MPa",
            "bond_cohesion_MPa", "bond_friction_angle_deg"]

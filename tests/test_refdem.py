@@ -1,4 +1,4 @@
-"""The reference DEM (yadecal.refdem) against the contact law, lattice closed forms and YADE.
+"""The reference DEM (yadecal.refdem.model) against the contact law, lattice closed forms and YADE.
 
 Real YADE, never skipped.  YADE runs go to a one-worker thread pool so that they overlap
 with the reference DEM in this process: at most two busy processes.
@@ -11,13 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from yadecal import refdem
-from yadecal.engines.yade import YadeEngine
-from yadecal.lab import LAB_SCENE
-from yadecal.parameters import validate_conditions, validate_material, validate_numerics
-from yadecal.specimen import prepare
+from yadecal.refdem import model as refdem
+from yadecal.lab import resources
+from yadecal.lab.engines.yade import YadeEngine
+from yadecal.lab.laboratory import LAB_SCENE
+from yadecal.lab.parameters import validate_conditions, validate_material, validate_numerics
+from yadecal.lab.specimen import prepare
 
-TWO_SPHERES = Path(__file__).resolve().parent.parent / "scenes" / "two_spheres.py"
+TWO_SPHERES = resources.scene("two_spheres.py")
 MAT = validate_material("cohfrict", {})
 POOL = ThreadPoolExecutor(max_workers=1)
 

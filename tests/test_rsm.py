@@ -6,9 +6,9 @@ import statsmodels.api as sm
 import statsmodels.formula.api as smf
 
 from _reference import BBD, BBD_PROBLEM, RESPONSES
-from yadecal.design import make_design
-from yadecal.problem import Problem
-from yadecal.rsm import ResponseSurface, model_terms, term_name
+from yadecal.stats.design import make_design
+from yadecal.stats.problem import Problem
+from yadecal.stats.rsm import ResponseSurface, model_terms, term_name
 
 
 @pytest.fixture(scope="module")
@@ -163,8 +163,8 @@ def test_bad_input_is_rejected():
 
 
 def test_plots_are_written(fits, tmp_path):
-    from yadecal.desirability import Goal
-    from yadecal.rsm_plots import desirability_contour, predicted_vs_actual, response_contour
+    from yadecal.stats.desirability import Goal
+    from yadecal.stats.rsm_plots import desirability_contour, predicted_vs_actual, response_contour
     paths = [predicted_vs_actual(fits["y1"], tmp_path / "pva.png"),
              response_contour(fits["y1"], tmp_path / "c.png", ("bond_strength_MPa", "stiffness_ratio")),
              desirability_contour({"y1": fits["y1"]}, {"y1": Goal.target_is_best(102.61)}, tmp_path / "d.png",

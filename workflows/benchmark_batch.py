@@ -9,8 +9,8 @@ import json
 import tempfile
 import time
 
-from yadecal.lab import Laboratory
-from yadecal.specimen import Specimen, prepare
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.specimen import Specimen, prepare
 
 
 def batch(lab, n, particles, tag):

@@ -1,6 +1,6 @@
 """Calibrate the frictional part of a non-bonded (granular) DEM model on LIGGGHTS against a
 friction angle at a porosity (003_da92f10f9c887c06.txt, Fig. 10c), with the normal
-calibration loop (yadecal.calibrate.Calibrator: design -> LIGGGHTS runs -> response
+calibration loop (yadecal.calibration.calibrate.Calibrator: design -> LIGGGHTS runs -> response
 surfaces -> desirability optimum -> validation over packing seeds).
 
 The project file (workflows/granular/project.yaml) sends the measured triaxial test to
@@ -22,10 +22,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from yadecal.calibrate import Calibrator, save_calibration
-from yadecal.lab import Laboratory
-from yadecal.measurements import load_measurements
-from yadecal.project import load_project
+from yadecal.calibration.calibrate import Calibrator, save_calibration
+from yadecal.lab.laboratory import Laboratory
+from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.project import load_project
 
 HERE = Path(__file__).resolve().parent / "granular"
 

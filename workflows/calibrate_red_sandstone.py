@@ -11,7 +11,7 @@ import argparse
 import time
 from pathlib import Path
 
-from yadecal.cli import main
+from yadecal.cli.main import main
 
 DATA = Path(__file__).resolve().parent.parent / "yadecal" / "data" / "red_sandstone.csv"
 

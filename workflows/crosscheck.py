@@ -1,4 +1,4 @@
-"""Cross-check YADE against the reference DEM (yadecal.refdem) on the same specimen.
+"""Cross-check YADE against the reference DEM (yadecal.refdem.model) on the same specimen.
 
     python workflows/crosscheck.py [--particles 1000] [--seed 1] [--json OUT] [--store DIR]
 
@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from yadecal import refdem
-from yadecal.lab import Laboratory
-from yadecal.specimen import Specimen, prepare
+from yadecal.refdem import model as refdem
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.specimen import Specimen, prepare
 
 CASES = {
     "ucs": ("ucs", {}),

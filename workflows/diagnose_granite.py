@@ -6,7 +6,7 @@ friction angle 41.5 deg).  Calibrate the fully bonded base model, compare, diagn
 import argparse
 from pathlib import Path
 
-from yadecal.cli import main as cli
+from yadecal.cli.main import main as cli
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parent.parent / "shared" / "reference" / "lab_measurements.csv"

@@ -51,9 +51,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from yadecal.lab import Laboratory  # noqa: E402
-from yadecal.measurements import load_measurements  # noqa: E402
-from yadecal.specimen import Specimen, load, prepare  # noqa: E402
+from yadecal.lab.laboratory import Laboratory  # noqa: E402
+from yadecal.calibration.measurements import load_measurements  # noqa: E402
+from yadecal.lab.specimen import Specimen, load, prepare  # noqa: E402
 
 TABLE9 = {"kn": 2.5e7, "ks": 2.5e7, "friction": 0.5, "dilation_deg": 5.0, "cohesion_Pa": 0.0}
 PAPER_NUMERICAL = {"cohesion_Pa": 30.58e3, "friction_angle_deg": 20.2}

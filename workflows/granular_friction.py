@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from yadecal.granular import GranularLab, GranularSpecimen, friction_envelope
+from yadecal.lab.granular import GranularLab, GranularSpecimen, friction_envelope
 
 
 def main(argv=None) -> int:

@@ -11,8 +11,8 @@ import statistics
 import tempfile
 import time
 
-from yadecal.lab import Laboratory
-from yadecal.specimen import Specimen, prepare
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.specimen import Specimen, prepare
 
 
 def main():

@@ -15,7 +15,7 @@ walls of the UCS test stand off, and a 10 mm plate of 2500 spheres buckled at 8 
 any bond broke.  The table flags a run whose Poisson's ratio is outside [0, 0.5] (the lateral
 strain of a buckling plate grows out of proportion); openings of the
 paper's area 314.16 mm^2 (circle r = 10 mm, square 17.72 mm, D-shape 22.10 x 16.58 mm),
-centred.  All four specimens are cut from one packing (``yadecal.specimen``).
+centred.  All four specimens are cut from one packing (``yadecal.lab.specimen``).
 
 Parameters: ``--calibration`` (a JSON whose ``parameters`` maps micro-parameter name -> SI
 value; the model from its ``model`` or ``project.model``, else cohfrict) or, by default, the
@@ -44,11 +44,11 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from yadecal.crack_plots import counts_plot, crack_map  # noqa: E402
-from yadecal.cracks import (Frame, appearance_order, classify, follows_sequence,  # noqa: E402
+from yadecal.rockmass.crack_plots import counts_plot, crack_map  # noqa: E402
+from yadecal.rockmass.cracks import (Frame, appearance_order, classify, follows_sequence,  # noqa: E402
                             group_table, load_cracks)
-from yadecal.lab import Laboratory  # noqa: E402
-from yadecal.specimen import Specimen, equal_area_openings, load, prepare  # noqa: E402
+from yadecal.lab.laboratory import Laboratory  # noqa: E402
+from yadecal.lab.specimen import Specimen, equal_area_openings, load, prepare  # noqa: E402
 
 PAPER = {  # Table 7 (PFC2D): peak stress MPa, E GPa, peak strain (per mille)
     "intact": (102.86, 22.02, 4.44), "circle": (75.91, 19.75, 3.60),

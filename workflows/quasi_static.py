@@ -6,8 +6,8 @@ rates, side by side, and print how the peak moves as the rate is halved.
 import argparse
 import json
 
-from yadecal.lab import Laboratory
-from yadecal.specimen import Specimen
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.specimen import Specimen
 
 
 def main():

@@ -23,11 +23,11 @@ import pandas as pd
 import statsmodels.api as sm
 from scipy.optimize import brentq
 
-from yadecal.design import gf_orthogonal_array, is_orthogonal_array, level_codes
-from yadecal.desirability import Goal, desirability_function, optimize, resolve_goals
-from yadecal.problem import Problem
-from yadecal.range_analysis import range_analysis
-from yadecal.rsm import ResponseSurface, model_matrix, model_terms, term_name
+from yadecal.stats.design import gf_orthogonal_array, is_orthogonal_array, level_codes
+from yadecal.stats.desirability import Goal, desirability_function, optimize, resolve_goals
+from yadecal.stats.problem import Problem
+from yadecal.stats.range_analysis import range_analysis
+from yadecal.stats.rsm import ResponseSurface, model_matrix, model_terms, term_name
 
 REFERENCE = Path(__file__).resolve().parent.parent.parent / "shared" / "reference"   # shared/ beside the checkout
 
@@ -548,7 +548,7 @@ def run(out_dir: Path, reference: Path = REFERENCE, n_mc: int = 1000, n_starts: 
     md += [f"| {k} | {v['printed']:g} | {v['p2.5']:.5g} | {v['median']:.5g} | {v['p97.5']:.5g} | "
            f"{v['share_below_printed']:.2f} |" for k, v in y3["mc"].items()]
     if plots:
-        from yadecal.rsm_plots import desirability_contour, diagnostic_plots
+        from yadecal.stats.rsm_plots import desirability_contour, diagnostic_plots
         plot_dir = out_dir / "plots"
         paths = [p for res in surfaces.values() for p in diagnostic_plots(res, plot_dir)]
         names = problem.names

@@ -1,5 +1,5 @@
 """Scale effect and REV of the jointed rock mass: JCFpm cubes of increasing side cut by the
-field DFN (yadecal.dfn, joint sets of shared/reference/joint_sets_shuichang.csv), UCS and E
+field DFN (yadecal.rockmass.dfn, joint sets of shared/reference/joint_sets_shuichang.csv), UCS and E
 against size, several DFN seeds per size, and the REV by a stated criterion.
 
     python workflows/scale_effect.py [--sizes 0.5,0.7,0.9] [--seeds 3] [--spheres-per-m3 800]
@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from yadecal import dfn as dfnlib  # noqa: E402
-from yadecal.lab import Laboratory  # noqa: E402
-from yadecal.specimen import Specimen, load, prepare  # noqa: E402
+from yadecal.rockmass import dfn as dfnlib  # noqa: E402
+from yadecal.lab.laboratory import Laboratory  # noqa: E402
+from yadecal.lab.specimen import Specimen, load, prepare  # noqa: E402
 
 CSV = Path(__file__).resolve().parent.parent.parent / "shared" / "reference" / "joint_sets_shuichang.csv"
 PAPER_SIZES = (1, 2, 6, 10, 14, 16, 20)

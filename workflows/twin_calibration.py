@@ -9,12 +9,12 @@ import argparse
 import json
 from pathlib import Path
 
-from yadecal.calibrate import Calibrator
-from yadecal.lab import Laboratory
-from yadecal.measurements import load_measurements
-from yadecal.project import Project
-from yadecal.specimen import Specimen
-from yadecal.twin import make_twin
+from yadecal.calibration.calibrate import Calibrator
+from yadecal.lab.laboratory import Laboratory
+from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.project import Project
+from yadecal.lab.specimen import Specimen
+from yadecal.diagnosis.twin import make_twin
 
 TRUTH = {"bond_tensile_strength": 57e6, "bond_shear_strength": 57e6, "contact_modulus": 33e9,
          "stiffness_ratio": 2.7, "friction_angle": 30.0}

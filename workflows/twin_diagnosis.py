@@ -10,8 +10,8 @@ import json
 import time
 from pathlib import Path
 
-from yadecal.lab import Laboratory
-from yadecal.twin import HIDDEN, UNCONFINED_QUANTITIES, twin_diagnosis
+from yadecal.lab.laboratory import Laboratory
+from yadecal.diagnosis.twin import HIDDEN, UNCONFINED_QUANTITIES, twin_diagnosis
 
 
 def main():

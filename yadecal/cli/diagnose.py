@@ -1,0 +1,114 @@
+"""``yadecal compare``, ``yadecal diagnose``, ``yadecal effects``: where a calibrated model
+fails and which physical effect is missing."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from yadecal.cli.calibrate import build_project, load_inputs
+from yadecal.cli.lab import store_option
+
+
+def _lab(store):
+    from yadecal.lab.laboratory import Laboratory
+    return Laboratory(store)
+
+
+def _load_calibration(path):
+    from yadecal.calibration.calibrate import load_calibration
+    try:
+        return load_calibration(path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise click.UsageError(f"{path}: cannot read the calibration: {exc}") from None
+
+
+@click.command("effects")
+def effects_cmd():
+    """List the physical effects a bonded-sphere model may be missing, with their parameters,
+    ranges, physical explanation and signature (which quantities they raise or lower)."""
+    from yadecal.diagnosis.effects import EFFECTS
+    for e in EFFECTS.values():
+        params = ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in e.free.items())
+        sig = ", ".join(f"{'raises' if v > 0 else 'lowers'} {k}" for k, v in e.signature.items())
+        click.echo(f"{e.name}: {params}\n    {e.explanation}\n    signature: {sig}\n")
+
+
+@click.command("compare")
+@click.option("--measurements", required=True, type=click.Path(exists=True, dir_okay=False),
+              help="Lab measurements CSV (may hold quantities the calibration did not use).")
+@click.option("--rock", default=None, help="Rows of one rock in a multi-rock file.")
+@click.option("--calibration", "calibration", required=True, type=click.Path(exists=True, dir_okay=False),
+              help="calibration.json written by `yadecal calibrate`.")
+@store_option
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@click.option("--quiet", is_flag=True)
+def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
+    """Every measurement against the calibrated model: relative and normalised residuals
+    (by the measurement's std and the DEM's seed-to-seed scatter), grouped by test,
+    property and condition; derived quantities (UCS/T, Mohr–Coulomb friction angle and
+    cohesion, anisotropy over joint dip, E and nu against confinement); a residual plot and
+    the findings in plain words.  Writes comparison.json, comparison.md and residuals.png."""
+    from yadecal.calibration.calibrate import Calibrator
+    from yadecal.diagnosis.compare import compare, plot_residuals
+    meas = load_inputs(measurements, rock)
+    cal = _load_calibration(calibration)
+    lab = _lab(store)
+    mean, std, _ = Calibrator(lab, cal["project"], meas, progress=not quiet, log=lambda s: None) \
+        .seed_statistics(cal["factors"], "model runs")
+    comp = compare(meas, mean, std)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    comp.figures.append(plot_residuals({"calibrated model": comp}, out / "residuals.png"))
+    (out / "comparison.json").write_text(json.dumps(comp.to_json(), indent=1, default=float))
+    (out / "comparison.md").write_text("\n".join(["# Model vs measurements", ""] + comp.markdown()
+                                                 + ["", "![residuals](residuals.png)"]))
+    click.echo("\n".join(comp.markdown()))
+    click.echo(f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}, {out / 'residuals.png'}")
+
+
+@click.command("diagnose")
+@click.option("--measurements", required=True, type=click.Path(exists=True, dir_okay=False))
+@click.option("--rock", default=None, help="Rows of one rock in a multi-rock file.")
+@click.option("--calibration", "calibration", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Base calibration.json; without it the base model is calibrated first.")
+@click.option("--effects", default=None, metavar="A,B,...", help="Candidate effects (default: all; see `yadecal effects`).")
+@click.option("--budget", type=int, default=400, show_default=True, help="New DEM runs at most.")
+@click.option("--confirm", type=int, default=2, show_default=True, help="Candidates to confirm with real DEM runs.")
+@click.option("--confirm-by", type=click.Choice(["recalibration", "screened_optimum"]), default="recalibration",
+              show_default=True, help="Recalibrate with the effect, or only run the validation seeds at the "
+                                      "screen's optimum (a few runs instead of a design).")
+@click.option("--particles", type=int, default=None, help="Sphere count when the base model is calibrated here.")
+@store_option
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@click.option("--quiet", is_flag=True)
+def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, store,
+                 out_dir, quiet):
+    """Which physical effect is missing?  Screen each candidate effect with a few DEM runs
+    (its parameter's effect on the failing quantities, projected on the residual with the base
+    re-tuned), confirm the best by recalibrating with the effect, rank by BIC (penalty for
+    the extra parameters) and explain the ranking.  Writes diagnosis.json and report.md/html
+    with the error history base -> +effect and the residual plots before and after."""
+    from yadecal.calibration.calibrate import Calibrator, save_calibration
+    from yadecal.diagnosis.diagnose import Diagnoser
+    from yadecal.diagnosis.report import write_diagnosis
+    meas = load_inputs(measurements, rock)
+    lab = _lab(store)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if calibration:
+        cal = _load_calibration(calibration)
+        project, factors = cal["project"], cal["factors"]
+    else:
+        project = build_project(meas, lab, None, particles, None, None, None, None, None, None,
+                                progress=not quiet)
+        base = Calibrator(lab, project, meas, progress=not quiet, log=click.echo).run()
+        save_calibration(base, out / "base_calibration.json")
+        factors = {k: base.parameters[k] for k in project.free}
+    names = [e for e in (effects or "").split(",") if e] or None
+    diag = Diagnoser(lab, meas, project, factors, effects=names, budget=budget, confirm=confirm,
+                     confirm_by=confirm_by, progress=not quiet, log=click.echo).run()
+    write_diagnosis(diag, meas, out)
+    click.echo("\n".join(diag.explanation))
+    click.echo(f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")

@@ -1,0 +1,166 @@
+"""Command-line front of the virtual laboratory: ``yadecal run``, ``yadecal params``, ``yadecal store``."""
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from yadecal.lab.parameters import CONDITIONS, MATERIAL, MODELS, NUMERICS, TESTS, ParameterError, describe
+
+store_option = click.option(
+    "--store", "store", default=None, envvar="YADECAL_STORE", type=click.Path(file_okay=False),
+    help="Run store directory (default: the user's cache directory; env YADECAL_STORE).")
+
+
+def parse_assignments(items) -> tuple[dict, dict, dict]:
+    """``name=value`` pairs -> (material, conditions, numerics), by the name's catalogue."""
+    material, conditions, numerics = {}, {}, {}
+    for item in items:
+        if "=" not in item:
+            raise click.BadParameter(f"{item!r} is not name=value", param_hint="--set")
+        name, value = (s.strip() for s in item.split("=", 1))
+        try:
+            v = float(value)
+        except ValueError:
+            raise click.BadParameter(f"{name}: {value!r} is not a number", param_hint="--set") from None
+        if name in MATERIAL:
+            material[name] = v
+        elif name in CONDITIONS:
+            conditions[name] = v
+        elif name in NUMERICS:
+            numerics[name] = v
+        else:
+            raise click.BadParameter(
+                f"unknown parameter {name!r} (see `yadecal params` for the names)", param_hint="--set")
+    return material, conditions, numerics
+
+
+@click.command("run")
+@click.argument("test", type=click.Choice(TESTS))
+@click.option("--model", type=click.Choice(MODELS), default="cohfrict", show_default=True,
+              help="Contact model: cohfrict (CohFrictMat bonds, optional moments) or jcfpm (JCFpm, joints).")
+@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
+              help="A micro-parameter, test condition or numerical setting in SI units, "
+                   "e.g. --set bond_tensile_strength=30e6 --set confining_pressure=5e6. Repeatable.")
+@click.option("--particles", type=int, default=1000, show_default=True, help="Target sphere count of the specimen.")
+@click.option("--shape", type=click.Choice(["prism", "cylinder"]), default="prism", show_default=True,
+              help="Specimen shape (the Brazilian test always uses a disc of the same particle size).")
+@click.option("--width", type=float, default=0.05, show_default=True, help="Prism side or cylinder diameter, m.")
+@click.option("--height", type=float, default=0.10, show_default=True, help="Specimen length along the load, m.")
+@click.option("--size-ratio", type=float, default=1.66, show_default=True, help="Rmax/Rmin of the uniform size distribution.")
+@click.option("--seed", type=int, default=1, show_default=True, help="Packing seed (also seeds unbonded-contact choice).")
+@click.option("--engine", type=click.Choice(["yade", "liggghts"]), default="yade", show_default=True,
+              help="DEM engine: yade (bonded rock models) or liggghts (granular, non-bonded: "
+                   "triaxial_compression, uniaxial_strain = oedometer; see docs/liggghts.md).")
+@click.option("--timeout", type=float, default=3600, show_default=True, help="Kill the engine after this many seconds.")
+@store_option
+@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
+              help="Write {properties, curve, run_id, wall_time_s, dem_time_s, cached} here.")
+def run_cmd(test, model, assignments, particles, shape, width, height, size_ratio, seed, engine,
+            timeout, store, json_out):
+    """Run one virtual lab TEST and print its properties.
+
+    Tests: ucs (uniaxial compression between platens), triaxial_compression (servo-held
+    confining_pressure), triaxial_extension (sigma1 = sigma2 > sigma3 = confining_pressure),
+    direct_tension (glued end layers pulled apart), brazilian (disc between platens),
+    uniaxial_strain (lateral walls fixed: E, nu from lambda and G), direct_shear (jcfpm joint
+    at a normal stress given by confining_pressure).  Properties are in SI units:
+    peak_stress (axial sigma1 at peak, Pa), youngs_modulus (Pa), poissons_ratio,
+    strain_at_peak, tensile_strength (Pa), porosity, broken_bonds_tensile/_shear.
+    A repeated run is served from the run store.
+    """
+    if engine == "liggghts":     # the granular laboratory (yadecal.lab.granular, docs/liggghts.md)
+        from yadecal.lab.engines.liggghts import LiggghtsEngine
+        from yadecal.lab.granular import CHOICES_LG, CONDITIONS_LG, MATERIAL_LG, NUMERICS_LG, GranularLab, GranularSpecimen
+        material, conditions, numerics = {}, {}, {}
+        for item in assignments:
+            if "=" not in item:
+                raise click.BadParameter(f"{item!r} is not name=value", param_hint="--set")
+            name, value = (s.strip() for s in item.split("=", 1))
+            if name in CHOICES_LG:
+                material[name] = value
+                continue
+            try:
+                v = float(value)
+            except ValueError:
+                raise click.BadParameter(f"{name}: {value!r} is not a number", param_hint="--set") from None
+            if name in MATERIAL_LG or name in MATERIAL:
+                material[name] = v
+            elif name in CONDITIONS_LG or name in CONDITIONS:
+                conditions[name] = v
+            elif name in NUMERICS_LG:
+                numerics[name] = v
+            else:
+                raise click.BadParameter(f"unknown parameter {name!r} for --engine liggghts "
+                                         "(see docs/liggghts.md for the names)", param_hint="--set")
+        try:
+            spec = GranularSpecimen(width=width, height=height, n_particles=particles,
+                                    size_ratio=size_ratio, seed=seed)
+            lab = GranularLab(store, LiggghtsEngine(timeout=timeout))
+            req = lab.request(test, material=material, conditions=conditions, specimen=spec, numerics=numerics)
+        except ParameterError as exc:
+            raise click.UsageError(str(exc)) from None
+        report_run(lab.run(req), f"{test} (liggghts granular, {spec.n_particles} grains, seed {seed})", json_out)
+    from yadecal.lab.laboratory import Laboratory
+    from yadecal.lab.engines.yade import YadeEngine
+    from yadecal.lab.specimen import Specimen
+    material, conditions, numerics = parse_assignments(assignments)
+    try:
+        spec = Specimen(shape=shape, width=width, height=height, n_particles=particles,
+                        size_ratio=size_ratio, seed=seed)
+        lab = Laboratory(store, YadeEngine(timeout=timeout))
+        req = lab.request(test, model=model, material=material, conditions=conditions,
+                          specimen=spec, numerics=numerics)
+    except ParameterError as exc:
+        raise click.UsageError(str(exc)) from None
+    report_run(lab.run(req), f"{test} ({model}, {req.specimen.shape}, {req.specimen.n_particles} spheres, "
+                             f"seed {seed})", json_out)
+
+
+def report_run(res, header: str, json_out) -> None:
+    """Print a run's properties (field units), write --json, exit 1 on a failed run."""
+    click.echo(f"{header}: {res.status}{' (from the store)' if res.cached else ''}, run {res.key}, "
+               f"{res.wall_time_s:.1f} s")
+    if not res.ok:
+        click.echo(f"failure: {res.message}", err=True)
+    for k, v in res.properties.items():
+        click.echo(f"  {k:24s} {format_quantity(k, v)}")
+    if res.curve:
+        click.echo(f"  curve: {res.curve}")
+    if json_out:
+        with open(json_out, "w") as f:
+            json.dump(res.to_json(), f, indent=1)
+    sys.exit(0 if res.ok else 1)
+
+
+def format_quantity(name: str, v) -> str:
+    if v is None:
+        return "-"
+    if name in ("peak_stress", "deviatoric_peak", "tensile_strength", "confining_pressure",
+                "youngs_modulus_tension", "peak_shear_stress", "residual_shear_stress", "normal_stress"):
+        return f"{v / 1e6:.3f} MPa"
+    if name.startswith("youngs_modulus") or name in ("constrained_modulus", "shear_modulus", "lame_lambda"):
+        return f"{v / 1e9:.3f} GPa"
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+@click.command("params")
+@click.option("--model", type=click.Choice(MODELS), default=None, help="Only this model's parameters.")
+def params_cmd(model):
+    """List every micro-parameter, test condition and numerical setting: name, SI unit,
+    default, valid range and meaning."""
+    click.echo(describe(model))
+
+
+@click.command("store")
+@store_option
+def store_cmd(store):
+    """Summarise the run store: where it is, runs by status, latest failures with reasons."""
+    from yadecal.lab.store import RunStore
+    s = RunStore(store)
+    click.echo(f"run store: {s.db_path}")
+    for status, n in s.summary().items():
+        click.echo(f"  {status}: {n}")
+    for f in s.failures(10):
+        click.echo(f"  failed {f['key']} {f['test']}: {f['message']}")

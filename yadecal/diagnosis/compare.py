@@ -1,0 +1,249 @@
+"""Where the calibrated model fails: every measurement against the model, residuals grouped
+by test, property and condition, derived quantities, and plain-words findings.
+
+Residuals:
+- relative  r = (simulated - measured) / |measured|
+- normalised z = (simulated - measured) / u, with u^2 = std_measured^2 + std_seeds^2 (the
+  DEM's seed-to-seed scatter); u is floored at ``floor`` x |measured| so that a quantity
+  measured without a std and simulated with identical seeds is not judged infinitely precise.
+A measurement "fails" when |z| > 2.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from yadecal.calibration.measurements import Measurements
+from yadecal.stats.strength import mohr_coulomb_triaxial
+
+Z_FAIL = 2.0
+NAMES = {"peak_stress": "peak stress", "youngs_modulus": "Young's modulus", "poissons_ratio": "Poisson's ratio",
+         "tensile_strength": "tensile strength", "cohesion": "cohesion", "friction_angle": "friction angle",
+         "peak_shear_stress": "peak shear stress", "residual_shear_stress": "residual shear stress",
+         "strain_at_peak": "strain at peak"}
+TESTS = {"ucs": "UCS", "triaxial_compression": "triaxial", "triaxial_extension": "triaxial extension",
+         "direct_tension": "direct tension", "brazilian": "Brazilian", "uniaxial_strain": "uniaxial strain",
+         "direct_shear": "direct shear"}
+
+
+@dataclass
+class Comparison:
+    rows: list                       # per measurement: measured, simulated, std, r, z, fails
+    derived: list                    # derived quantities, model vs measured
+    findings: list                   # plain-words sentences
+    error: float                     # rms relative error
+    chi2: float                      # sum of z^2
+    figures: list = field(default_factory=list)
+
+    @property
+    def failing(self) -> list:
+        return [r for r in self.rows if r["fails"]]
+
+    def to_json(self) -> dict:
+        return {"error": self.error, "chi2": self.chi2, "rows": self.rows, "derived": self.derived,
+                "findings": self.findings, "failing": len(self.failing)}
+
+    def markdown(self) -> list[str]:
+        out = ["| measured quantity | measured | model ± seeds | relative | normalised | |",
+               "|---|---:|---:|---:|---:|---|"]
+        for r in self.rows:
+            sim = "-" if r["simulated"] is None else f"{r['simulated']:.4g} ± {r['simulated_std'] or 0:.2g}"
+            rel = "-" if r["relative_error"] is None else f"{100 * r['relative_error']:+.1f} %"
+            z = "-" if r["z"] is None else f"{r['z']:+.1f}"
+            out.append(f"| {r['label']} [{r['unit']}] | {r['measured']:.4g} | {sim} | {rel} | {z} | "
+                       f"{'**fails**' if r['fails'] else 'ok'} |")
+        if self.derived:
+            out += ["", "| derived quantity | measured | model |", "|---|---:|---:|"]
+            for d in self.derived:
+                meas = "-" if d["measured"] is None else f"{d['measured']:.4g}"
+                mod = "-" if d["model"] is None else f"{d['model']:.4g}"
+                out.append(f"| {d['name']} | {meas} | {mod} |")
+        out += ["", "Findings:", ""] + [f"- {f}" for f in self.findings]
+        return out
+
+
+def residual_rows(measurements: Measurements, simulated: dict, simulated_std: dict,
+                  floor: float = 0.02) -> list[dict]:
+    """``simulated``/``simulated_std``: measurement key -> SI value (mean and sd over seeds)."""
+    rows = []
+    for m in measurements:
+        sim = simulated.get(m.key)
+        sim = None if sim is None or not math.isfinite(sim) else float(sim)
+        sd = simulated_std.get(m.key)
+        sd = 0.0 if sd is None or not math.isfinite(sd) else float(sd)
+        rel = z = None
+        if sim is not None:
+            rel = (sim - m.value) / abs(m.value) if m.value else sim - m.value
+            u = math.sqrt((m.std or 0.0) ** 2 + sd ** 2)
+            u = max(u, floor * abs(m.value), 1e-30)
+            z = (sim - m.value) / u
+        rows.append({"key": m.key, "label": m.label, "test": m.test, "property": m.property,
+                     "confining_pressure_MPa": m.confining_pressure / 1e6, "joint_dip_deg": m.joint_dip,
+                     "unit": m.unit, "measured": m.to_display(m.value), "measured_std": m.to_display(m.std),
+                     "simulated": m.to_display(sim), "simulated_std": m.to_display(sd),
+                     "relative_error": rel, "z": z, "fails": z is not None and abs(z) > Z_FAIL})
+    return rows
+
+
+def _direction(rel: float) -> str:
+    ratio = 1 + rel
+    if ratio >= 1.5:
+        return f"{ratio:.1f}× too high"
+    if ratio <= 1 / 1.5:
+        return f"{1 / ratio:.1f}× too low"
+    return f"{100 * abs(rel):.0f} % too {'high' if rel > 0 else 'low'}"
+
+
+def findings_for(rows: list[dict]) -> list[str]:
+    """Plain-words statements: which tests/conditions fail, in which direction, with trends."""
+    out = []
+    groups = defaultdict(list)
+    for r in rows:
+        if r["simulated"] is not None:
+            groups[(r["test"], r["property"])].append(r)
+    for (test, prop), g in groups.items():
+        what = f"{TESTS.get(test, test)} {NAMES.get(prop, prop)}"
+        fails = [r for r in g if r["fails"]]
+        dips = sorted({r["joint_dip_deg"] for r in g if r["joint_dip_deg"] is not None})
+        if len(dips) >= 3:
+            out += _dip_findings(what, g)
+            continue
+        if len(g) == 1:
+            r = g[0]
+            if r["fails"]:
+                out.append(f"{what} {_direction(r['relative_error'])} "
+                           f"({r['simulated']:.4g} vs {r['measured']:.4g} {r['unit']}, z = {r['z']:+.1f})")
+            continue
+        g = sorted(g, key=lambda r: r["confining_pressure_MPa"])
+        if not fails:
+            continue
+        signs = {np.sign(r["relative_error"]) for r in fails}
+        word = "too high" if signs == {1.0} else "too low" if signs == {-1.0} else "off in both directions"
+        start = min(r["confining_pressure_MPa"] for r in fails)
+        rels = [abs(r["relative_error"]) for r in g]
+        cps = [r["confining_pressure_MPa"] for r in g]
+        trend = ""
+        if len(g) >= 3 and np.ptp(cps) > 0:
+            rho = np.corrcoef(cps, rels)[0, 1]
+            if rho > 0.8:
+                trend = ", growing with σ3"
+            elif rho < -0.8:
+                trend = ", shrinking with σ3"
+        where = "at every σ3" if len(fails) == len(g) else f"at σ3 ≥ {start:g} MPa"
+        worst = max(fails, key=lambda r: abs(r["relative_error"]))
+        out.append(f"{what} {word} {where}{trend} (worst {100 * worst['relative_error']:+.0f} % at "
+                   f"σ3 = {worst['confining_pressure_MPa']:g} MPa)")
+    if not out:
+        out.append("every measurement is matched within its uncertainty (|z| ≤ 2)")
+    return out
+
+
+def _dip_findings(what: str, g: list[dict]) -> list[str]:
+    g = sorted(g, key=lambda r: r["joint_dip_deg"])
+    dips = [r["joint_dip_deg"] for r in g]
+    meas = [r["measured"] for r in g]
+    sim = [r["simulated"] for r in g]
+    sim_span = (max(sim) - min(sim)) / max(abs(np.mean(sim)), 1e-30)
+    meas_span = (max(meas) - min(meas)) / max(abs(np.mean(meas)), 1e-30)
+    out = []
+    if any(r["fails"] for r in g):
+        kmin = int(np.argmin(meas))
+        shape = (f"measured U-shape with minimum at {dips[kmin]:g}°" if 0 < kmin < len(g) - 1
+                 else f"measured {'rising' if meas[-1] > meas[0] else 'falling'} with dip")
+        model = "independent of joint dip" if sim_span < 0.1 else \
+            f"model varies {100 * sim_span:.0f} % with dip (measured {100 * meas_span:.0f} %)"
+        out.append(f"{what} {model}, {shape}")
+    return out
+
+
+def derived_quantities(measurements: Measurements, simulated: dict, extra_runs: dict | None = None) -> list[dict]:
+    """UCS/T, Mohr–Coulomb friction angle and cohesion from the triaxial set, anisotropy over dip,
+    E and nu against confinement -- model vs measured where both exist."""
+    rows = {m.key: m for m in measurements}
+    out = []
+    ucs = [m for m in measurements if m.test in ("ucs", "triaxial_compression") and m.confining_pressure == 0
+           and m.property == "peak_stress" and m.joint_dip is None]
+    ten = [m for m in measurements if m.property == "tensile_strength"]
+    if ucs and ten:
+        mm = ucs[0].value / ten[0].value
+        s_u, s_t = simulated.get(ucs[0].key), simulated.get(ten[0].key)
+        model = s_u / s_t if s_u and s_t else None
+        out.append({"name": "UCS / tensile strength", "measured": mm, "model": model})
+    peaks = sorted([m for m in measurements if m.test in ("ucs", "triaxial_compression")
+                    and m.property == "peak_stress" and m.joint_dip is None], key=lambda m: m.confining_pressure)
+    if len({m.confining_pressure for m in peaks}) >= 2:
+        mfit = mohr_coulomb_triaxial([m.confining_pressure for m in peaks], [m.value for m in peaks])
+        sims = [simulated.get(m.key) for m in peaks]
+        sfit = mohr_coulomb_triaxial([m.confining_pressure for m in peaks], sims) if all(
+            s is not None and math.isfinite(s) for s in sims) else None
+        out.append({"name": "Mohr–Coulomb friction angle, deg", "measured": mfit["friction_angle"],
+                    "model": sfit and sfit["friction_angle"]})
+        out.append({"name": "Mohr–Coulomb cohesion, MPa", "measured": mfit["cohesion"] / 1e6,
+                    "model": sfit and sfit["cohesion"] / 1e6})
+    for m in measurements:
+        if m.property in ("friction_angle", "cohesion") and m.key in rows:
+            sim = simulated.get(m.key)
+            scale = 1e6 if m.property == "cohesion" else 1.0
+            out.append({"name": f"{m.label} (envelope)", "measured": m.value / scale,
+                        "model": None if sim is None else sim / scale})
+    by_dip = [m for m in measurements if m.joint_dip is not None and m.property == "peak_stress"]
+    if len({m.joint_dip for m in by_dip}) >= 2:
+        mv = [m.value for m in by_dip]
+        sv = [simulated.get(m.key) for m in by_dip]
+        out.append({"name": "anisotropy ratio (max/min strength over dip)", "measured": max(mv) / min(mv),
+                    "model": max(sv) / min(sv) if all(sv) else None})
+    for prop in ("youngs_modulus", "poissons_ratio"):
+        ms = sorted([m for m in measurements if m.property == prop and m.test in ("ucs", "triaxial_compression")],
+                    key=lambda m: m.confining_pressure)
+        if len(ms) >= 2:
+            slope_m = np.polyfit([m.confining_pressure / 1e6 for m in ms], [m.value for m in ms], 1)[0]
+            sims = [simulated.get(m.key) for m in ms]
+            slope_s = np.polyfit([m.confining_pressure / 1e6 for m in ms], sims, 1)[0] if all(sims) else None
+            unit = 1e9 if prop == "youngs_modulus" else 1.0
+            out.append({"name": f"d({NAMES[prop]})/dσ3 per MPa" + (" (GPa)" if unit > 1 else ""),
+                        "measured": slope_m / unit, "model": None if slope_s is None else slope_s / unit})
+    return out
+
+
+def compare(measurements: Measurements, simulated: dict, simulated_std: dict) -> Comparison:
+    rows = residual_rows(measurements, simulated, simulated_std)
+    rels = [r["relative_error"] for r in rows if r["relative_error"] is not None]
+    err = math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
+    chi2 = float(sum(r["z"] ** 2 for r in rows if r["z"] is not None))
+    return Comparison(rows, derived_quantities(measurements, simulated), findings_for(rows), err, chi2)
+
+
+def plot_residuals(comparisons: dict, path, title: str = "") -> str:
+    """Normalised residuals against each condition; one marker set per model version."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from yadecal.stats.rsm_plots import _save
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for n, (name, comp) in enumerate(comparisons.items()):
+        xs = [r["confining_pressure_MPa"] + 0.15 * n for r in comp.rows if r["z"] is not None]
+        zs = [r["z"] for r in comp.rows if r["z"] is not None]
+        axes[0].scatter(xs, zs, label=f"{name} (rms {100 * comp.error:.1f} %)", s=25)
+        labels = [r["label"] for r in comp.rows]
+        axes[1].barh(np.arange(len(labels)) + 0.8 * n / max(len(comparisons), 1),
+                     [100 * (r["relative_error"] or 0) for r in comp.rows],
+                     height=0.8 / max(len(comparisons), 1), label=name)
+        axes[1].set_yticks(np.arange(len(labels)), labels, fontsize=6)
+        dips = [(r["joint_dip_deg"], r["z"]) for r in comp.rows if r["joint_dip_deg"] is not None and r["z"] is not None]
+        if dips:
+            axes[0].scatter([d for d, _ in dips], [z for _, z in dips], marker="^", s=25)
+    for ax in axes[:1]:
+        ax.axhspan(-Z_FAIL, Z_FAIL, color="green", alpha=0.1)
+        ax.axhline(0, c="k", lw=0.5)
+        ax.set_xlabel("confining pressure σ3, MPa (▲: joint dip, deg)")
+        ax.set_ylabel("normalised residual z")
+        ax.legend(fontsize=7)
+    axes[1].axvline(0, c="k", lw=0.5)
+    axes[1].set_xlabel("relative error, %")
+    axes[1].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return str(_save(fig, path))

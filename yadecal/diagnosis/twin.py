@@ -1,0 +1,137 @@
+"""Twin experiments: "measurements" produced by the DEM itself at known micro-parameters
+(optionally with a hidden effect switched on and realistic noise), written as a normal
+measurements CSV.  They test that calibration recovers what is known and that diagnosis
+finds what was hidden."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from yadecal.lab.laboratory import Laboratory
+from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES
+from yadecal.calibration.project import Project
+
+# (test, confining pressure Pa, joint dip, property)
+DEFAULT_QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "youngs_modulus"),
+                      ("direct_tension", 0.0, None, "tensile_strength"),
+                      ("triaxial_compression", 5e6, None, "peak_stress")]
+
+
+def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantities=None,
+              noise: float = 0.02, seeds=(101, 102, 103), rng_seed: int = 0, progress: bool = False) -> Path:
+    """Run the model at ``parameters`` (full micro-parameter set incl. any effect) on ``seeds``
+    (packings not used by the calibration), average, add ``noise`` (relative, normal) and
+    write a measurements CSV whose std column holds noise and seed scatter combined."""
+    quantities = quantities or DEFAULT_QUANTITIES
+    rng = np.random.default_rng(rng_seed)
+    reqs = {}
+    for test, cp, dip, _ in quantities:
+        cond = {}
+        if test not in ("ucs", "direct_tension", "brazilian"):
+            cond["confining_pressure"] = cp
+        if dip is not None:
+            cond["joint_dip"] = dip
+        for s in seeds:
+            reqs[(test, cp, dip, s)] = lab.request(test, model=project.model, material=parameters,
+                                                   conditions=cond, specimen=project.specimen.with_seed(s))
+    results = dict(zip(reqs, lab.run_many(list(reqs.values()), workers=project.workers, progress=progress,
+                                          desc="twin measurements")))
+    rows = []
+    for test, cp, dip, prop in quantities:
+        vals = [results[(test, cp, dip, s)].properties.get(prop) for s in seeds
+                if results[(test, cp, dip, s)].ok]
+        if not vals:
+            raise RuntimeError(f"twin: every {test} run failed")
+        mean, sd = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else 0.0
+        value = mean * (1 + noise * rng.standard_normal())
+        unit = DISPLAY_UNIT[prop]
+        f = PROPERTIES[prop][unit]
+        std = float(np.hypot(noise * mean, sd))
+        rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
+                     "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
+                     "joint_dip_deg": "" if dip is None else f"{dip:g}"})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
+# A small synthetic rock for twin diagnoses: base micro-parameters, the hidden effect's value.
+TWIN_BASE = {"bond_tensile_strength": 20e6, "bond_shear_strength": 20e6, "contact_modulus": 20e9,
+             "stiffness_ratio": 2.0, "friction_angle": 30.0}
+HIDDEN = {"rolling_resistance": {"rolling_stiffness": 1.0, "rolling_strength": 0.3},
+          "unbonded_contacts": {"unbonded_fraction": 0.1},
+          "strength_heterogeneity": {"strength_cv": 0.5},
+          "porosity": {"compaction_friction_deg": 10.0},
+          "joint_set": {"joint_friction_angle": 15.0, "joint_normal_stiffness": 2.5e10,
+                        "joint_shear_stiffness": 2.5e10}}
+TWIN_QUANTITIES = DEFAULT_QUANTITIES + [("ucs", 0.0, None, "poissons_ratio")]
+# Unconfined only (UCS peak, E, nu and direct tension): the cheap set the CI twins use.
+UNCONFINED_QUANTITIES = [q for q in TWIN_QUANTITIES if q[0] != "triaxial_compression"]
+JOINT_QUANTITIES = [("ucs", 0.0, d, "peak_stress") for d in (0.0, 30.0, 60.0, 90.0)] + \
+                   [("ucs", 0.0, 0.0, "youngs_modulus")]
+
+
+def base_project(particles: int = 150, **kw) -> Project:
+    """The base model a twin diagnosis starts from: bond strength and contact modulus free."""
+    from yadecal.lab.specimen import Specimen
+    opts = dict(free={"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9)},
+                fixed={"stiffness_ratio": 2.0, "friction_angle": 30.0},
+                tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
+                specimen=Specimen(n_particles=particles), design="central_composite",
+                max_iterations=1, ranges_from="twin experiment")
+    opts.update(kw)
+    return Project(**opts)
+
+
+def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int = 150, noise: float = 0.02,
+                   effects=None, confirm: int = 1, budget: int = 600, progress: bool = False, log=print,
+                   quantities=None, calibrate_base: bool = True, confirm_by: str = "recalibration"):
+    """Measurements made with ``hidden`` switched on (None: the base model itself) -> base
+    calibration -> diagnosis.  Returns (diagnosis, base calibration, measurements path).
+
+    ``calibrate_base=False`` starts the diagnosis from the twin's own base parameters
+    (TWIN_BASE) instead of calibrating them first (base calibration is then None): the
+    diagnosis still re-tunes them, in its screen and in every confirmation.  It saves the
+    base design, and every twin then shares one screen (the same runs, served by the store)."""
+    from dataclasses import replace as _replace
+
+    from yadecal.calibration.calibrate import Calibrator, save_calibration
+    from yadecal.diagnosis.diagnose import Diagnoser
+    from yadecal.diagnosis.report import write_diagnosis
+    from yadecal.calibration.measurements import load_measurements
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    project = base_project(particles)
+    truth = dict(TWIN_BASE)
+    truth_project = project
+    quantities = quantities or TWIN_QUANTITIES
+    spec_overrides = {}
+    if hidden:
+        values = HIDDEN[hidden]
+        if hidden == "joint_set":
+            truth_project = _replace(project, model="jcfpm")
+            quantities = JOINT_QUANTITIES
+        spec_overrides = {k: v for k, v in values.items() if k in ("compaction_friction_deg",)}
+        truth.update({k: v for k, v in values.items() if k not in spec_overrides})
+    if spec_overrides:
+        truth_project = _replace(truth_project, specimen=_replace(truth_project.specimen, **spec_overrides))
+    path = make_twin(lab, truth_project, truth, out / "measurements.csv", quantities=quantities, noise=noise,
+                     progress=progress)
+    meas = load_measurements(path)
+    if calibrate_base:
+        base = Calibrator(lab, project, meas, progress=progress, log=log).run()
+        save_calibration(base, out / "base_calibration.json")
+        factors = {k: base.parameters[k] for k in project.free}
+    else:
+        base, factors = None, {k: TWIN_BASE[k] for k in project.free}
+    diag = Diagnoser(lab, meas, project, factors, effects=effects, budget=budget, confirm=confirm,
+                     confirm_by=confirm_by,
+                     progress=progress, log=log).run()
+    write_diagnosis(diag, meas, out)
+    return diag, base, path

@@ -1,4 +1,0 @@
-"""Engines run as subprocesses: YADE (scenes/) and LIGGGHTS (liggghts_inputs/)."""
-from .yade import YadeEngine, Outcome
-
-__all__ = ["YadeEngine", "Outcome"]

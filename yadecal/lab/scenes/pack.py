@@ -1,0 +1,96 @@
+# YADE scene: generate a dense random sphere packing between six rigid walls.
+#
+# Run by yadecal as   yade -n -x -j1 scenes/pack.py PARAMS.json
+# PARAMS.json (written by yadecal.lab.specimen): box [Lx, Ly, Lz] (m), n_particles, size_ratio
+# (Rmax/Rmin), psd ("uniform" | "power_law"), psd_exponent, seed, compaction_friction_deg,
+# target_porosity (or null), compaction_stress (Pa), out (path of the packing JSON).
+#
+# Method: a loose cloud (makeCloud) is compacted isotropically by growing the particles
+# inside fixed walls (TriaxialStressController, internalCompaction), at a contact friction
+# that sets the density: low friction -> dense packing.  With a target porosity the friction
+# is lowered stepwise until the porosity is reached (the REFD method of YADE's triax tutorial).
+# The spheres are written with full float precision (SpherePack.save keeps ~6 digits).
+import json
+import math
+import sys
+
+from yade import pack
+from yade.wrapper import (O, FrictMat, ForceResetter, InsertionSortCollider, Bo1_Sphere_Aabb,
+                          Bo1_Box_Aabb, InteractionLoop, Ig2_Sphere_Sphere_ScGeom,
+                          Ig2_Box_Sphere_ScGeom, Ip2_FrictMat_FrictMat_FrictPhys,
+                          Law2_ScGeom_FrictPhys_CundallStrack, NewtonIntegrator,
+                          TriaxialStressController, GlobalStiffnessTimeStepper)
+from yade.utils import aabbWalls, sphere, unbalancedForce, setContactFriction
+from yade.minieigenHP import Vector3
+
+params = json.load(open(sys.argv[1]))
+Lx, Ly, Lz = params["box"]
+n = int(params["n_particles"])
+ratio = float(params["size_ratio"])
+stress = float(params.get("compaction_stress", 1e5))
+young = 1e4 * stress   # overlaps ~1e-3 R at the compaction stress: flat faces once bonded stiff
+fric = float(params["compaction_friction_deg"])
+target_porosity = params.get("target_porosity")
+
+O.materials.append(FrictMat(young=young, poisson=0.5, frictionAngle=math.radians(fric),
+                            density=2600, label="grains"))
+O.materials.append(FrictMat(young=young, poisson=0.5, frictionAngle=0, density=0, label="walls"))
+mn, mx = Vector3(0, 0, 0), Vector3(Lx, Ly, Lz)
+O.bodies.append(aabbWalls([mn, mx], thickness=0, material="walls"))
+
+sp = pack.SpherePack()
+if params.get("psd", "uniform") == "uniform":
+    # uniform radius in [Rmin, Rmax]: rRelFuzz = (Rmax - Rmin) / (Rmax + Rmin)
+    sp.makeCloud(mn, mx, -1, (ratio - 1.0) / (ratio + 1.0), n, False, 0.95, seed=int(params["seed"]))
+else:
+    # power-law number distribution N(>r) ~ r^-exponent between Rmin and Rmax = ratio * Rmin
+    a = float(params.get("psd_exponent", 2.5))
+    sizes = [ratio ** (k / 9.0) for k in range(10)]
+    # cumulative mass fraction passing for a power-law number density p(r) ~ r^-(a+1)
+    w = [(s ** (3 - a) - 1.0) / (ratio ** (3 - a) - 1.0) if abs(3 - a) > 1e-9
+         else math.log(s) / math.log(ratio) for s in sizes]
+    sp.makeCloud(mn, mx, -1, 0, n, False, 0.95, psdSizes=sizes, psdCumm=w, distributeMass=True,
+                 seed=int(params["seed"]))
+O.bodies.append([sphere(c, r, material="grains") for c, r in sp])
+
+triax = TriaxialStressController(maxMultiplier=1.004, finalMaxMultiplier=1.0004,
+                                 thickness=0, stressMask=7, internalCompaction=True)
+triax.goal1 = triax.goal2 = triax.goal3 = -stress
+O.engines = [
+    ForceResetter(),
+    InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()]),
+    InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Box_Sphere_ScGeom()],
+                    [Ip2_FrictMat_FrictMat_FrictPhys()], [Law2_ScGeom_FrictPhys_CundallStrack()]),
+    GlobalStiffnessTimeStepper(active=1, timeStepUpdateInterval=100, timestepSafetyCoefficient=0.8),
+    triax,
+    NewtonIntegrator(damping=0.2),
+]
+
+
+def settle(max_iter=400):
+    for _ in range(max_iter):
+        O.run(500, True)
+        if unbalancedForce() < 0.01 and abs(stress + triax.meanStress) / stress < 0.01:
+            return True
+    return False
+
+
+converged = settle()
+if target_porosity is not None:
+    # REFD: lower the contact friction until the porosity reaches the target.
+    while triax.porosity > float(target_porosity) and fric > 0.01:
+        fric *= 0.9
+        setContactFriction(math.radians(fric))
+        O.run(500, True)
+    converged = settle() and converged
+
+spheres = [[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius]
+           for b in O.bodies if b.shape.__class__.__name__ == "Sphere"]
+walls = [O.bodies[i] for i in range(6)]
+box_min = [walls[0].state.pos[0], walls[2].state.pos[1], walls[4].state.pos[2]]
+box_max = [walls[1].state.pos[0], walls[3].state.pos[1], walls[5].state.pos[2]]
+json.dump({"box_min": box_min, "box_max": box_max, "spheres": spheres,
+           "porosity": triax.porosity, "compaction_friction_deg": fric,
+           "compaction_converged": bool(converged), "iterations": O.iter},
+          open(params["out"], "w"))
+print("PACKING_DONE n=%d porosity=%.4f friction=%.3f" % (len(spheres), triax.porosity, fric))

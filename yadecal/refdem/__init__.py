@@ -1,0 +1,1 @@
+"""A small reference DEM in NumPy for cross-checking the YADE scenes (not a replacement)."""
