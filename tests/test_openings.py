@@ -174,15 +174,11 @@ def test_an_opening_lowers_the_peak_and_cracks_are_recorded(lab, tiny):
 
 
 def test_combine_puts_seeds_side_by_side(tmp_path):
-    """workflows/openings.py --combine: per-seed rows, mean and range of each reduction and
-    the strength order per seed, from the files of earlier runs (no engine)."""
-    import importlib.util
+    """``workflows/openings.py --combine`` (yadecal.rockmass.openings.combine): per-seed rows,
+    mean and range of each reduction and the strength order per seed, from the files of
+    earlier runs (no engine)."""
     import json
-    from pathlib import Path
-    path = Path(__file__).resolve().parent.parent / "workflows" / "openings.py"
-    spec = importlib.util.spec_from_file_location("openings_workflow", path)
-    wf = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(wf)
+    from yadecal.rockmass import openings as wf
     dirs = []
     for seed, peaks in ((1, (100.0, 80.0, 70.0, 90.0)), (2, (110.0, 77.0, 88.0, 99.0))):
         d = tmp_path / f"s{seed}"

@@ -1,20 +1,14 @@
 """The reproduction workflow: runs end to end, writes the report, and its findings hold."""
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
-SPEC = importlib.util.spec_from_file_location(
-    "reproduce_papers", Path(__file__).resolve().parents[1] / "workflows" / "reproduce_papers.py")
-rp = importlib.util.module_from_spec(SPEC)
-sys.modules["reproduce_papers"] = rp  # dataclasses look their module up
-SPEC.loader.exec_module(rp)
+from yadecal.stats import reproduction as rp
+
+from _reference import REFERENCE
 
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    return rp.run(tmp_path_factory.mktemp("repro"), n_mc=150, n_starts=8, plots=False)
+    return rp.run(tmp_path_factory.mktemp("repro"), REFERENCE, n_mc=150, n_starts=8, plots=False)
 
 
 def rows(result, section):
