@@ -12,7 +12,12 @@ The pipeline, one subpackage a step:
 
 Units: SI inside (Pa, m, s, kg/m3); conversion only at the edges (measurement files, reports).
 """
-from yadecal.stats.problem import Factor, Problem
-
 __version__ = "0.1.0"
 __all__ = ["Factor", "Problem", "__version__"]
+
+
+def __getattr__(name):      # Factor and Problem on first use: ``import yadecal`` stays light (no numpy)
+    if name in ("Factor", "Problem"):
+        from yadecal.stats import problem
+        return getattr(problem, name)
+    raise AttributeError(f"module 'yadecal' has no attribute {name!r}")

@@ -14,6 +14,7 @@ Every problem is reported with file, line and field before any DEM run
 from __future__ import annotations
 
 import csv
+import io
 import math
 import re
 from dataclasses import dataclass, replace
@@ -44,6 +45,15 @@ ALLOWED = {   # which properties each test can yield
     "uniaxial_strain": {"youngs_modulus", "poissons_ratio"},
     "direct_shear": {"peak_shear_stress", "residual_shear_stress", "cohesion", "friction_angle"},
 }
+# Magnitudes a rock test can give (SI), to catch a wrong unit or a typo before any DEM run.
+# Strengths and moduli must be strictly positive: the calibration matches relative errors.
+PLAUSIBLE = {
+    "peak_stress": (1e3, 5e9), "youngs_modulus": (1e6, 1e12), "tensile_strength": (1e2, 1e9),
+    "peak_shear_stress": (1e2, 2e9), "residual_shear_stress": (1e2, 2e9), "cohesion": (1e2, 2e9),
+    "poissons_ratio": (1e-3, 0.5), "friction_angle": (0.1, 89.9), "friction_angle_peak": (0.1, 89.9),
+    "porosity": (1e-3, 0.99), "strain_at_peak": (1e-6, 0.5),
+}
+DENSITY_UNITS = {"kg/m3": 1.0, "": 1.0}
 DISPLAY_UNIT = {"peak_stress": "MPa", "youngs_modulus": "GPa", "tensile_strength": "MPa",
                 "peak_shear_stress": "MPa", "residual_shear_stress": "MPa", "cohesion": "MPa",
                 "poissons_ratio": "-", "friction_angle": "deg", "friction_angle_peak": "deg", "porosity": "-",
@@ -161,6 +171,73 @@ def _parse_pressure(text: str) -> tuple[float, tuple[float, float] | None]:
     return float(text) * 1e6, None
 
 
+def read_text_file(path: str | Path, what: str = "file") -> str:
+    """The text of a UTF-8 file (a byte-order mark is dropped; UTF-16 with a BOM is decoded);
+    a binary or otherwise encoded file raises ``MeasurementError`` with one sentence."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise MeasurementError([f"{path}: cannot read the {what}: {exc.strerror or exc}"]) from None
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        try:
+            return data.decode("utf-16")
+        except UnicodeDecodeError:
+            raise MeasurementError([f"{path}: the {what} starts like UTF-16 but does not decode; "
+                                    "save it as UTF-8 text"]) from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise MeasurementError([f"{path}:{line}: the {what} is not UTF-8 text (byte 0x{data[exc.start]:02x}); "
+                                "save it as UTF-8 CSV/text"]) from None
+    if "\0" in text:
+        line = text[:text.index("\0")].count("\n") + 1
+        raise MeasurementError([f"{path}:{line}: the {what} holds NUL bytes: a binary file, "
+                                "or UTF-16 without a byte-order mark; save it as UTF-8 text"])
+    return text
+
+
+def _check_magnitude(prop: str, value: float, unit: str) -> str | None:
+    """Why a measured value (SI) is not physically plausible for ``prop``, or None."""
+    if prop not in ("poissons_ratio", "friction_angle", "friction_angle_peak") and value < 0:
+        return f"{prop} must not be negative ({value / PROPERTIES[prop][unit]:g} {unit})"
+    if prop == "poissons_ratio" and not 0.0 < value <= 0.5:
+        return f"Poisson's ratio {value} outside 0-0.5 (0 excluded: errors are relative)"
+    if prop in ("friction_angle", "friction_angle_peak") and not 0.0 < value < 90.0:
+        return f"friction angle {value} deg outside (0, 90)"
+    if prop == "porosity" and not 0.0 < value < 1.0:
+        return f"porosity {value} outside (0, 1)"
+    low, high = PLAUSIBLE[prop]
+    shown = f"{value / PROPERTIES[prop][unit]:g} {unit}".strip()
+    if value == 0:
+        return (f"{prop} = {shown} must be positive (a strength or modulus of zero cannot be "
+                "matched to a relative tolerance)")
+    if not low <= value <= high:
+        f = PROPERTIES[prop][unit]
+        return (f"{prop} = {shown} is not a physically plausible magnitude (expected "
+                f"{low / f:g}-{high / f:g} {unit}); check the value and its unit".replace("  ", " "))
+    return None
+
+
+def _parse_density(raw: dict, where: str) -> tuple[float | None, str | None]:
+    """A ``lab,density`` row -> (kg/m3, problem)."""
+    from yadecal.lab.parameters import MATERIAL
+    unit = (raw.get("unit") or "").strip()
+    try:
+        value = float(raw.get("value") or "")
+    except ValueError:
+        return None, f"{where}: value: {raw.get('value')!r} is not a number"
+    if unit not in DENSITY_UNITS:
+        hint = f" ({value:g} g/cm3 = {1000 * value:g} kg/m3)" if unit == "g/cm3" else ""
+        return None, f"{where}: unit: density must be given in kg/m3, not {unit!r}{hint}"
+    p = MATERIAL["density"]
+    if not (math.isfinite(value) and p.low <= value <= p.high):
+        return None, (f"{where}: value: density {value:g} kg/m3 is not a plausible rock density "
+                      f"({p.low:g}-{p.high:g} kg/m3; a value in g/cm3 must be multiplied by 1000)")
+    return value * DENSITY_UNITS[unit], None
+
+
 def load_measurements(path: str | Path, rock: str | None = None) -> Measurements:
     """Read and validate a measurements CSV.  ``rock`` selects rows of a multi-rock file
     (a ``rock`` column, as in the papers' reference table)."""
@@ -168,109 +245,101 @@ def load_measurements(path: str | Path, rock: str | None = None) -> Measurements
     problems: list[str] = []
     if not path.exists():
         raise MeasurementError([f"{path}: file not found"])
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        header = reader.fieldnames or []
-        missing = [c for c in REQUIRED if c not in header]
-        if missing:
-            raise MeasurementError([f"{path}:1: missing column(s) {', '.join(missing)} "
-                                    f"(required: {', '.join(REQUIRED)})"])
-        if rock is not None and "rock" not in header:
-            raise MeasurementError([f"{path}:1: --rock given but the file has no 'rock' column"])
-        rows, seen, density = [], {}, None
-        rocks_seen = set()
-        for n, raw in enumerate(reader, start=2):
-            where = f"{path}:{n}"
-            if rock is not None:
-                rocks_seen.add(raw.get("rock"))
-                if raw.get("rock") != rock:
-                    continue
-            test = (raw.get("test") or "").strip()
-            prop = ALIASES.get((raw.get("property") or "").strip(), (raw.get("property") or "").strip())
-            unit = (raw.get("unit") or "").strip()
-            if test == "lab" and prop == "density":
-                try:
-                    density = float(raw["value"]) * (1.0 if unit in ("kg/m3", "") else float("nan"))
-                except ValueError:
-                    problems.append(f"{where}: value: {raw['value']!r} is not a number")
+    text = read_text_file(path, "measurements file")
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    header = [(h or "").strip() for h in (reader.fieldnames or [])]
+    reader.fieldnames = header
+    missing = [c for c in REQUIRED if c not in header]
+    if missing:
+        raise MeasurementError([f"{path}:1: missing column(s) {', '.join(missing)} "
+                                f"(required: {', '.join(REQUIRED)})"])
+    if rock is not None and "rock" not in header:
+        raise MeasurementError([f"{path}:1: --rock given but the file has no 'rock' column"])
+    rows, seen, density = [], {}, None
+    rocks_seen = set()
+    for n, raw in enumerate(reader, start=2):
+        where = f"{path}:{n}"
+        if rock is not None:
+            rocks_seen.add(raw.get("rock"))
+            if raw.get("rock") != rock:
                 continue
-            if test not in TESTS:
-                problems.append(f"{where}: test: unknown test {test!r} (known: {', '.join(TESTS)})")
-                continue
-            if prop not in PROPERTIES:
-                problems.append(f"{where}: property: unknown property {prop!r} "
-                                f"(known: {', '.join(PROPERTIES)})")
-                continue
-            if prop not in ALLOWED[test]:
-                problems.append(f"{where}: property: a {test} test does not give {prop} "
-                                f"(it gives {', '.join(sorted(ALLOWED[test]))})")
-                continue
-            if unit not in PROPERTIES[prop]:
-                problems.append(f"{where}: unit: {unit!r} does not fit {prop} "
-                                f"(use {', '.join(u for u in PROPERTIES[prop] if u)})")
-                continue
+        test = (raw.get("test") or "").strip()
+        prop = ALIASES.get((raw.get("property") or "").strip(), (raw.get("property") or "").strip())
+        unit = (raw.get("unit") or "").strip()
+        if test == "lab" and prop == "density":
+            density, problem = _parse_density(raw, where)
+            if problem:
+                problems.append(problem)
+            continue
+        if test not in TESTS:
+            problems.append(f"{where}: test: unknown test {test!r} (known: {', '.join(TESTS)})")
+            continue
+        if prop not in PROPERTIES:
+            problems.append(f"{where}: property: unknown property {prop!r} "
+                            f"(known: {', '.join(PROPERTIES)})")
+            continue
+        if prop not in ALLOWED[test]:
+            problems.append(f"{where}: property: a {test} test does not give {prop} "
+                            f"(it gives {', '.join(sorted(ALLOWED[test]))})")
+            continue
+        if unit not in PROPERTIES[prop]:
+            problems.append(f"{where}: unit: {unit!r} does not fit {prop} "
+                            f"(use {', '.join(u for u in PROPERTIES[prop] if u)})")
+            continue
+        try:
+            value = float(raw["value"])
+        except (TypeError, ValueError):
+            problems.append(f"{where}: value: {raw.get('value')!r} is not a number")
+            continue
+        if not math.isfinite(value):
+            problems.append(f"{where}: value: {value} is not finite")
+            continue
+        problem = _check_magnitude(prop, value * PROPERTIES[prop][unit], unit)
+        if problem:
+            problems.append(f"{where}: value: {problem}")
+            continue
+        try:
+            cp, cp_range = _parse_pressure(raw.get("confining_pressure_MPa", ""))
+        except ValueError as exc:
+            problems.append(f"{where}: confining_pressure_MPa: {exc}")
+            continue
+        if cp < 0:
+            problems.append(f"{where}: confining_pressure_MPa: must not be negative")
+            continue
+        std = None
+        if (raw.get("std") or "").strip():
             try:
-                value = float(raw["value"])
-            except (TypeError, ValueError):
-                problems.append(f"{where}: value: {raw.get('value')!r} is not a number")
+                std = float(raw["std"]) * PROPERTIES[prop][unit]
+            except ValueError:
+                problems.append(f"{where}: std: {raw['std']!r} is not a number")
                 continue
-            if not math.isfinite(value):
-                problems.append(f"{where}: value: {value} is not finite")
+            if not (math.isfinite(std) and std >= 0):
+                problems.append(f"{where}: std: must be a non-negative number")
                 continue
-            if prop == "poissons_ratio" and not 0.0 <= value <= 0.5:
-                problems.append(f"{where}: value: Poisson's ratio {value} outside 0-0.5")
-                continue
-            if prop in ("friction_angle", "friction_angle_peak") and not 0.0 < value < 90.0:
-                problems.append(f"{where}: value: friction angle {value} deg outside (0, 90)")
-                continue
-            if prop == "porosity" and not 0.0 < value < 1.0:
-                problems.append(f"{where}: value: porosity {value} outside (0, 1)")
-                continue
-            if prop not in ("poissons_ratio", "friction_angle", "friction_angle_peak") and value < 0:
-                problems.append(f"{where}: value: {prop} must not be negative ({value})")
-                continue
+        dip = None
+        if (raw.get("joint_dip_deg") or "").strip():
             try:
-                cp, cp_range = _parse_pressure(raw.get("confining_pressure_MPa", ""))
-            except ValueError as exc:
-                problems.append(f"{where}: confining_pressure_MPa: {exc}")
+                dip = float(raw["joint_dip_deg"])
+            except ValueError:
+                problems.append(f"{where}: joint_dip_deg: {raw['joint_dip_deg']!r} is not a number")
                 continue
-            if cp < 0:
-                problems.append(f"{where}: confining_pressure_MPa: must not be negative")
+            if not 0 <= dip <= 90:
+                problems.append(f"{where}: joint_dip_deg: {dip} outside 0-90")
                 continue
-            std = None
-            if (raw.get("std") or "").strip():
-                try:
-                    std = float(raw["std"]) * PROPERTIES[prop][unit]
-                except ValueError:
-                    problems.append(f"{where}: std: {raw['std']!r} is not a number")
-                    continue
-                if not (math.isfinite(std) and std >= 0):
-                    problems.append(f"{where}: std: must be a non-negative number")
-                    continue
-            dip = None
-            if (raw.get("joint_dip_deg") or "").strip():
-                try:
-                    dip = float(raw["joint_dip_deg"])
-                except ValueError:
-                    problems.append(f"{where}: joint_dip_deg: {raw['joint_dip_deg']!r} is not a number")
-                    continue
-                if not 0 <= dip <= 90:
-                    problems.append(f"{where}: joint_dip_deg: {dip} outside 0-90")
-                    continue
-            m = Measurement(test=test, property=prop, value=value * PROPERTIES[prop][unit], unit=unit,
-                            confining_pressure=cp, confining_range=cp_range, std=std, joint_dip=dip,
-                            specimen=(raw.get("specimen") or "").strip(),
-                            curve=(raw.get("curve") or "").strip() or None, line=n,
-                            source=(raw.get("source") or "").strip())
-            ident = (m.key, m.specimen)
-            if ident in seen:
-                problems.append(f"{where}: duplicate of line {seen[ident]} ({m.label})")
-                continue
-            seen[ident] = n
-            if m.curve and not (path.parent / m.curve).exists():
-                problems.append(f"{where}: curve: file {m.curve!r} not found next to {path.name}")
-                continue
-            rows.append(m)
+        m = Measurement(test=test, property=prop, value=value * PROPERTIES[prop][unit], unit=unit,
+                        confining_pressure=cp, confining_range=cp_range, std=std, joint_dip=dip,
+                        specimen=(raw.get("specimen") or "").strip(),
+                        curve=(raw.get("curve") or "").strip() or None, line=n,
+                        source=(raw.get("source") or "").strip())
+        ident = (m.key, m.specimen)
+        if ident in seen:
+            problems.append(f"{where}: duplicate of line {seen[ident]} ({m.label})")
+            continue
+        seen[ident] = n
+        if m.curve and not (path.parent / m.curve).exists():
+            problems.append(f"{where}: curve: file {m.curve!r} not found next to {path.name}")
+            continue
+        rows.append(m)
     if rock is not None and not rows and not problems:
         problems.append(f"{path}: no rows for rock {rock!r} (rocks: {', '.join(sorted(r for r in rocks_seen if r))})")
     if not rows and not problems:
@@ -282,16 +351,16 @@ def load_measurements(path: str | Path, rock: str | None = None) -> Measurements
 
 def load_curve(path: str | Path) -> dict:
     """A measured stress-strain curve: columns axial_strain, axial_stress_MPa[, lateral_strain]."""
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols = reader.fieldnames or []
-        if "axial_strain" not in cols or "axial_stress_MPa" not in cols:
-            raise MeasurementError([f"{path}:1: a curve needs columns axial_strain, axial_stress_MPa"])
-        out: dict = {c: [] for c in cols}
-        for n, row in enumerate(reader, start=2):
-            for c in cols:
-                try:
-                    out[c].append(float(row[c]))
-                except (TypeError, ValueError):
-                    raise MeasurementError([f"{path}:{n}: {c}: {row[c]!r} is not a number"]) from None
+    text = read_text_file(path, "curve file")
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    cols = reader.fieldnames or []
+    if "axial_strain" not in cols or "axial_stress_MPa" not in cols:
+        raise MeasurementError([f"{path}:1: a curve needs columns axial_strain, axial_stress_MPa"])
+    out: dict = {c: [] for c in cols}
+    for n, row in enumerate(reader, start=2):
+        for c in cols:
+            try:
+                out[c].append(float(row[c]))
+            except (TypeError, ValueError):
+                raise MeasurementError([f"{path}:{n}: {c}: {row[c]!r} is not a number"]) from None
     return out

@@ -31,14 +31,14 @@ Without a file, ``default_project`` builds one from the measurements (see there)
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-
-import yaml
+from typing import Any
 
 from yadecal.lab import granular
 from yadecal.calibration.measurements import TESTS as MEASURED_TESTS
-from yadecal.lab.parameters import MATERIAL, MODELS, ParameterError, validate_material
+from yadecal.calibration.settings import DEFAULT_PARTICLES, SETTINGS, check_setting, default_specimen
+from yadecal.lab.parameters import MATERIAL, MODELS, ParameterError, validate_material, without_effect
 from yadecal.stats.problem import Factor, Problem
 from yadecal.lab.specimen import Specimen
 
@@ -48,6 +48,17 @@ SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio":
 ENGINES = ("yade", "liggghts")
 LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 
+class ProjectError(ParameterError):
+    """A bad project field; ``field`` is its path in the project file, e.g. ("design", "kind")."""
+
+    def __init__(self, field: tuple, message: str):
+        self.field, self.reason = tuple(field), message
+        super().__init__(f"project: {_dotted(field)}: {message}" if field else f"project: {message}")
+
+
+def _default(name: str):
+    return field(default=type(SETTINGS[name].default)(SETTINGS[name].default))
+
 
 @dataclass(frozen=True)
 class Project:
@@ -55,17 +66,17 @@ class Project:
     free: dict = field(default_factory=dict)        # name -> (low, high), SI
     fixed: dict = field(default_factory=dict)       # name -> value, SI
     tied: dict = field(default_factory=dict)        # name -> (other, factor)
-    specimen: Specimen = field(default_factory=lambda: Specimen(n_particles=500))
+    specimen: Specimen = field(default_factory=default_specimen)
     design: str = "box_behnken"
-    centre_points: int = 3
-    tolerance: float = 0.05
-    budget: int = 200
-    validation_seeds: int = 3
-    max_iterations: int = 4
-    shrink: float = 0.5
-    importance: dict = field(default_factory=dict)
-    workers: int = 2
-    timeout: float = 1800.0
+    centre_points: int = _default("centre_points")
+    tolerance: float = _default("tolerance")
+    budget: int = _default("budget")
+    validation_seeds: int = _default("validation_seeds")
+    max_iterations: int = _default("max_iterations")
+    shrink: float = _default("shrink")
+    importance: dict = field(default_factory=dict)  # response key -> importance 1-5 (default 5)
+    workers: int = _default("workers")
+    timeout: float = _default("timeout")
     scheduler: str | None = None
     cluster: str | None = None
     effects: tuple = ()
@@ -75,52 +86,87 @@ class Project:
 
     def __post_init__(self):
         if self.model not in MODELS:
-            raise ParameterError(f"project: model {self.model!r} unknown; choose one of {MODELS}")
+            raise ProjectError(("model",), f"{self.model!r} unknown; choose one of {', '.join(MODELS)}")
         if not self.free:
-            raise ParameterError("project: no free micro-parameter to calibrate")
+            raise ProjectError(("free",), "no free micro-parameter to calibrate")
         for name, (lo, hi) in self.free.items():
+            where = ("free", name)
             if name in SPECIMEN_FACTORS:
                 _, low, high = SPECIMEN_FACTORS[name]
                 if not low <= lo < hi <= high:
-                    raise ParameterError(f"project: free: {name} range [{lo}, {hi}] outside [{low}, {high}]")
+                    raise ProjectError(where, f"range [{lo}, {hi}] outside [{low}, {high}]")
                 continue
             if name not in MATERIAL:
-                raise ParameterError(f"project: free: unknown micro-parameter {name!r}")
-            MATERIAL[name].check(lo), MATERIAL[name].check(hi)
+                raise ProjectError(where, f"unknown micro-parameter {name!r} (see `yadecal params`)")
+            try:
+                MATERIAL[name].check(lo), MATERIAL[name].check(hi)
+            except ParameterError as exc:
+                raise ProjectError(where, str(exc)) from None
             if not hi > lo:
-                raise ParameterError(f"project: free: {name}: high {hi} must exceed low {lo}")
+                raise ProjectError(where, f"high {hi} must exceed low {lo}")
         for name, (other, factor) in self.tied.items():
             if name not in MATERIAL or other not in MATERIAL:
-                raise ParameterError(f"project: tied: unknown micro-parameter in {name} -> {other}")
+                raise ProjectError(("tied", name), f"unknown micro-parameter in {name} -> {other}")
             if name in self.free:
-                raise ParameterError(f"project: {name} is both free and tied")
-        validate_material(self.model, {**self.fixed})
+                raise ProjectError(("tied", name), f"{name} is both free and tied")
+        try:
+            validate_material(self.model, {**self.fixed})
+        except ParameterError as exc:
+            raise ProjectError(("fixed",), str(exc)) from None
         if self.design not in DESIGNS:
-            raise ParameterError(f"project: design {self.design!r} unknown; choose one of {DESIGNS}")
-        for name, lo, hi in (("tolerance", 1e-4, 1.0), ("budget", 1, 1e6), ("validation_seeds", 1, 50),
-                             ("max_iterations", 1, 50), ("shrink", 0.05, 1.0), ("workers", 1, 256)):
-            v = getattr(self, name)
-            if not lo <= v <= hi:
-                raise ParameterError(f"project: {name} = {v} outside [{lo:g}, {hi:g}]")
+            raise ProjectError(("design", "kind"), f"{self.design!r} unknown; choose one of {', '.join(DESIGNS)}")
+        for name in SETTINGS:
+            try:
+                check_setting(name, getattr(self, name))
+            except ParameterError as exc:
+                raise ProjectError(_SETTING_FIELD.get(name, (name,)), str(exc)) from None
+        for key, value in self.importance.items():
+            if not (isinstance(value, (int, float)) and 1 <= value <= 5):
+                raise ProjectError(("importance", key), f"importance {value!r} outside 1-5")
         self._check_engines()
+        self._check_effective()
+
+    def _check_effective(self):
+        """Refuse a free or fixed value that no engine of this project would feel."""
+        given = [n for n in (*self.free, *self.fixed, *self.tied) if n not in SPECIMEN_FACTORS]
+        top = {n: hi for n, (lo, hi) in self.free.items() if n not in SPECIMEN_FACTORS}
+        yade = without_effect("yade", given, self.material(top))
+        lg = without_effect("liggghts", given, self.granular_material(top)) if self.uses_liggghts else yade
+        for name in given:
+            if name in yade and name in lg:
+                section = "free" if name in self.free else "fixed" if name in self.fixed else "tied"
+                raise ProjectError((section, name), yade[name] if not self.uses_liggghts
+                                   else f"{yade[name]}, and {lg[name]}")
+        if self.uses_liggghts:
+            for name, reason in without_effect("liggghts", self.liggghts,
+                                               granular.validate_material(self._liggghts_material())).items():
+                raise ProjectError(("liggghts", name), reason)
+
+    def check_against(self, measurements) -> None:
+        """Fields that name measured quantities (importance) must name ones in ``measurements``."""
+        keys = {m.key for m in measurements}
+        for key in self.importance:
+            if key not in keys:
+                raise ProjectError(("importance", key), f"no measured quantity {key!r} in "
+                                   f"{measurements.path}; known: {', '.join(sorted(keys))}")
 
     def _check_engines(self):
         for test, engine in self.engines.items():
             if test not in MEASURED_TESTS:
-                raise ParameterError(f"project: engines: unknown test {test!r}; known: {', '.join(MEASURED_TESTS)}")
+                raise ProjectError(("engines",), f"unknown test {test!r}; known: {', '.join(MEASURED_TESTS)}")
             if engine not in ENGINES:
-                raise ParameterError(f"project: engines: {test}: engine {engine!r} unknown; choose one of {ENGINES}")
+                raise ProjectError(("engines", test), f"engine {engine!r} unknown; choose one of {', '.join(ENGINES)}")
             if engine == "liggghts" and test not in LIGGGHTS_TESTS:
-                raise ParameterError(f"project: engines: {test}: LIGGGHTS has no bonds and runs only "
-                                     f"{', '.join(LIGGGHTS_TESTS)}")
+                raise ProjectError(("engines", test), f"LIGGGHTS has no bonds and runs only "
+                                   f"{', '.join(LIGGGHTS_TESTS)}")
         if not self.uses_liggghts:
             if self.liggghts:
-                raise ParameterError("project: liggghts: settings given but no test runs on LIGGGHTS "
-                                     "(set engines: {triaxial_compression: liggghts})")
+                raise ProjectError(("liggghts",), "settings given but no test runs on LIGGGHTS "
+                                   "(set engines: {triaxial_compression: liggghts})")
             return
         s = self.specimen
         if s.shape != "prism" or s.psd != "uniform" or s.opening or s.target_porosity is not None:
-            raise ParameterError("project: specimen: LIGGGHTS tests need a plain prism with a uniform psd "
+            raise ProjectError(("specimen",), "LIGGGHTS tests need a plain prism with a uniform psd "
                                  f"(got shape {s.shape}, psd {s.psd}, opening {s.opening}, "
                                  f"target_porosity {s.target_porosity})")
         try:
@@ -128,15 +174,15 @@ class Project:
             granular.validate_material(self._liggghts_material())
             granular.validate_conditions("triaxial_compression", self._liggghts_conditions())
         except ParameterError as exc:
-            raise ParameterError(f"project: liggghts: {exc}") from None
+            raise ProjectError(("liggghts",), str(exc)) from None
         for name, (lo, hi) in self.free.items():
             if name in granular.MATERIAL_LG:
                 try:
                     granular.MATERIAL_LG[name].check(lo), granular.MATERIAL_LG[name].check(hi)
                 except ParameterError as exc:
-                    raise ParameterError(f"project: free: {name} (LIGGGHTS range): {exc}") from None
+                    raise ProjectError(("free",), f"{name} (LIGGGHTS range): {exc}") from None
             elif name == "size_ratio" and hi > 5.0:
-                raise ParameterError(f"project: free: size_ratio up to {hi} but LIGGGHTS packings allow at most 5")
+                raise ProjectError(("free", name), f"size_ratio up to {hi} but LIGGGHTS packings allow at most 5")
 
     # -- engines ---------------------------------------------------------------------------
     @property
@@ -204,57 +250,190 @@ class Project:
                 "ranges_from": self.ranges_from}
 
 
-KNOWN_KEYS = {"model", "free", "fixed", "tied", "specimen", "design", "tolerance", "budget",
-              "validation_seeds", "max_iterations", "shrink", "importance", "engine", "with",
-              "engines", "liggghts"}
+_SETTING_FIELD = {"centre_points": ("design", "centre_points"), "workers": ("engine", "workers"),
+                  "timeout": ("engine", "timeout")}
 
 
+# --------------------------------------------------------------------------------------------
+# The project file: strict YAML (no duplicate keys), its shape checked by a pydantic schema
+# (unknown keys refused at every level), then its values by Project.  Errors name file:line.
+# --------------------------------------------------------------------------------------------
 def load_project(path: str | Path) -> Project:
+    from yadecal.calibration.measurements import MeasurementError, read_text_file
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterError(f"{path}: cannot read the project file: {exc}") from None
-    return project_from_mapping(data, str(path))
+        text = read_text_file(path, "project file")
+    except MeasurementError as exc:
+        raise ParameterError(exc.problems[0]) from None
+    data, lines = _parse_yaml(text, str(path))
+    return project_from_mapping(data, str(path), lines)
 
 
-def project_from_mapping(data, source: str = "project") -> Project:
-    """A Project from the YAML structure (also what ``Project.to_dict`` writes)."""
-    if not isinstance(data, dict):
-        raise ParameterError(f"{source}: the project must be a mapping")
-    unknown = set(data) - KNOWN_KEYS - {"ranges_from"}
-    if unknown:
-        raise ParameterError(f"{source}: unknown field(s) {sorted(unknown)}; known: {sorted(KNOWN_KEYS)}")
+def _parse_yaml(text: str, source: str) -> tuple[Any, dict]:
+    """YAML -> (data, {field path: line}); a duplicate key anywhere is an error."""
+    import yaml
+    loader = yaml.SafeLoader(text)
     try:
-        free = {k: (float(v[0]), float(v[1])) for k, v in (data.get("free") or {}).items()}
-        tied = {k: (v["to"], float(v.get("factor", 1.0))) for k, v in (data.get("tied") or {}).items()}
-        design = data.get("design") or {}
-        engine = data.get("engine") or {}
-        spec = Specimen(**(data.get("specimen") or {"n_particles": 500}))
-        return Project(model=data.get("model", "cohfrict"), free=free,
-                       fixed={k: float(v) for k, v in (data.get("fixed") or {}).items()}, tied=tied,
-                       specimen=spec, design=design.get("kind", "box_behnken"),
-                       centre_points=int(design.get("centre_points", 3)),
-                       tolerance=float(data.get("tolerance", 0.05)), budget=int(data.get("budget", 200)),
-                       validation_seeds=int(data.get("validation_seeds", 3)),
-                       max_iterations=int(data.get("max_iterations", 4)),
-                       shrink=float(data.get("shrink", 0.5)),
-                       importance={k: float(v) for k, v in (data.get("importance") or {}).items()},
-                       workers=int(engine.get("workers", 2)), timeout=float(engine.get("timeout", 1800)),
-                       scheduler=engine.get("scheduler"), cluster=engine.get("cluster"),
-                       effects=tuple(data.get("with") or ()),
-                       engines=_mapping(data, "engines"),
-                       liggghts={k: ("off" if v is False else v)     # YAML 1.1 reads a bare off as False
-                                 for k, v in _mapping(data, "liggghts").items()},
-                       ranges_from=str(data.get("ranges_from", source)))
+        node = loader.get_single_node()
+        lines: dict = {}
+
+        def build(n, path):
+            lines.setdefault(path, n.start_mark.line + 1)
+            if isinstance(n, yaml.MappingNode):
+                out = {}
+                for k, v in n.value:
+                    key = loader.construct_object(k, deep=True)
+                    if not isinstance(key, (str, int, float, bool)) or key is None:
+                        raise ParameterError(f"{source}:{k.start_mark.line + 1}: a key must be a name, "
+                                             f"got {key!r}")
+                    if key in out:
+                        raise ParameterError(f"{source}:{k.start_mark.line + 1}: {_dotted(path + (key,))}: "
+                                             f"duplicate key (first given at line {lines[path + (key,)]})")
+                    lines[path + (key,)] = k.start_mark.line + 1
+                    out[key] = build(v, path + (key,))
+                return out
+            if isinstance(n, yaml.SequenceNode):
+                return [build(v, path + (i,)) for i, v in enumerate(n.value)]
+            return loader.construct_object(n, deep=True)
+
+        data = build(node, ()) if node is not None else {}
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{source}:{mark.line + 1}" if mark else source
+        raise ParameterError(f"{where}: not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
+    finally:
+        loader.dispose()
+    return data, lines
+
+
+def _dotted(path) -> str:
+    return ": ".join(map(str, path))
+
+
+def _schema():
+    """The shape of a project file (built on first use: pydantic is imported only here)."""
+    global _SCHEMA
+    if _SCHEMA is not None:
+        return _SCHEMA
+    from pydantic import BaseModel, ConfigDict, Field
+
+    class Section(BaseModel):
+        model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    class Design(Section):
+        kind: str | None = None
+        centre_points: int | None = None
+
+    class Engine(Section):
+        workers: int | None = None
+        timeout: float | None = None
+        scheduler: str | None = None
+        cluster: str | None = None
+
+    class Tie(Section):
+        to: str
+        factor: float = 1.0
+
+    class ProjectFile(Section):
+        model: str | None = None
+        free: dict[str, tuple[float, float]] | None = None
+        fixed: dict[str, float] | None = None
+        tied: dict[str, Tie] | None = None
+        specimen: dict[str, Any] | None = None
+        design: Design | None = None
+        tolerance: float | None = None
+        budget: int | None = None
+        validation_seeds: int | None = None
+        max_iterations: int | None = None
+        shrink: float | None = None
+        importance: dict[str, float] | None = None
+        engine: Engine | None = None
+        effects: list[str] | None = Field(None, alias="with")
+        engines: dict[str, str] | None = None
+        liggghts: dict[str, bool | float | str] | None = None
+        ranges_from: str | None = None
+
+    _SCHEMA = ProjectFile
+    return _SCHEMA
+
+
+_SCHEMA = None
+
+
+def _shape_error(err: dict, schema) -> tuple[tuple, str]:
+    """A pydantic error -> (field path, one plain sentence)."""
+    path, kind, got = tuple(err["loc"]), err["type"], err.get("input")
+    if kind == "extra_forbidden":
+        model = schema
+        for part in path[:-1]:
+            model = model.model_fields[_field_name(model, part)].annotation
+            model = next((a for a in getattr(model, "__args__", (model,)) if hasattr(a, "model_fields")), model)
+        known = [f.alias or n for n, f in model.model_fields.items()]
+        return path, f"unknown field {path[-1]!r}; known: {', '.join(known)}"
+    if kind in ("dict_type", "model_type", "model_attributes_type"):
+        return path, f"must be a mapping (name: value), got {got!r}"
+    if kind in ("list_type", "tuple_type"):
+        return path, f"must be a list, got {got!r}"
+    if kind in ("too_long", "too_short") and path and path[0] == "free":
+        return path, f"a range is [low, high], got {got!r}"
+    if kind == "missing":
+        return path, "missing"
+    return path, f"{err['msg'][0].lower()}{err['msg'][1:]}, got {got!r}"
+
+
+def _field_name(model, part) -> str:
+    for name, f in model.model_fields.items():
+        if part in (name, f.alias):
+            return name
+    return part
+
+
+def project_from_mapping(data, source: str = "project", lines: dict | None = None) -> Project:
+    """A Project from the YAML structure (also what ``Project.to_dict`` writes); every error is
+    one ``ParameterError`` naming ``source``, the line (when known) and the field."""
+    from pydantic import ValidationError
+    lines = lines or {}
+
+    def fail(path: tuple, message: str):
+        line = next((lines[path[:i]] for i in range(len(path), 0, -1) if path[:i] in lines), None)
+        where = f"{source}:{line}" if line else source
+        raise ParameterError(f"{where}: {_dotted(path) + ': ' if path else ''}{message}") from None
+
+    if not isinstance(data, dict):
+        fail((), f"the project must be a mapping of fields, got {type(data).__name__}")
+    schema = _schema()
+    try:
+        f = schema.model_validate(data)
+    except ValidationError as exc:
+        fail(*_shape_error(exc.errors()[0], schema))
+    kw: dict[str, Any] = {k: getattr(f, k) for k in ("model", "fixed", "tolerance", "budget", "validation_seeds",
+                                                   "max_iterations", "shrink", "importance", "engines")
+                          if getattr(f, k) is not None}
+    if f.free is not None:
+        kw["free"] = dict(f.free)
+    if f.tied is not None:
+        kw["tied"] = {k: (t.to, t.factor) for k, t in f.tied.items()}
+    if f.design is not None:
+        kw.update({("design" if k == "kind" else k): v for k, v in f.design.model_dump(exclude_none=True).items()})
+    if f.engine is not None:
+        kw.update(f.engine.model_dump(exclude_none=True))
+    if f.effects is not None:
+        kw["effects"] = tuple(f.effects)
+    if f.liggghts is not None:      # YAML 1.1 reads a bare off as False
+        kw["liggghts"] = {k: ("off" if v is False else v) for k, v in f.liggghts.items()}
+    kw["ranges_from"] = f.ranges_from or source
+    if f.specimen is not None:
+        known = {x.name for x in fields(Specimen)}
+        for k in f.specimen:
+            if k not in known:
+                fail(("specimen", k), f"unknown field {k!r}; known: {', '.join(sorted(known))}")
+        try:      # the fields not given keep the project's default specimen
+            kw["specimen"] = replace(default_specimen(), **f.specimen)
+        except (TypeError, ValueError) as exc:      # ParameterError included
+            fail(("specimen",), str(exc))
+    try:
+        return Project(**kw)
+    except ProjectError as exc:
+        fail(exc.field, exc.reason)
     except ParameterError as exc:
-        raise ParameterError(f"{source}: {exc}") from None
-    except (TypeError, ValueError, KeyError, IndexError) as exc:
-        raise ParameterError(f"{source}: malformed field: {type(exc).__name__}: {exc}") from None
-
-
-def _mapping(data: dict, name: str) -> dict:
-    value = data.get(name) or {}
-    if not isinstance(value, dict):
-        raise ParameterError(f"{name}: must be a mapping, got {value!r}")
-    return dict(value)
+        fail((), str(exc))

@@ -6,6 +6,7 @@ from pathlib import Path
 import click
 
 from yadecal.cli.lab import store_option
+from yadecal.cli.options import out_dir_option, particles_option, setting_option
 from yadecal.calibration.measurements import MeasurementError
 from yadecal.lab.parameters import ParameterError
 
@@ -18,26 +19,38 @@ def load_inputs(measurements, rock):
         raise click.UsageError(str(exc)) from None
 
 
+def effect_names(text, option: str) -> tuple:
+    """A comma-separated list of effects of the catalogue (``yadecal effects``)."""
+    from yadecal.diagnosis import effects as catalogue
+    names = tuple(e.strip() for e in (text or "").split(",") if e.strip())
+    for name in names:
+        try:
+            catalogue.get(name)
+        except ParameterError as exc:
+            raise click.BadParameter(f"{exc} (see `yadecal effects`)", param_hint=option) from None
+    return names
+
+
 def build_project(meas, lab, project_file, particles, budget, workers, effects, scheduler, cluster, tolerance,
                   progress=True):
     from dataclasses import replace
 
-    from yadecal.diagnosis.effects import apply_effects
-    from yadecal.calibration.project import load_project
+    from yadecal.diagnosis import effects as catalogue
+    from yadecal.calibration.project import default_specimen, load_project
     from yadecal.calibration.ranges import default_project
-    from yadecal.lab.specimen import Specimen
+    names = effect_names(effects, "--with")
+    over = {k: v for k, v in {"budget": budget, "workers": workers, "scheduler": scheduler,
+                              "cluster": cluster, "tolerance": tolerance}.items() if v is not None}
     try:
-        if project_file:
+        if project_file:      # everything the file and the options say is checked before any run
             project = load_project(project_file)
-        else:
-            project = default_project(meas, lab, Specimen(n_particles=particles or 500), progress=progress)
-        over = {k: v for k, v in {"budget": budget, "workers": workers, "scheduler": scheduler,
-                                  "cluster": cluster, "tolerance": tolerance}.items() if v is not None}
-        if particles and project_file:
-            over["specimen"] = replace(project.specimen, n_particles=particles)
-        project = replace(project, **over)
-        names = tuple(e for e in (effects or "").split(",") if e) or project.effects
-        return apply_effects(project, names)
+            if particles is not None:
+                over["specimen"] = replace(project.specimen, n_particles=particles)
+            project = catalogue.apply_effects(replace(project, **over), names or project.effects)
+            project.check_against(meas)
+            return project
+        project = default_project(meas, lab, default_specimen(particles), progress=progress)   # a pilot run
+        return catalogue.apply_effects(replace(project, **over), names)
     except (ParameterError, ValueError) as exc:
         raise click.UsageError(str(exc)) from None
 
@@ -51,16 +64,15 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
                    "tolerance, budget (see yadecal/calibration/project.py). Default: derived from the measurements.")
 @click.option("--with", "effects", default=None, metavar="EFFECT[,EFFECT]",
               help="Switch physical effects on (see `yadecal effects`), e.g. --with rolling_resistance.")
-@click.option("--budget", type=int, default=None, help="At most this many new DEM runs.")
-@click.option("--tolerance", type=float, default=None, help="Relative error allowed on every quantity (0.05 = 5 %).")
-@click.option("--particles", type=int, default=None, help="Target sphere count of the specimens (default 500).")
-@click.option("--workers", type=int, default=None, help="YADE processes side by side on this machine (default 2).")
+@setting_option("budget", type=int, default=None, help="At most this many new DEM runs.")
+@setting_option("tolerance", type=float, default=None, help="Relative error allowed on every quantity (0.05 = 5 %).")
+@particles_option(default=None, help="Target sphere count of the specimens (default 500).")
+@setting_option("workers", type=int, default=None, help="YADE processes side by side on this machine (default 2).")
 @click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler to run batches on.")
 @click.option("--cluster", type=click.Choice(["slurm", "pbs"]), default=None,
               help="Start dask-jobqueue workers on a SLURM or PBS cluster.")
 @store_option
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Output folder: calibration.json, report.html, report.md, figures/.")
+@out_dir_option(help="Output folder: calibration.json, report.html, report.md, figures/.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, particles, workers,
                   scheduler, cluster, store, out_dir, quiet):

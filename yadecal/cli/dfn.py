@@ -5,8 +5,6 @@ import json
 
 import click
 
-from yadecal.rockmass import dfn as dfnlib
-
 
 @click.command("dfn")
 @click.argument("csv_file", type=click.Path(exists=True, dir_okay=False))
@@ -26,6 +24,7 @@ def dfn_cmd(csv_file, box, seed, margin, json_out, plots_dir):
     Mean disc radius r = 2 l / pi with l the mean FULL trace length (2 x the half trace
     length of the CSV); linear density 1/spacing; volume density lambda_d / (2 pi r^2).
     """
+    from yadecal.rockmass import dfn as dfnlib
     try:
         sets = dfnlib.read_sets(csv_file)
         net = dfnlib.generate(sets, box, seed=seed, margin=margin)

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
-from yadecal.cli.calibrate import build_project, load_inputs
+from yadecal.cli.calibrate import build_project, effect_names, load_inputs
 from yadecal.cli.lab import store_option
+from yadecal.cli.options import out_dir_option, particles_option, setting_option
 
 
 def _lab(store):
@@ -42,7 +43,7 @@ def effects_cmd():
 @click.option("--calibration", "calibration", required=True, type=click.Path(exists=True, dir_okay=False),
               help="calibration.json written by `yadecal calibrate`.")
 @store_option
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@out_dir_option(help="Output folder: comparison.json, comparison.md, residuals.png.")
 @click.option("--quiet", is_flag=True)
 def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
     """Every measurement against the calibrated model: relative and normalised residuals
@@ -74,14 +75,15 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @click.option("--calibration", "calibration", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Base calibration.json; without it the base model is calibrated first.")
 @click.option("--effects", default=None, metavar="A,B,...", help="Candidate effects (default: all; see `yadecal effects`).")
-@click.option("--budget", type=int, default=400, show_default=True, help="New DEM runs at most.")
-@click.option("--confirm", type=int, default=2, show_default=True, help="Candidates to confirm with real DEM runs.")
+@setting_option("budget", type=int, default=400, show_default=True, help="New DEM runs at most.")
+@click.option("--confirm", type=click.IntRange(min=0), default=2, show_default=True,
+              help="Candidates to confirm with real DEM runs.")
 @click.option("--confirm-by", type=click.Choice(["recalibration", "screened_optimum"]), default="recalibration",
               show_default=True, help="Recalibrate with the effect, or only run the validation seeds at the "
                                       "screen's optimum (a few runs instead of a design).")
-@click.option("--particles", type=int, default=None, help="Sphere count when the base model is calibrated here.")
+@particles_option(default=None, help="Sphere count when the base model is calibrated here.")
 @store_option
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@out_dir_option(help="Output folder: diagnosis.json, report.md, report.html.")
 @click.option("--quiet", is_flag=True)
 def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, store,
                  out_dir, quiet):
@@ -94,6 +96,7 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
     from yadecal.diagnosis.diagnose import Diagnoser
     from yadecal.diagnosis.report import write_diagnosis
     meas = load_inputs(measurements, rock)
+    names = list(effect_names(effects, "--effects")) or None
     lab = _lab(store)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -106,7 +109,6 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
         base = Calibrator(lab, project, meas, progress=not quiet, log=click.echo).run()
         save_calibration(base, out / "base_calibration.json")
         factors = {k: base.parameters[k] for k in project.free}
-    names = [e for e in (effects or "").split(",") if e] or None
     diag = Diagnoser(lab, meas, project, factors, effects=names, budget=budget, confirm=confirm,
                      confirm_by=confirm_by, progress=not quiet, log=click.echo).run()
     write_diagnosis(diag, meas, out)

@@ -6,7 +6,9 @@ import sys
 
 import click
 
-from yadecal.lab.parameters import CONDITIONS, MATERIAL, MODELS, NUMERICS, TESTS, ParameterError, describe
+from yadecal.cli.options import particles_option, setting_option
+from yadecal.lab.parameters import (CONDITIONS, MATERIAL, MODELS, NUMERICS, TESTS, ParameterError, describe,
+                                    without_effect)
 
 store_option = click.option(
     "--store", "store", default=None, envvar="YADECAL_STORE", type=click.Path(file_okay=False),
@@ -43,7 +45,7 @@ def parse_assignments(items) -> tuple[dict, dict, dict]:
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
               help="A micro-parameter, test condition or numerical setting in SI units, "
                    "e.g. --set bond_tensile_strength=30e6 --set confining_pressure=5e6. Repeatable.")
-@click.option("--particles", type=int, default=1000, show_default=True, help="Target sphere count of the specimen.")
+@particles_option(default=1000, show_default=True, help="Target sphere count of the specimen.")
 @click.option("--shape", type=click.Choice(["prism", "cylinder"]), default="prism", show_default=True,
               help="Specimen shape (the Brazilian test always uses a disc of the same particle size).")
 @click.option("--width", type=float, default=0.05, show_default=True, help="Prism side or cylinder diameter, m.")
@@ -53,7 +55,7 @@ def parse_assignments(items) -> tuple[dict, dict, dict]:
 @click.option("--engine", type=click.Choice(["yade", "liggghts"]), default="yade", show_default=True,
               help="DEM engine: yade (bonded rock models) or liggghts (granular, non-bonded: "
                    "triaxial_compression, uniaxial_strain = oedometer; see docs/liggghts.md).")
-@click.option("--timeout", type=float, default=3600, show_default=True, help="Kill the engine after this many seconds.")
+@setting_option("timeout", type=float, default=3600, show_default=True, help="Kill the engine after this many seconds.")
 @store_option
 @click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
               help="Write {properties, curve, run_id, wall_time_s, dem_time_s, cached} here.")
@@ -101,6 +103,7 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
             req = lab.request(test, material=material, conditions=conditions, specimen=spec, numerics=numerics)
         except ParameterError as exc:
             raise click.UsageError(str(exc)) from None
+        refuse_without_effect("liggghts", material, req.material)
         report_run(lab.run(req), f"{test} (liggghts granular, {spec.n_particles} grains, seed {seed})", json_out)
     from yadecal.lab.laboratory import Laboratory
     from yadecal.lab.engines.yade import YadeEngine
@@ -114,8 +117,15 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
                           specimen=spec, numerics=numerics)
     except ParameterError as exc:
         raise click.UsageError(str(exc)) from None
+    refuse_without_effect("yade", material, req.material)
     report_run(lab.run(req), f"{test} ({model}, {req.specimen.shape}, {req.specimen.n_particles} spheres, "
                              f"seed {seed})", json_out)
+
+
+def refuse_without_effect(engine: str, given, material) -> None:
+    """A ``--set`` value that would change nothing in this run is refused with the reason."""
+    for name, reason in without_effect(engine, given, material).items():
+        raise click.BadParameter(f"{name}={given[name]:g}: {reason}", param_hint="--set")
 
 
 def report_run(res, header: str, json_out) -> None:

@@ -9,12 +9,11 @@ import json
 from pathlib import Path
 
 import click
-import numpy as np
-import pandas as pd
 
-from yadecal.stats.desirability import Goal, optimize
-from yadecal.stats.range_analysis import range_analysis
-from yadecal.stats.rsm import ORDERS, ResponseSurface, format_table, to_jsonable, problem_from_data
+from yadecal.cli.options import LazyChoice
+
+# numpy, pandas, scipy and statsmodels are imported inside the commands: building the
+# command line (``yadecal --help``, ``yadecal params``) must not pay for them.
 
 
 def _names(value: str, option: str) -> list[str]:
@@ -24,8 +23,11 @@ def _names(value: str, option: str) -> list[str]:
     return names
 
 
-def _read_runs(path: str, columns: list[str]) -> pd.DataFrame:
-    """Read the run table; every named column must exist and be numeric without gaps."""
+def _read_runs(path: str, columns: list[str]):
+    """Read the run table (a pandas DataFrame); every named column must exist and be numeric
+    without gaps."""
+    import numpy as np
+    import pandas as pd
     try:
         df = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
@@ -63,6 +65,7 @@ def _limits(text: str) -> tuple[float, float]:
 
 
 def _write_json(path, payload) -> None:
+    from yadecal.stats.rsm import to_jsonable
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(json.dumps(to_jsonable(payload), indent=2, allow_nan=False))
     click.echo(f"wrote {path}")
@@ -70,7 +73,7 @@ def _write_json(path, payload) -> None:
 
 _FACTORS = click.option("--factors", required=True,
                         help="Comma-separated factor columns (micro-parameters), in actual units.")
-_MODEL = click.option("--model", type=click.Choice(ORDERS), default="quadratic", show_default=True,
+_MODEL = click.option("--model", type=LazyChoice("yadecal.stats.rsm", "ORDERS"), default="quadratic", show_default=True,
                       help="Polynomial order of the response surface.")
 _JSON = click.option("--json", "json_out", type=click.Path(dir_okay=False),
                      help="Also write the results as JSON to this file.")
@@ -95,6 +98,7 @@ def rsm_cmd(data, factors, responses, model, eliminate, alpha, json_out):
     coefficients in coded factors and the equation in actual factors.  Factor ranges
     (coded -1/+1) are the data's min/max per factor column.
     """
+    from yadecal.stats.rsm import ResponseSurface, format_table, problem_from_data
     fac, resp = _names(factors, "--factors"), _names(responses, "--responses")
     df = _read_runs(data, fac + resp)
     problem = problem_from_data(df[fac])
@@ -137,6 +141,8 @@ def optimize_cmd(data, factors, targets, maxima, minima, limits, importances, mo
     and D is maximised within the factor ranges of the data by multi-start search.
     Prints the best solution and the other distinct good solutions.
     """
+    from yadecal.stats.desirability import Goal, optimize
+    from yadecal.stats.rsm import ResponseSurface, problem_from_data
     fac = _names(factors, "--factors")
     goal_kind = {**{r: "maximize" for r in maxima}, **{r: "minimize" for r in minima}}
     target_values = _key_values(targets, "--target")
@@ -179,6 +185,7 @@ def range_cmd(data, factors, responses, json_out):
     and the factors ranked by R (larger R, stronger influence).  Also checks that the
     factor columns form an orthogonal array.
     """
+    from yadecal.stats.range_analysis import range_analysis
     fac, resp = _names(factors, "--factors"), _names(responses, "--responses")
     df = _read_runs(data, fac + resp)
     ra = range_analysis(df, fac, resp)

@@ -101,6 +101,34 @@ TESTS = ("ucs", "triaxial_compression", "triaxial_extension", "direct_tension", 
          "uniaxial_strain", "direct_shear")
 
 
+# Parameters that act only when another one switches their mechanism on, per engine:
+# parameter -> (switch, is the switch on?, what switches it on).  A value given for a
+# parameter whose switch is off would change nothing in the run, so it is refused.
+NEEDS = {
+    "yade": {
+        "rolling_strength": ("rolling_stiffness", lambda v: v > 0, "rolling_stiffness > 0 switches the moment law on"),
+        "twisting_stiffness": ("rolling_stiffness", lambda v: v > 0, "rolling_stiffness > 0 switches the moment law on"),
+        "twisting_strength": ("rolling_stiffness", lambda v: v > 0, "rolling_stiffness > 0 switches the moment law on"),
+    },
+    "liggghts": {
+        "rolling_strength": ("rolling_model", lambda v: v != "off", "a rolling_model other than off is set"),
+        "cohesion_energy_density": ("cohesion_model", lambda v: v != "off", "a cohesion_model other than off is set"),
+    },
+}
+
+
+def without_effect(engine: str, given, values: Mapping) -> dict[str, str]:
+    """The names in ``given`` that change nothing on ``engine`` with the full parameter set
+    ``values`` (defaults included) -> the reason, one sentence each."""
+    out = {}
+    for name in given:
+        if name in NEEDS[engine]:
+            switch, is_on, what = NEEDS[engine][name]
+            if switch in values and not is_on(values[switch]):
+                out[name] = f"{name} has no effect on {engine} unless {what} ({switch} = {values[switch]!r} here)"
+    return out
+
+
 def material_defaults(model: str) -> dict:
     return {n: p.default for n, p in MATERIAL.items() if model in p.models}
 

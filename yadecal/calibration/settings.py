@@ -1,0 +1,30 @@
+"""The numeric settings of a calibration project: the one home of their defaults and valid
+ranges.  The project file, the ``Project`` object and the command-line options all check
+against these (this module is light, so that the options can be checked at parsing time)."""
+from __future__ import annotations
+
+from yadecal.lab.parameters import Parameter
+
+SETTINGS = {p.name: p for p in [
+    Parameter("tolerance", "-", 0.05, 1e-4, 1.0, "relative error allowed on every measured quantity", ()),
+    Parameter("budget", "runs", 200, 1, 1e6, "new DEM runs at most", ()),
+    Parameter("validation_seeds", "seeds", 3, 1, 50, "packing seeds of the validation runs", ()),
+    Parameter("max_iterations", "-", 4, 1, 50, "refinements of the ranges around the optimum", ()),
+    Parameter("shrink", "-", 0.5, 0.05, 1.0, "range fraction kept around the optimum when refining", ()),
+    Parameter("centre_points", "runs", 3, 0, 50, "centre replicates of the design (other packing seeds)", ()),
+    Parameter("workers", "processes", 2, 1, 256, "engine processes side by side", ()),
+    Parameter("timeout", "s", 1800.0, 1.0, 1e7, "an engine run is killed after this wall time", ()),
+]}
+DEFAULT_PARTICLES = 500
+
+
+def check_setting(name: str, value) -> float:
+    """``value`` of the project setting ``name`` in its valid range, else ``ParameterError``."""
+    return SETTINGS[name].check(value)
+
+
+def default_specimen(n_particles: int | None = None):
+    """The specimen of a project that names none (a 50 x 100 mm prism, 500 spheres); an
+    ``n_particles`` outside the range a specimen accepts raises ``ParameterError``."""
+    from yadecal.lab.specimen import Specimen
+    return Specimen(n_particles=DEFAULT_PARTICLES if n_particles is None else n_particles)
