@@ -49,11 +49,26 @@ def test_optimize_json_shape(tmp_path):
     assert 0 < best["desirability"] <= 1 and d["solutions"][0] == best
 
 
-def test_optimize_with_limits_changes_d():
-    r = invoke("optimize", BBD_CSV, "--factors", FACTORS, "--target", "youngs_modulus_GPa=20.78",
-               "--limits", "youngs_modulus_GPa=16:25", "--n-starts", "4")
-    assert r.exit_code == 0, r.output
-    assert "D = " in r.output
+def test_optimize_with_limits_changes_d(tmp_path):
+    """Larger-is-better: d = (y - L) / (U - L) at the optimum, with L, U the observed min and
+    max of the response by default and the --limits when given; the optimum itself is the
+    same point (the largest predicted UCS), only its desirability changes."""
+    results = {}
+    for name, extra in (("default", []), ("limits", ["--limits", "ucs_MPa=0:300"])):
+        out = tmp_path / f"{name}.json"
+        r = invoke("optimize", BBD_CSV, "--factors", FACTORS, "--maximize", "ucs_MPa", "--n-starts", "4",
+                   *extra, "--json", str(out))
+        assert r.exit_code == 0, r.output
+        results[name] = json.loads(out.read_text())["best"]
+        assert f"D = {results[name]['desirability']:.4f}" in r.output
+    ucs = pd.read_csv(BBD_CSV)["ucs_MPa"]
+    default, limits = results["default"], results["limits"]
+    assert limits["factors"] == pytest.approx(default["factors"], rel=1e-3)
+    y = default["predicted"]["ucs_MPa"]
+    assert ucs.min() < y <= ucs.max()
+    assert default["desirability"] == pytest.approx((y - ucs.min()) / (ucs.max() - ucs.min()), rel=1e-6)
+    assert limits["desirability"] == pytest.approx(limits["predicted"]["ucs_MPa"] / 300.0, rel=1e-6)
+    assert limits["desirability"] < default["desirability"] - 0.3
 
 
 def test_range_command(tmp_path):

@@ -44,6 +44,16 @@ def test_good_file_is_converted_to_si(tmp_path):
     ("ucs,0,peak_stress,abc,MPa,", "value: 'abc' is not a number"),
     ("ucs,0,peak_stress,102.61,MPa,", "duplicate of line 2"),
     ("brazilian,0,peak_stress,5,MPa,", "a brazilian test does not give peak_stress"),
+    # physically implausible magnitudes: a wrong unit or a typo, caught before any DEM run
+    ("triaxial_compression,5,peak_stress,1e30,MPa,", "value: peak_stress = 1e+30 MPa is not a physically plausible"),
+    ("triaxial_compression,5,peak_stress,0,MPa,", "value: peak_stress = 0 MPa must be positive"),
+    ("uniaxial_strain,0,youngs_modulus,1e-30,GPa,", "value: youngs_modulus = 1e-30 GPa is not a physically"),
+    ("direct_tension,0,tensile_strength,0,MPa,", "value: tensile_strength = 0 MPa must be positive"),
+    ("uniaxial_strain,0,poissons_ratio,0,-,", "value: Poisson's ratio 0.0 outside 0-0.5"),
+    ("direct_tension,0,strain_at_peak,80,%,", "value: strain_at_peak = 80 % is not a physically plausible"),
+    ("lab,,density,2.65,g/cm3,", "unit: density must be given in kg/m3, not 'g/cm3' (2.65 g/cm3 = 2650 kg/m3)"),
+    ("lab,,density,2.65,kg/m3,", "value: density 2.65 kg/m3 is not a plausible rock density"),
+    ("lab,,density,heavy,kg/m3,", "value: 'heavy' is not a number"),
 ])
 def test_errors_name_file_line_and_field(tmp_path, line, field):
     p = write(tmp_path, GOOD + line + "\n")
@@ -62,11 +72,26 @@ def test_missing_column_and_all_errors_at_once(tmp_path):
     assert len(exc.value.problems) == 2
 
 
+def test_plausible_extremes_pass_and_density_is_read(tmp_path):
+    """The plausibility bounds do not refuse real rocks: a weak chalk, a strong basalt."""
+    m = load_measurements(write(tmp_path, "test,confining_pressure_MPa,property,value,unit\n"
+                                          "ucs,0,peak_stress,1.5,MPa\nucs,0,youngs_modulus,0.4,GPa\n"
+                                          "triaxial_compression,200,peak_stress,1400,MPa\n"
+                                          "uniaxial_strain,0,youngs_modulus,110,GPa\n"
+                                          "lab,,density,2950,kg/m3\n"))
+    assert len(m) == 4 and m.density == 2950
+
+
+def test_bom_header_is_read(tmp_path):
+    """A UTF-8 byte-order mark (Excel's "CSV UTF-8") is not part of the first column name."""
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
+    assert [r.key for r in load_measurements(p)] == [r.key for r in load_measurements(write(tmp_path, GOOD))]
+
+
 def test_reference_table_by_rock():
-    path = "../shared/reference/lab_measurements.csv"
-    import os
-    here = os.path.dirname(__file__)
-    path = os.path.join(here, "..", "..", "shared", "reference", "lab_measurements.csv")
+    from _reference import REFERENCE
+    path = REFERENCE / "lab_measurements.csv"
     m = load_measurements(path, rock="shuichang_granite")
     assert m.density == 2640
     keys = {r.key for r in m}

@@ -258,7 +258,9 @@ _SETTING_FIELD = {"centre_points": ("design", "centre_points"), "workers": ("eng
 # The project file: strict YAML (no duplicate keys), its shape checked by a pydantic schema
 # (unknown keys refused at every level), then its values by Project.  Errors name file:line.
 # --------------------------------------------------------------------------------------------
-def load_project(path: str | Path) -> Project:
+def load_project(path: str | Path, measurements=None) -> Project:
+    """The project in a YAML file; with ``measurements``, also the fields that name measured
+    quantities are checked against them (``Project.check_against``)."""
     from yadecal.calibration.measurements import MeasurementError, read_text_file
     path = Path(path)
     try:
@@ -266,7 +268,7 @@ def load_project(path: str | Path) -> Project:
     except MeasurementError as exc:
         raise ParameterError(exc.problems[0]) from None
     data, lines = _parse_yaml(text, str(path))
-    return project_from_mapping(data, str(path), lines)
+    return project_from_mapping(data, str(path), lines, measurements)
 
 
 def _parse_yaml(text: str, source: str) -> tuple[Any, dict]:
@@ -364,12 +366,7 @@ def _shape_error(err: dict, schema) -> tuple[tuple, str]:
     """A pydantic error -> (field path, one plain sentence)."""
     path, kind, got = tuple(err["loc"]), err["type"], err.get("input")
     if kind == "extra_forbidden":
-        model = schema
-        for part in path[:-1]:
-            model = model.model_fields[_field_name(model, part)].annotation
-            model = next((a for a in getattr(model, "__args__", (model,)) if hasattr(a, "model_fields")), model)
-        known = [f.alias or n for n, f in model.model_fields.items()]
-        return path, f"unknown field {path[-1]!r}; known: {', '.join(known)}"
+        return path, f"unknown field {path[-1]!r}; known: {', '.join(_known_fields(schema, path[:-1]))}"
     if kind in ("dict_type", "model_type", "model_attributes_type"):
         return path, f"must be a mapping (name: value), got {got!r}"
     if kind in ("list_type", "tuple_type"):
@@ -381,14 +378,28 @@ def _shape_error(err: dict, schema) -> tuple[tuple, str]:
     return path, f"{err['msg'][0].lower()}{err['msg'][1:]}, got {got!r}"
 
 
-def _field_name(model, part) -> str:
-    for name, f in model.model_fields.items():
-        if part in (name, f.alias):
-            return name
-    return part
+def _known_fields(schema, path) -> list[str]:
+    """The field names the schema allows at ``path`` (a section or a mapping's entry)."""
+    import types
+    import typing
+
+    def unwrap(t):      # X | None -> X
+        if typing.get_origin(t) in (typing.Union, types.UnionType):
+            return next(a for a in typing.get_args(t) if a is not type(None))
+        return t
+
+    t = schema
+    for part in path:
+        t = unwrap(t)
+        if hasattr(t, "model_fields"):
+            t = next(f.annotation for n, f in t.model_fields.items() if part in (n, f.alias))
+        elif typing.get_origin(t) is dict:
+            t = typing.get_args(t)[1]
+    t = unwrap(t)
+    return [f.alias or n for n, f in t.model_fields.items()] if hasattr(t, "model_fields") else []
 
 
-def project_from_mapping(data, source: str = "project", lines: dict | None = None) -> Project:
+def project_from_mapping(data, source: str = "project", lines: dict | None = None, measurements=None) -> Project:
     """A Project from the YAML structure (also what ``Project.to_dict`` writes); every error is
     one ``ParameterError`` naming ``source``, the line (when known) and the field."""
     from pydantic import ValidationError
@@ -432,7 +443,10 @@ def project_from_mapping(data, source: str = "project", lines: dict | None = Non
         except (TypeError, ValueError) as exc:      # ParameterError included
             fail(("specimen",), str(exc))
     try:
-        return Project(**kw)
+        project = Project(**kw)
+        if measurements is not None:
+            project.check_against(measurements)
+        return project
     except ProjectError as exc:
         fail(exc.field, exc.reason)
     except ParameterError as exc:

@@ -43,12 +43,10 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
                               "cluster": cluster, "tolerance": tolerance}.items() if v is not None}
     try:
         if project_file:      # everything the file and the options say is checked before any run
-            project = load_project(project_file)
+            project = load_project(project_file, meas)
             if particles is not None:
                 over["specimen"] = replace(project.specimen, n_particles=particles)
-            project = catalogue.apply_effects(replace(project, **over), names or project.effects)
-            project.check_against(meas)
-            return project
+            return catalogue.apply_effects(replace(project, **over), names or project.effects)
         project = default_project(meas, lab, default_specimen(particles), progress=progress)   # a pilot run
         return catalogue.apply_effects(replace(project, **over), names)
     except (ParameterError, ValueError) as exc:
