@@ -117,6 +117,10 @@ def test_bom_file_is_read_and_binary_or_utf16_files_are_one_sentence(tmp_path, f
     (PROJECT + "fixed: {rolling_strength: 0.3}\n", 4, "fixed: rolling_strength",
      "no effect on yade unless rolling_stiffness > 0"),
     (PROJECT + "design: {kind: [\n", 5, "", "not valid YAML"),
+    (PROJECT + "engine: {workers: 2.5}\n", 4, "engine: workers", "valid integer"),
+    (PROJECT + "specimen: 300\n", 4, "specimen", "must be a mapping"),
+    ("free: {contact_modulus: 5.0e10}\n", 1, "free: contact_modulus", "must be a list"),
+    ("free: {joint_friction_angle: [10, 30]}\n", 1, "free", "does not exist in the cohfrict model"),
 ])
 def test_bad_project_files_name_file_line_and_field(tmp_path, files, text, line, field, reason):
     m, p = files
@@ -124,6 +128,12 @@ def test_bad_project_files_name_file_line_and_field(tmp_path, files, text, line,
     out = refused(calibrate_args(tmp_path, m, "--project", p), f"{p}:{line}: {field}", reason)
     assert out.count(str(p)) == 1                                # one sentence
     assert not (tmp_path / "store" / "runs").exists()
+
+
+def test_binary_project_file_is_one_sentence(tmp_path, files):
+    m, p = files
+    p.write_bytes(b"free: \xff\xfe\x00\x01")
+    refused(calibrate_args(tmp_path, m, "--project", p), f"{p}:1:", "not UTF-8 text")
 
 
 def test_project_python_api_is_checked_too():
@@ -137,7 +147,7 @@ def test_project_python_api_is_checked_too():
     # on LIGGGHTS, a rolling strength with rolling_model off has no effect either
     lg = {"engines": {"triaxial_compression": "liggghts"}, "free": {"friction_angle": [20, 40]},
           "specimen": {"n_particles": 300}}
-    with pytest.raises(ParameterError, match="liggghts: rolling_strength: rolling_strength has no effect on liggghts"):
+    with pytest.raises(ParameterError, match="liggghts: rolling_strength has no effect on liggghts unless a rolling_model"):
         project_from_mapping({**lg, "liggghts": {"rolling_strength": 0.2}})
     assert project_from_mapping({**lg, "liggghts": {"rolling_strength": 0.2, "rolling_model": "epsd2"}}).liggghts
 

@@ -190,7 +190,7 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
     except UnicodeDecodeError as exc:
         line = data[:exc.start].count(b"\n") + 1
         raise MeasurementError([f"{path}:{line}: the {what} is not UTF-8 text (byte 0x{data[exc.start]:02x}); "
-                                "save it as UTF-8 CSV/text"]) from None
+                                "save it as UTF-8 text"]) from None
     if "\0" in text:
         line = text[:text.index("\0")].count("\n") + 1
         raise MeasurementError([f"{path}:{line}: the {what} holds NUL bytes: a binary file, "

@@ -130,7 +130,10 @@ class Project:
         """Refuse a free or fixed value that no engine of this project would feel."""
         given = [n for n in (*self.free, *self.fixed, *self.tied) if n not in SPECIMEN_FACTORS]
         top = {n: hi for n, (lo, hi) in self.free.items() if n not in SPECIMEN_FACTORS}
-        yade = without_effect("yade", given, self.material(top))
+        try:
+            yade = without_effect("yade", given, self.material(top))
+        except ParameterError as exc:      # e.g. a JCFpm parameter in a cohfrict project
+            raise ProjectError(("free",), str(exc)) from None
         lg = without_effect("liggghts", given, self.granular_material(top)) if self.uses_liggghts else yade
         for name in given:
             if name in yade and name in lg:
@@ -375,7 +378,7 @@ def _shape_error(err: dict, schema) -> tuple[tuple, str]:
         return path, f"a range is [low, high], got {got!r}"
     if kind == "missing":
         return path, "missing"
-    return path, f"{err['msg'][0].lower()}{err['msg'][1:]}, got {got!r}"
+    return path, f"{err['msg'][0].lower()}{err['msg'][1:]} (given: {got!r})"
 
 
 def _known_fields(schema, path) -> list[str]:
@@ -408,7 +411,8 @@ def project_from_mapping(data, source: str = "project", lines: dict | None = Non
     def fail(path: tuple, message: str):
         line = next((lines[path[:i]] for i in range(len(path), 0, -1) if path[:i] in lines), None)
         where = f"{source}:{line}" if line else source
-        raise ParameterError(f"{where}: {_dotted(path) + ': ' if path else ''}{message}") from None
+        shown = path[:-1] if path and message.startswith((f"{path[-1]} ", f"{path[-1]}:")) else path
+        raise ParameterError(f"{where}: {_dotted(shown) + ': ' if shown else ''}{message}") from None
 
     if not isinstance(data, dict):
         fail((), f"the project must be a mapping of fields, got {type(data).__name__}")
