@@ -95,3 +95,17 @@ def test_bad_csv_errors_name_file_and_column(tmp_path):
     assert r.exit_code != 0 and "outside the limits" in r.output
     r = invoke("optimize", BBD_CSV, "--factors", FACTORS)
     assert r.exit_code != 0 and "at least one goal" in r.output
+
+
+@pytest.mark.parametrize("args", [["--help"], ["params"], ["calibrate", "--help"], ["run", "--help"], ["rsm", "--help"]])
+def test_lookup_commands_import_no_heavy_module(args):
+    """Commands that only look things up load none of the numerical libraries (issue 14): the
+    statistics modules are imported inside the commands that use them."""
+    import subprocess
+    import sys
+    code = ("import sys\nfrom yadecal.cli.main import main\n"
+            f"try:\n    main({args!r})\nexcept SystemExit:\n    pass\n"
+            "heavy = ('numpy', 'pandas', 'scipy', 'statsmodels', 'matplotlib', 'pyDOE3', 'pydantic')\n"
+            "print('LOADED', sorted(m for m in heavy if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "LOADED []", out

@@ -76,12 +76,16 @@ def out_dir_option(help: str | None = None, **kw):
 
 
 class LazyChoice(click.Choice):
-    """A ``click.Choice`` whose choices are read from a module when first needed, so that
-    building the command line does not import that module (e.g. statsmodels for ``rsm``)."""
+    """A ``click.Choice`` whose choices are read from a module when a value is checked, so
+    that neither building the command line nor its ``--help`` imports that module (e.g.
+    statsmodels for ``rsm``); the help shows ``metavar`` instead of the list."""
 
-    def __init__(self, module: str, name: str, **kw):
-        self._source = (module, name)
+    def __init__(self, module: str, name: str, metavar: str, **kw):
+        self._source, self._metavar = (module, name), metavar
         super().__init__((), **kw)
+
+    def get_metavar(self, *args, **kwargs) -> str:
+        return self._metavar
 
     @property
     def choices(self):

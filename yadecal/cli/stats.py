@@ -73,8 +73,9 @@ def _write_json(path, payload) -> None:
 
 _FACTORS = click.option("--factors", required=True,
                         help="Comma-separated factor columns (micro-parameters), in actual units.")
-_MODEL = click.option("--model", type=LazyChoice("yadecal.stats.rsm", "ORDERS"), default="quadratic", show_default=True,
-                      help="Polynomial order of the response surface.")
+_MODEL = click.option("--model", type=LazyChoice("yadecal.stats.rsm", "ORDERS", "ORDER"), default="quadratic",
+                      show_default=True, help="Polynomial order of the response surface: linear, 2fi, "
+                                              "quadratic or cubic (yadecal.stats.rsm.ORDERS).")
 _JSON = click.option("--json", "json_out", type=click.Path(dir_okay=False),
                      help="Also write the results as JSON to this file.")
 
