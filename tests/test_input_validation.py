@@ -194,6 +194,12 @@ def test_output_folder_must_be_creatable_and_writable(tmp_path, files):
     refused(["compare", "--measurements", m, "--calibration", afile, "--out", afile / "sub"], "--out",
             f"{afile} is a file")
     refused(["diagnose", "--measurements", m, "--out", afile, "--store", tmp_path / "store"], "--out", str(afile))
+    # output files: their folder is probed before the run or the fit they would report
+    refused(["run", "ucs", "--json", "/etc/passwd/run.json", "--store", tmp_path / "store"], "--json",
+            "/etc/passwd is a file, not a folder")
+    refused(["rsm", m, "--factors", "value", "--responses", "value", "--json", afile / "rsm.json"], "--json",
+            f"{afile} is a file")
+    refused(["dfn", m, "--plots", afile / "plots"], "--plots", f"{afile} is a file")
 
 
 @pytest.mark.parametrize("args, option, reason", [

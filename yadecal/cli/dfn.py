@@ -5,6 +5,8 @@ import json
 
 import click
 
+from yadecal.cli.options import check_out_dir, check_out_file
+
 
 @click.command("dfn")
 @click.argument("csv_file", type=click.Path(exists=True, dir_okay=False))
@@ -13,10 +15,10 @@ import click
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the Monte Carlo DFN.")
 @click.option("--margin", type=float, default=0.0, show_default=True,
               help="Also generate discs centred up to this far outside the box, m.")
-@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
+@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None, callback=check_out_file,
               help="Write {sets: [{set, mean_radius_m, linear_density_per_m, volume_density_per_m3, "
                    "discs_generated}], discs, table3} here.")
-@click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None,
+@click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None, callback=check_out_dir,
               help="Write stereonet, rose diagram and trace map PNGs into this directory.")
 def dfn_cmd(csv_file, box, seed, margin, json_out, plots_dir):
     """Derive disc parameters of each joint set in CSV_FILE and generate a DFN.

@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from yadecal.cli.options import particles_option, setting_option
+from yadecal.cli.options import check_out_file, particles_option, setting_option
 from yadecal.lab.parameters import (CONDITIONS, MATERIAL, MODELS, NUMERICS, TESTS, ParameterError, describe,
                                     without_effect)
 
@@ -57,7 +57,7 @@ def parse_assignments(items) -> tuple[dict, dict, dict]:
                    "triaxial_compression, uniaxial_strain = oedometer; see docs/liggghts.md).")
 @setting_option("timeout", type=float, default=3600, show_default=True, help="Kill the engine after this many seconds.")
 @store_option
-@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
+@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None, callback=check_out_file,
               help="Write {properties, curve, run_id, wall_time_s, dem_time_s, cached} here.")
 def run_cmd(test, model, assignments, particles, shape, width, height, size_ratio, seed, engine,
             timeout, store, json_out):

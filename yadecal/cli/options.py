@@ -49,7 +49,7 @@ def particles_option(**kw):
     return click.option("--particles", type=int, callback=_check_particles, **kw)
 
 
-def _check_out_dir(ctx, param, value):
+def check_out_dir(ctx, param, value):
     """Create the output folder now and write a probe file into it, so that a folder that
     cannot be written is refused before the work, not after it."""
     if value is None:
@@ -69,10 +69,22 @@ def _check_out_dir(ctx, param, value):
     return value
 
 
+def check_out_file(ctx, param, value):
+    """A callback for an output file option: its folder can be created and written and the
+    path is not a folder, checked before the work that the file would report."""
+    if value is None:
+        return value
+    path = Path(value).expanduser()
+    if path.is_dir():
+        raise click.BadParameter(f"{value} is a folder; give a file name", ctx=ctx, param=param)
+    check_out_dir(ctx, param, str(path.parent))
+    return value
+
+
 def out_dir_option(help: str | None = None, **kw):
     """``--out DIR``: an output folder that can be created and written."""
     return click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
-                        callback=_check_out_dir, help=help, **kw)
+                        callback=check_out_dir, help=help, **kw)
 
 
 class LazyChoice(click.Choice):

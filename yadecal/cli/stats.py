@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from yadecal.cli.options import LazyChoice
+from yadecal.cli.options import LazyChoice, check_out_file
 
 # numpy, pandas, scipy and statsmodels are imported inside the commands: building the
 # command line (``yadecal --help``, ``yadecal params``) must not pay for them.
@@ -76,7 +76,7 @@ _FACTORS = click.option("--factors", required=True,
 _MODEL = click.option("--model", type=LazyChoice("yadecal.stats.rsm", "ORDERS", "ORDER"), default="quadratic",
                       show_default=True, help="Polynomial order of the response surface: linear, 2fi, "
                                               "quadratic or cubic (yadecal.stats.rsm.ORDERS).")
-_JSON = click.option("--json", "json_out", type=click.Path(dir_okay=False),
+_JSON = click.option("--json", "json_out", type=click.Path(dir_okay=False), callback=check_out_file,
                      help="Also write the results as JSON to this file.")
 
 
