@@ -47,6 +47,7 @@ def test_good_file_is_converted_to_si(tmp_path):
     # physically implausible magnitudes: a wrong unit or a typo, caught before any DEM run
     ("triaxial_compression,5,peak_stress,1e30,MPa,", "value: peak_stress = 1e+30 MPa is not a physically plausible"),
     ("triaxial_compression,5,peak_stress,0,MPa,", "value: peak_stress = 0 MPa must be positive"),
+    ("direct_shear,1,cohesion,-0.5,MPa,", "value: cohesion = -0.5 MPa must not be negative"),
     ("uniaxial_strain,0,youngs_modulus,1e-30,GPa,", "value: youngs_modulus = 1e-30 GPa is not a physically"),
     ("direct_tension,0,tensile_strength,0,MPa,", "value: tensile_strength = 0 MPa must be positive"),
     ("uniaxial_strain,0,poissons_ratio,0,-,", "value: Poisson's ratio 0.0 outside 0-0.5"),

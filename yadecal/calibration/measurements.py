@@ -46,12 +46,12 @@ ALLOWED = {   # which properties each test can yield
     "direct_shear": {"peak_shear_stress", "residual_shear_stress", "cohesion", "friction_angle"},
 }
 # Magnitudes a rock test can give (SI), to catch a wrong unit or a typo before any DEM run.
-# Strengths and moduli must be strictly positive: the calibration matches relative errors.
+# Strengths, moduli and strains must be strictly positive: the calibration matches relative
+# errors.  (Angles, Poisson's ratio and porosity have their bounds by definition, below.)
 PLAUSIBLE = {
     "peak_stress": (1e3, 5e9), "youngs_modulus": (1e6, 1e12), "tensile_strength": (1e2, 1e9),
     "peak_shear_stress": (1e2, 2e9), "residual_shear_stress": (1e2, 2e9), "cohesion": (1e2, 2e9),
-    "poissons_ratio": (1e-3, 0.5), "friction_angle": (0.1, 89.9), "friction_angle_peak": (0.1, 89.9),
-    "porosity": (1e-3, 0.99), "strain_at_peak": (1e-6, 0.5),
+    "strain_at_peak": (1e-6, 0.5),
 }
 DENSITY_UNITS = {"kg/m3": 1.0, "": 1.0}
 DISPLAY_UNIT = {"peak_stress": "MPa", "youngs_modulus": "GPa", "tensile_strength": "MPa",
@@ -200,23 +200,24 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
 
 def _check_magnitude(prop: str, value: float, unit: str) -> str | None:
     """Why a measured value (SI) is not physically plausible for ``prop``, or None."""
-    if prop not in ("poissons_ratio", "friction_angle", "friction_angle_peak") and value < 0:
-        return f"{prop} must not be negative ({value / PROPERTIES[prop][unit]:g} {unit})"
     if prop == "poissons_ratio" and not 0.0 < value <= 0.5:
         return f"Poisson's ratio {value} outside 0-0.5 (0 excluded: errors are relative)"
     if prop in ("friction_angle", "friction_angle_peak") and not 0.0 < value < 90.0:
         return f"friction angle {value} deg outside (0, 90)"
     if prop == "porosity" and not 0.0 < value < 1.0:
         return f"porosity {value} outside (0, 1)"
-    low, high = PLAUSIBLE[prop]
-    shown = f"{value / PROPERTIES[prop][unit]:g} {unit}".strip()
+    if prop not in PLAUSIBLE:
+        return None
+    factor = PROPERTIES[prop][unit]
+    shown = f"{prop} = {value / factor:g} {unit}".rstrip(" -")
+    if value < 0:
+        return f"{shown} must not be negative"
     if value == 0:
-        return (f"{prop} = {shown} must be positive (a strength or modulus of zero cannot be "
-                "matched to a relative tolerance)")
+        return f"{shown} must be positive (a zero cannot be matched to a relative tolerance)"
+    low, high = PLAUSIBLE[prop]
     if not low <= value <= high:
-        f = PROPERTIES[prop][unit]
-        return (f"{prop} = {shown} is not a physically plausible magnitude (expected "
-                f"{low / f:g}-{high / f:g} {unit}); check the value and its unit".replace("  ", " "))
+        return (f"{shown} is not a physically plausible magnitude (expected {low / factor:g} to "
+                f"{high / factor:g} {unit}".rstrip(" -") + "); check the value and its unit")
     return None
 
 
