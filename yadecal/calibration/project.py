@@ -1,6 +1,9 @@
 """A calibration project: what is free, what is fixed, on which specimen, how hard to try.
 
-Read from YAML (every field optional)::
+Read from YAML, strictly: every field is optional, but an unknown or a duplicate key at any
+level, a wrongly shaped value (a list for a mapping, a range of three values) or a value out
+of range is refused with file:line and the field, before any DEM run.  The defaults and valid
+ranges of the numeric settings live in :mod:`yadecal.calibration.settings`::
 
     model: cohfrict                   # or jcfpm
     free:                             # micro-parameters to calibrate, [low, high] in SI units
@@ -37,7 +40,7 @@ from typing import Any
 
 from yadecal.lab import granular
 from yadecal.calibration.measurements import TESTS as MEASURED_TESTS
-from yadecal.calibration.settings import DEFAULT_PARTICLES, SETTINGS, check_setting, default_specimen
+from yadecal.calibration.settings import SETTINGS, check_setting, default_specimen
 from yadecal.lab.parameters import MATERIAL, MODELS, ParameterError, validate_material, without_effect
 from yadecal.stats.problem import Factor, Problem
 from yadecal.lab.specimen import Specimen
@@ -48,6 +51,7 @@ SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio":
 ENGINES = ("yade", "liggghts")
 LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 
+
 class ProjectError(ParameterError):
     """A bad project field; ``field`` is its path in the project file, e.g. ("design", "kind")."""
 
@@ -57,7 +61,7 @@ class ProjectError(ParameterError):
 
 
 def _default(name: str):
-    return field(default=type(SETTINGS[name].default)(SETTINGS[name].default))
+    return field(default=SETTINGS[name].default)
 
 
 @dataclass(frozen=True)
