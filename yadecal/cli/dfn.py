@@ -5,7 +5,7 @@ import json
 
 import click
 
-from yadecal.rockmass import dfn as dfnlib
+from yadecal.cli.options import check_out_dir, check_out_file
 
 
 @click.command("dfn")
@@ -15,10 +15,10 @@ from yadecal.rockmass import dfn as dfnlib
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the Monte Carlo DFN.")
 @click.option("--margin", type=float, default=0.0, show_default=True,
               help="Also generate discs centred up to this far outside the box, m.")
-@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
+@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None, callback=check_out_file,
               help="Write {sets: [{set, mean_radius_m, linear_density_per_m, volume_density_per_m3, "
                    "discs_generated}], discs, table3} here.")
-@click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None,
+@click.option("--plots", "plots_dir", type=click.Path(file_okay=False), default=None, callback=check_out_dir,
               help="Write stereonet, rose diagram and trace map PNGs into this directory.")
 def dfn_cmd(csv_file, box, seed, margin, json_out, plots_dir):
     """Derive disc parameters of each joint set in CSV_FILE and generate a DFN.
@@ -26,6 +26,7 @@ def dfn_cmd(csv_file, box, seed, margin, json_out, plots_dir):
     Mean disc radius r = 2 l / pi with l the mean FULL trace length (2 x the half trace
     length of the CSV); linear density 1/spacing; volume density lambda_d / (2 pi r^2).
     """
+    from yadecal.rockmass import dfn as dfnlib
     try:
         sets = dfnlib.read_sets(csv_file)
         net = dfnlib.generate(sets, box, seed=seed, margin=margin)
