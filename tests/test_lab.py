@@ -45,7 +45,9 @@ def test_ucs_returns_curve_and_properties_and_is_cached(lab, tiny):
     assert first.ok, first.message
     p = first.properties
     assert 1e6 < p["peak_stress"] < 1e8
-    assert 1e9 < p["youngs_modulus"] < p.get("youngs_modulus_secant", 1e99) * 3
+    # tangent (40-60 % of the peak) and secant (at 50 %) moduli of one pre-peak curve: the
+    # tangent sees past the platens' seating, so it is the stiffer, but of the same order
+    assert 1e9 < p["youngs_modulus_secant"] <= p["youngs_modulus"] < 3 * p["youngs_modulus_secant"]
     assert 0.0 < p["poissons_ratio"] < 0.5
     assert 0 < p["strain_at_peak"] < 0.03
     assert p["broken_bonds_tensile"] + p["broken_bonds_shear"] > 0

@@ -14,7 +14,7 @@ import pytest
 from yadecal.refdem import model as refdem
 from yadecal.lab import resources
 from yadecal.lab.engines.yade import YadeEngine
-from yadecal.lab.laboratory import LAB_SCENE
+from yadecal.lab.laboratory import DEFAULT_STRAIN_RATE, LAB_SCENE, TEST_DEFAULTS, scene_conditions
 from yadecal.lab.parameters import validate_conditions, validate_material, validate_numerics
 from yadecal.lab.specimen import prepare
 
@@ -34,12 +34,15 @@ def yade_two_spheres(work: Path, material, radii, mode, velocity, steps) -> dict
 
 
 def yade_lab_file(work: Path, test, specimen: dict, material, conditions, numerics=None) -> dict:
-    """scenes/lab.py on a hand-made specimen file, with a run.json built like Laboratory.run."""
+    """scenes/lab.py on a hand-made specimen file, with a run.json built like Laboratory.run
+    (and conditions defaulted as refdem.run does)."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "specimen.json").write_text(json.dumps(specimen))
+    cond = validate_conditions(test, {**TEST_DEFAULTS.get(test, {}), "strain_rate": DEFAULT_STRAIN_RATE,
+                                      **conditions})
     (work / "run.json").write_text(json.dumps({
         "model": "cohfrict", "material": material, "test": test,
-        "conditions": validate_conditions(test, conditions), "specimen": str(work / "specimen.json"),
+        "conditions": scene_conditions(cond), "specimen": str(work / "specimen.json"),
         "numerics": dict(validate_numerics(numerics or {}), seed=0), "joint": None, "out_dir": str(work)}))
     out = YadeEngine().run_script(LAB_SCENE, work / "run.json", work, timeout=600)
     res = json.loads((work / "result.json").read_text())

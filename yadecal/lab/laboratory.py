@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Iterable, Mapping
 
 from yadecal.lab import specimen as specimens
-from yadecal.lab.engines.yade import YadeEngine
-from yadecal.lab.parameters import (ParameterError, validate_conditions, validate_material,
+from yadecal.lab.engines.yade import YadeEngine, scene_code_hash
+from yadecal.lab.parameters import (CONDITIONS, ParameterError, validate_conditions, validate_material,
                          validate_numerics)
 from yadecal.lab.specimen import Specimen
 from yadecal.lab.store import RunStore, content_key
@@ -88,7 +88,7 @@ class LabRequest:
 
     def key(self, engine_version: str) -> str:
         return content_key({
-            "scene": specimens._file_hash(LAB_SCENE), "test": self.test, "model": self.model,
+            "scene": scene_code_hash(LAB_SCENE), "test": self.test, "model": self.model,
             "material": self.material, "conditions": self.conditions,
             "specimen": self.specimen.key(), "numerics": self.numerics, "seed": self.seed,
             "engine": engine_version, **({"joints": list(self.joints)} if self.joints else {})})
@@ -173,7 +173,7 @@ class Laboratory:
             run_file = run_dir / "run.json"
             run_file.write_text(json.dumps({
                 "model": req.model, "material": req.material, "test": req.test,
-                "conditions": req.conditions, "specimen": str(spec_path),
+                "conditions": scene_conditions(req.conditions), "specimen": str(spec_path),
                 "numerics": dict(req.numerics, seed=req.seed), "joint": req.joint,
                 "out_dir": str(run_dir)}, indent=1))
             outcome = self.engine.run_script(LAB_SCENE, run_file, run_dir, timeout=timeout)
@@ -214,6 +214,12 @@ class Laboratory:
                     bar.update(results[n])
         bar.close()
         return results  # type: ignore[return-value]
+
+
+def scene_conditions(conditions: Mapping) -> dict:
+    """Every test condition the scene may read (it has no defaults of its own): the
+    parameter defaults, overlaid with the request's conditions."""
+    return {**{n: p.default for n, p in CONDITIONS.items()}, **conditions}
 
 
 def _run_remote(store_root: str, engine: YadeEngine, req: LabRequest) -> RunResult:

@@ -39,7 +39,11 @@ What it implements (each item follows YADE 2023.02a where YADE defines it):
   cross-section (W^2 for a prism, pi D^2 / 4 for a cylinder);
 * tests: ``ucs`` (platens, lateral strain from a least-squares strain gauge on the middle
   half, E as the tangent between 40 and 60 % of the peak), ``direct_tension`` (glued end
-  layers moved apart), with the stopping rules of the YADE scene.
+  layers moved apart).  The curve analysis - elastic window, strain gauge, cross-section and
+  the post-peak stop rule (stress below stop_fraction x peak once at least
+  curves.MIN_BROKEN_BONDS and MIN_BROKEN_FRACTION of the bonds are broken) - is the scene's own code,
+  ``yadecal/lab/scenes/curves.py``, imported by both; the strain and step limits follow
+  the scene's loops (``compression.py``, ``tension.py`` beside it).
 
 Contact detection: a Verlet list from ``scipy.spatial.cKDTree`` with a skin of 0.2 r_min,
 rebuilt once any sphere moved by half the skin.  Bond pairs and live contacts always stay
@@ -62,6 +66,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from yadecal.lab.parameters import MATERIAL, validate_conditions, validate_material, validate_numerics
+from yadecal.lab.scenes.curves import (Peak, StrainGauge, cross_section_area, elastic_properties,
+                                       tension_modulus)
 
 AXIS = 1                        # load axis y, as in the YADE scene
 STRAIN_DAMPING = 0.99           # TriaxialStressController.strainDamping (2023.02a default)
@@ -373,50 +379,22 @@ class Wall:
 # ------------------------------------------------------------------------------------------
 # Tests, following scenes/lab.py step by step
 # ------------------------------------------------------------------------------------------
-def _slope(xs, ys):
-    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
-    if len(xs) < 2 or np.ptp(xs) == 0:
-        return float("nan")
-    return float(np.polyfit(xs, ys, 1)[0])
+def _gauge(asm: Assembly, box_min, box_max) -> StrainGauge:
+    """The scene's strain gauge (least-squares homogeneous strain of the middle half)."""
+    return StrainGauge(asm.x.tolist(), box_min, box_max, AXIS)
 
 
-class _Gauge:
-    """Least-squares homogeneous strain of the middle half (scene's StrainGauge)."""
-
-    def __init__(self, asm: Assembly, box_min, box_max):
-        h = box_max[AXIS] - box_min[AXIS]
-        y = asm.x[:, AXIS]
-        self.ids = np.nonzero((y > box_min[AXIS] + 0.25 * h) & (y < box_max[AXIS] - 0.25 * h))[0]
-        self.ref = asm.x[self.ids].copy()
-        self.dx = self.ref - self.ref.mean(axis=0)
-        self.asm = asm
-
-    def strain(self, k):
-        u = self.asm.x[self.ids, k] - self.ref[:, k]
-        return -float(np.dot(u, self.dx[:, k]) / np.dot(self.dx[:, k], self.dx[:, k]))
-
-
-def _failed_enough(asm):
-    return asm.broken_tensile + asm.broken_shear >= max(10, 0.01 * asm.n_bonds)
-
-
-def cross_section_area(spec: dict) -> float:
-    """Initial cross-section normal to the load axis, as the scene's cross_section_area():
-    W^2 (W x depth) for a prism, pi D^2 / 4 for a cylinder, from the specimen box."""
-    box_min, box_max = spec["box_min"], spec["box_max"]
-    dims = [box_max[k] - box_min[k] for k in range(3)]
-    if spec.get("shape", "prism") == "cylinder":
-        return math.pi * (0.5 * dims[0]) ** 2
-    return dims[0] * dims[2]
+def _gauge_strain(asm: Assembly, gauge: StrainGauge, k: int) -> float:
+    return gauge.strain(k, asm.x[gauge.select, k].tolist())
 
 
 def _ucs(asm: Assembly, spec: dict, cond: dict, numerics: dict, every: int, rows: list) -> dict:
     """scenes/lab.py compression_test() for ``ucs``: platens at the sphere extent driven at the
     strain rate by TriaxialStressController's rule; the four lateral walls 5 mean radii off the
     specimen, held still (stressMask 0, goal 0); sigma1 = top-platen force / initial area."""
-    rate = float(cond.get("strain_rate", 0.4))
-    stop_fraction = float(cond.get("stop_fraction", 0.8))
-    max_strain = float(cond.get("max_strain", 0.03))
+    rate = float(cond["strain_rate"])
+    stop_fraction = float(cond["stop_fraction"])
+    max_strain = float(cond["max_strain"])
     lo = [asm.extent(k)[0] for k in range(3)]
     hi = [asm.extent(k)[1] for k in range(3)]
     off = 5.0 * float(asm.r.mean())
@@ -436,45 +414,38 @@ def _ucs(asm: Assembly, spec: dict, cond: dict, numerics: dict, every: int, rows
     asm.hooks = [drive]
     asm.step()
     h0 = top.pos - bottom.pos
-    gauge = _Gauge(asm, spec["box_min"], spec["box_max"])
+    gauge = _gauge(asm, spec["box_min"], spec["box_max"])
     n_max = int(max_strain / rate / asm.dt) + 1
-    peak, ipk = -1e300, 0
+    peak = Peak()
     while asm.iter < n_max + 10:                    # the scene's O.iter < n_max + 10
         asm.run(every)
         ax = -math.log((top.pos - bottom.pos) / h0)
         s1 = top.force / area0
         q = s1                                      # no lateral stress
-        lat = 0.5 * (gauge.strain(0) + gauge.strain(2))
+        lat = 0.5 * (_gauge_strain(asm, gauge, 0) + _gauge_strain(asm, gauge, 2))
         rows.append({"axial_strain": ax, "lateral_strain": lat, "volumetric_strain": ax + 2 * lat,
                      "axial_stress": s1, "lateral_stress": 0.0, "deviatoric_stress": q,
                      "broken_bonds_tensile": asm.broken_tensile, "broken_bonds_shear": asm.broken_shear})
         if not math.isfinite(q):
             raise FloatingPointError("non-finite stress")
-        if q > peak:
-            peak, ipk = q, len(rows) - 1
-        if q < stop_fraction * peak and _failed_enough(asm):
+        peak.update(q, len(rows) - 1)
+        if peak.should_stop(q, stop_fraction, asm.broken_tensile + asm.broken_shear, asm.n_bonds):
             break
         if ax > max_strain:
             break
-    pre = rows[:ipk + 1]
-    win = [r for r in pre if 0.4 * peak <= r["deviatoric_stress"] <= 0.6 * peak]
-    if len(win) < 3:
-        win = pre[max(0, len(pre) // 2 - 2): len(pre) // 2 + 2]
-    e_tan = _slope([r["axial_strain"] for r in win], [r["deviatoric_stress"] for r in win])
-    nu = -_slope([r["axial_strain"] for r in win], [r["lateral_strain"] for r in win])
-    half = min(pre, key=lambda r: abs(r["deviatoric_stress"] - 0.5 * peak))
-    e_sec = half["deviatoric_stress"] / half["axial_strain"] if half["axial_strain"] > 0 else float("nan")
-    return {"peak_stress": rows[ipk]["axial_stress"], "deviatoric_peak": peak, "youngs_modulus": e_tan,
+    ipk = peak.index
+    e_tan, e_sec, nu = elastic_properties(rows, ipk)
+    return {"peak_stress": rows[ipk]["axial_stress"], "deviatoric_peak": peak.value, "youngs_modulus": e_tan,
             "youngs_modulus_secant": e_sec, "poissons_ratio": nu,
             "strain_at_peak": rows[ipk]["axial_strain"], "confining_pressure": rows[ipk]["lateral_stress"],
             "lateral_wall_force_max": lateral_force_max}
 
 
 def _direct_tension(asm: Assembly, spec: dict, cond: dict, numerics: dict, every: int, rows: list) -> dict:
-    rate = float(cond.get("strain_rate", 0.4))
-    stop_fraction = float(cond.get("stop_fraction", 0.5))
+    rate = float(cond["strain_rate"])
+    stop_fraction = float(cond["stop_fraction"])
     box_min, box_max = spec["box_min"], spec["box_max"]
-    thick = float(numerics.get("clamp_thickness_radii", 3.0)) * float(asm.r.mean())
+    thick = float(numerics["clamp_thickness_radii"]) * float(asm.r.mean())
     y = asm.x[:, AXIS]
     lo = y - box_min[AXIS] < thick
     hi = box_max[AXIS] - y < thick
@@ -486,8 +457,8 @@ def _direct_tension(asm: Assembly, spec: dict, cond: dict, numerics: dict, every
     asm.v[lo, AXIS] = -v
     asm.v[hi, AXIS] = v
     area = cross_section_area(spec)
-    n_max = int(float(cond.get("max_strain", 0.01)) / rate / asm.dt) + 1
-    peak, ipk = 0.0, 0
+    n_max = int(float(cond["max_strain"]) / rate / asm.dt) + 1
+    peak = Peak(floor=0.0)
     while asm.iter < n_max:                    # the scene's O.iter (the bonding step included)
         for _ in range(every):
             asm.step()
@@ -499,14 +470,12 @@ def _direct_tension(asm: Assembly, spec: dict, cond: dict, numerics: dict, every
                      "broken_bonds_tensile": asm.broken_tensile, "broken_bonds_shear": asm.broken_shear})
         if not math.isfinite(stress):
             raise FloatingPointError("non-finite stress")
-        if stress > peak:
-            peak, ipk = stress, len(rows) - 1
-        if peak > 0 and stress < stop_fraction * peak and _failed_enough(asm):
+        peak.update(stress, len(rows) - 1)
+        if peak.should_stop(stress, stop_fraction, asm.broken_tensile + asm.broken_shear, asm.n_bonds):
             break
-    sel = [r for r in rows[:ipk + 1] if r["axial_stress"] < 0.6 * peak]
-    e = _slope([r["axial_strain"] for r in sel], [r["axial_stress"] for r in sel])
-    return {"tensile_strength": peak, "strain_at_peak": rows[ipk]["axial_strain"],
-            "youngs_modulus_tension": e}
+    ipk = peak.index
+    return {"tensile_strength": peak.value, "strain_at_peak": rows[ipk]["axial_strain"],
+            "youngs_modulus_tension": tension_modulus(rows, ipk, peak.value)}
 
 
 TESTS = {"ucs": _ucs, "direct_tension": _direct_tension}

@@ -1,4 +1,13 @@
-"""Run a YADE scene headless as a subprocess: ``yade -n -x -jN scene.py PARAMS.json``.
+"""Run a YADE scene headless as a subprocess.
+
+A scene runs in YADE's own Python (Debian's ``/usr/bin/python3``) with YADE imported as a
+library: ``python3 scenes/boot.py scene.py PARAMS.json`` with YADE's module folder on
+``PYTHONPATH``, both read from the ``yade`` launcher script.  Unlike ``yade -n -x scene.py``, which starts a Python
+console and an XML-RPC server on TCP ports of all interfaces and prints the console's cookie
+into the log, this opens no socket and writes no secret.  ``launcher=True`` runs the launcher
+instead (the old way, for comparisons).  OpenMP threads: ``OMP_NUM_THREADS``.  boot.py arms
+a parent-death signal (scenes/guard.py, with the pid passed in ``YADECAL_PARENT_PID``) before
+the scene starts, so a killed orchestrator never leaves an engine running.
 
 Parameters travel as a JSON file; the scene writes its results next to it.  A run that
 exceeds its timeout is killed with its whole process group; the tail of YADE's log is kept
@@ -13,13 +22,17 @@ laboratory retries such a run once.
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
+import re
 import shutil
 import signal
 import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from yadecal.lab import resources
 
 
 class EngineMissing(RuntimeError):
@@ -56,12 +69,23 @@ def tail(path: Path, lines: int = 40) -> str:
     return "\n".join(text.splitlines()[-lines:])
 
 
+def scene_code_hash(script: Path) -> str:
+    """Hash of a scene script and every Python module beside it (a scene is split into
+    modules: a change in any of them is a new scene)."""
+    h = hashlib.sha256()
+    for f in sorted(Path(script).parent.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
 @dataclass
 class YadeEngine:
     executable: str = "yade"
     threads: int = 1
     timeout: float = 3600.0
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
+    launcher: bool = False         # True: through the yade launcher (opens its servers)
+    python: str | None = None      # YADE's interpreter (default: the launcher's #! line)
 
     def __post_init__(self):
         if int(self.threads) < 1:
@@ -77,6 +101,34 @@ class YadeEngine:
         return found
 
     @functools.cached_property
+    def library(self) -> tuple[str, str | None]:
+        """(interpreter, YADE's Python module folder) read from the launcher script."""
+        if self.python:
+            return self.python, None
+        try:
+            text = Path(self.path).read_text(errors="replace")
+        except OSError as exc:
+            raise EngineMissing(f"cannot read the YADE launcher {self.path}: {exc}") from None
+        shebang = text.splitlines()[0] if text.startswith("#!") else ""
+        folder = re.search(r"sys\.path\.insert\(\s*1\s*,\s*'([^']+)'\s*\)", text)
+        python = shebang[2:].strip().split()[0] if shebang else ""
+        if not (python and folder and Path(python).exists() and Path(folder.group(1)).is_dir()):
+            raise EngineMissing(f"{self.path} does not name YADE's Python and module folder as "
+                                "Debian's yade launcher does; run with YadeEngine(launcher=True)")
+        return python, folder.group(1)
+
+    def command(self, script: Path, params: Path) -> tuple[list[str], dict]:
+        """The command line and environment that run ``script`` on ``params``."""
+        threads = str(int(self.threads))
+        env = dict(os.environ, OMP_NUM_THREADS=threads, YADECAL_PARENT_PID=str(os.getpid()))
+        if self.launcher:
+            return [self.path, "-n", "-x", f"-j{threads}", str(script), str(params)], env
+        python, folder = self.library
+        if folder:
+            env["PYTHONPATH"] = os.pathsep.join([folder] + [p for p in [env.get("PYTHONPATH")] if p])
+        return [python, str(resources.scene("boot.py")), str(script), str(params)], env
+
+    @functools.cached_property
     def version(self) -> str:
         out = subprocess.run([self.path, "--version"], capture_output=True, text=True, timeout=120)
         for line in out.stdout.splitlines():
@@ -88,8 +140,7 @@ class YadeEngine:
                    timeout: float | None = None) -> Outcome:
         workdir = Path(workdir)
         log = workdir / "yade.log"
-        cmd = [self.path, "-n", "-x", f"-j{int(self.threads)}", str(script), str(params)]
-        env = dict(os.environ, OMP_NUM_THREADS=str(int(self.threads)))
+        cmd, env = self.command(script, params)
         t0 = time.perf_counter()
         with open(log, "w") as fh:
             proc = subprocess.Popen(cmd, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT,

@@ -1,0 +1,125 @@
+"""The curve analysis shared by the YADE scene and the reference DEM (yadecal/lab/scenes/curves.py),
+on curves made here with known answers, and the rules that keep the scene free of its own
+defaults.  No engine needed."""
+import math
+import random
+import re
+import tomllib
+from fnmatch import fnmatch
+from pathlib import Path
+
+import pytest
+
+from yadecal.lab import resources
+from yadecal.lab.laboratory import TEST_DEFAULTS, scene_conditions
+from yadecal.lab.parameters import CONDITIONS
+from yadecal.lab.scenes import curves
+from yadecal.refdem import model as refdem
+
+SCENES = resources.scene("lab.py").parent
+
+
+def elastic_curve(E, nu, peak, n=200, soft=0.3):
+    """Linear elastic up to `peak`, then linear softening: rows as the scene records them."""
+    e_pk = peak / E
+    rows = []
+    for k in range(n):
+        ax = 2 * e_pk * k / (n - 1)
+        q = E * ax if ax <= e_pk else peak - soft * E * (ax - e_pk)
+        rows.append({"axial_strain": ax, "lateral_strain": -nu * ax, "deviatoric_stress": q,
+                     "axial_stress": q, "lateral_stress": 0.0})
+    return rows
+
+
+def test_elastic_window_recovers_the_moduli_of_a_known_curve():
+    rows = elastic_curve(E=12e9, nu=0.21, peak=40e6)
+    ipk = max(range(len(rows)), key=lambda i: rows[i]["deviatoric_stress"])
+    e_tan, e_sec, nu = curves.elastic_properties(rows, ipk)
+    assert e_tan == pytest.approx(12e9, rel=1e-9)
+    assert e_sec == pytest.approx(12e9, rel=1e-9)
+    assert nu == pytest.approx(0.21, rel=1e-9)
+
+
+def test_tangent_and_secant_differ_on_a_seated_curve():
+    """A curve that starts soft (platen seating): the secant at half the peak is below the
+    tangent of the 40-60 % window, which sees only the stiff part."""
+    rows = []
+    for k in range(300):
+        ax = 1e-5 * k
+        q = 2e9 * ax if ax < 5e-4 else 1e6 + 10e9 * (ax - 5e-4)
+        rows.append({"axial_strain": ax, "lateral_strain": 0.0, "deviatoric_stress": q})
+    e_tan, e_sec, _ = curves.elastic_properties(rows, len(rows) - 1)
+    assert e_tan == pytest.approx(10e9, rel=1e-6)
+    assert e_sec < 0.8 * e_tan
+
+
+def test_post_peak_stop_needs_the_fall_and_enough_broken_bonds():
+    peak = curves.Peak()
+    for k, q in enumerate([1.0, 5.0, 10.0, 9.0]):
+        peak.update(q, k)
+    assert (peak.value, peak.index) == (10.0, 2)
+    assert not peak.should_stop(8.5, 0.8, n_broken=100, n_bonds=1000)    # not fallen enough
+    assert peak.should_stop(7.9, 0.8, n_broken=100, n_bonds=1000)
+    assert peak.should_stop(7.0, 0.75, n_broken=10, n_bonds=1000)         # 10 >= max(5, 1 % of 1000)
+    assert not peak.should_stop(7.0, 0.75, n_broken=9, n_bonds=1000)      # 1 % of 1000 = 10
+    assert not peak.should_stop(7.0, 0.75, n_broken=4, n_bonds=100)       # at least 5
+    assert peak.should_stop(7.0, 0.75, n_broken=5, n_bonds=100)
+    tension = curves.Peak(floor=0.0)
+    tension.update(-1.0, 0)                                           # never pulled: strength 0
+    assert tension.value == 0.0 and not tension.should_stop(-2.0, 0.5, 1000, 10)
+
+
+def test_the_scene_and_the_reference_dem_share_one_rule():
+    """refdem imports the scene's own module: one copy of each rule."""
+    assert refdem.Peak is curves.Peak and refdem.elastic_properties is curves.elastic_properties
+    assert refdem.StrainGauge is curves.StrainGauge and refdem.cross_section_area is curves.cross_section_area
+    scene_text = "\n".join(p.read_text() for p in SCENES.glob("*.py") if p.name != "curves.py")
+    assert "from curves import" in scene_text
+    for rule in ("def slope", "def elastic_properties", "def cross_section_area", "max(5", "max(10"):
+        assert rule not in scene_text and rule not in Path(refdem.__file__).read_text()
+
+
+def test_strain_gauge_measures_a_homogeneous_strain_of_the_middle_half():
+    rnd = random.Random(3)
+    pts = [(rnd.uniform(0, 0.05), rnd.uniform(0, 0.1), rnd.uniform(0, 0.05)) for _ in range(400)]
+    g = curves.StrainGauge(pts, [0, 0, 0], [0.05, 0.1, 0.05])
+    assert all(0.025 < pts[n][1] < 0.075 for n in g.select) and 150 < len(g.select) < 250
+    eps = {0: -3e-4, 2: 1.5e-3}                  # lateral extension and a compression
+    for k, e in eps.items():
+        c = g.mean[k]
+        coords = [c + (pts[n][k] - c) * (1 - e) + 1e-6 for n in g.select]    # plus a rigid shift
+        assert g.strain(k, coords) == pytest.approx(e, rel=1e-9)
+
+
+def test_cross_section_and_uniaxial_strain_moduli():
+    box = {"box_min": [0, 0, 0], "box_max": [0.04, 0.1, 0.03]}
+    assert curves.cross_section_area(box) == pytest.approx(0.04 * 0.03)
+    assert curves.cross_section_area(dict(box, shape="cylinder")) == pytest.approx(math.pi * 0.02 ** 2)
+    lam, g = 4e9, 6e9
+    rows = [{"axial_strain": 1e-5 * k, "axial_stress": (lam + 2 * g) * 1e-5 * k + 1e5,
+             "lateral_stress": lam * 1e-5 * k + 1e5} for k in range(50)]
+    m = curves.uniaxial_strain_moduli(rows)
+    assert m["shear_modulus"] == pytest.approx(g) and m["lame_lambda"] == pytest.approx(lam)
+    assert m["youngs_modulus"] == pytest.approx(g * (3 * lam + 2 * g) / (lam + g))
+    assert m["poissons_ratio"] == pytest.approx(lam / (2 * (lam + g)))
+
+
+def test_the_scene_has_no_defaults_of_its_own():
+    """Every value comes from the run file: no .get(name, default) on the run's sections, and
+    the laboratory writes every condition (parameter defaults under the request's)."""
+    for path in SCENES.glob("*.py"):
+        text = path.read_text()
+        assert not re.search(r"\b(cond|num|mat|COND|NUM|MAT|conditions|numerics|material)\.get\(", text), path.name
+    full = scene_conditions({"strain_rate": 0.2})
+    assert set(full) == set(CONDITIONS) and full["strain_rate"] == 0.2
+    assert TEST_DEFAULTS["uniaxial_strain"]["max_strain"] == 0.001
+    from yadecal.lab.scenes.run_file import MissingValue, Section
+    with pytest.raises(MissingValue, match="conditions.strain_rate"):
+        Section("conditions", {})["strain_rate"]
+
+
+def test_every_scene_module_is_package_data():
+    cfg = tomllib.loads((Path(__file__).parent.parent / "pyproject.toml").read_text())
+    globs = cfg["tool"]["setuptools"]["package-data"]["yadecal.lab"]
+    for path in SCENES.glob("*.py"):
+        assert any(fnmatch(f"scenes/{path.name}", g) for g in globs), path.name

@@ -1,0 +1,123 @@
+"""Curve analysis shared by the YADE scene (scenes/lab.py) and the reference DEM
+(yadecal.refdem): one copy of each rule, plain Python (no yade, no numpy), so that YADE's
+Python imports it from beside the scene and yadecal imports it as
+``yadecal.lab.scenes.curves``.
+
+Rows are dicts of one curve point each (axial_strain, axial_stress, deviatoric_stress,
+lateral_strain, ...), SI units, compression positive.
+"""
+import math
+
+# Post-peak stop: the stress has fallen below stop_fraction x peak AND the specimen has really
+# started to fail (not the seating of the platens): at least this many bonds broken ...
+MIN_BROKEN_BONDS = 5
+# ... and at least this fraction of the initial bonds.
+MIN_BROKEN_FRACTION = 0.01
+
+
+def failed_enough(n_broken, n_bonds):
+    """The post-peak stop may fire only once this many bonds are broken."""
+    return n_broken >= max(MIN_BROKEN_BONDS, MIN_BROKEN_FRACTION * n_bonds)
+
+
+class Peak:
+    """Running peak of a curve and the post-peak stop rule.
+
+    ``floor``: the peak before any point (-inf for compression; 0 for tension, where a
+    curve that never pulls reports a zero strength)."""
+
+    def __init__(self, floor=-math.inf):
+        self.value = floor
+        self.index = 0
+
+    def update(self, value, index):
+        if value > self.value:
+            self.value, self.index = value, index
+
+    def should_stop(self, value, stop_fraction, n_broken, n_bonds):
+        return self.value > 0 and value < stop_fraction * self.value and failed_enough(n_broken, n_bonds)
+
+
+def slope(xs, ys):
+    """Least-squares slope of ys against xs (nan for fewer than 2 points or no spread)."""
+    n = len(xs)
+    if n < 2:
+        return float("nan")
+    mx, my = sum(xs) / n, sum(ys) / n
+    sxx = sum((x - mx) ** 2 for x in xs)
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sxx if sxx > 0 else float("nan")
+
+
+ELASTIC_WINDOW = (0.4, 0.6)     # fraction of the peak deviatoric stress: the tangent modulus window
+
+
+def elastic_properties(rows, ipk):
+    """(tangent Young's modulus, secant modulus at half the peak, Poisson's ratio) from the
+    pre-peak part of a compression curve (rows[0..ipk], deviatoric stress q).  The tangent
+    and nu are fitted in the ELASTIC_WINDOW of the peak q (the middle 4 points if it holds
+    fewer than 3); the secant is q / strain at the point nearest to half the peak."""
+    pre = rows[:ipk + 1]
+    qpk = pre[-1]["deviatoric_stress"]
+    lo, hi = ELASTIC_WINDOW
+    window = [r for r in pre if lo * qpk <= r["deviatoric_stress"] <= hi * qpk]
+    if len(window) < 3:
+        window = pre[max(0, len(pre) // 2 - 2): len(pre) // 2 + 2]
+    e_tan = slope([r["axial_strain"] for r in window], [r["deviatoric_stress"] for r in window])
+    nu = -slope([r["axial_strain"] for r in window], [r["lateral_strain"] for r in window])
+    half = min(pre, key=lambda r: abs(r["deviatoric_stress"] - 0.5 * qpk))
+    e_sec = half["deviatoric_stress"] / half["axial_strain"] if half["axial_strain"] > 0 else float("nan")
+    return e_tan, e_sec, nu
+
+
+def tension_modulus(rows, ipk, peak):
+    """Young's modulus in tension: slope of the pre-peak points below 60 % of the peak."""
+    sel = [r for r in rows[:ipk + 1] if r["axial_stress"] < 0.6 * peak]
+    return slope([r["axial_strain"] for r in sel], [r["axial_stress"] for r in sel])
+
+
+def uniaxial_strain_moduli(rows):
+    """Elastic constants of a uniaxial-strain (oedometric) curve, from its second half (past
+    the seating of the walls): M = lambda + 2G (axial), lambda (lateral stress)."""
+    late = rows[len(rows) // 2:]
+    xs = [r["axial_strain"] for r in late]
+    m = slope(xs, [r["axial_stress"] for r in late])
+    lam = slope(xs, [r["lateral_stress"] for r in late])
+    g = 0.5 * (m - lam)
+    return {"constrained_modulus": m, "youngs_modulus": g * (3 * lam + 2 * g) / (lam + g),
+            "poissons_ratio": lam / (2 * (lam + g)), "lame_lambda": lam, "shear_modulus": g}
+
+
+def cross_section_area(spec):
+    """Initial cross-section normal to the load axis (y) from the specimen box:
+    pi D^2 / 4 for a cylinder, width x depth otherwise."""
+    box_min, box_max = spec["box_min"], spec["box_max"]
+    dims = [box_max[k] - box_min[k] for k in range(3)]
+    if spec.get("shape", "prism") == "cylinder":
+        return math.pi * (0.5 * dims[0]) ** 2
+    return dims[0] * dims[2]
+
+
+class StrainGauge:
+    """Homogeneous normal strain of the middle half of the specimen (along the load axis),
+    fitted by least squares to the particle displacements: a strain gauge that does not need
+    walls in contact (the lateral walls of a UCS test stand off the specimen).
+
+    ``points``: reference positions [(x, y, z), ...] of all spheres; ``select`` gives the
+    indices used; ``strain(k, coords)`` takes the current k coordinates of those spheres."""
+
+    def __init__(self, points, box_min, box_max, axis=1):
+        h = box_max[axis] - box_min[axis]
+        y0, y1 = box_min[axis] + 0.25 * h, box_max[axis] - 0.25 * h
+        self.select = [n for n, p in enumerate(points) if y0 < p[axis] < y1]
+        self.ref = [tuple(points[n]) for n in self.select]
+        self.mean = [sum(p[k] for p in self.ref) / len(self.ref) for k in range(3)]
+
+    def strain(self, k, coords):
+        """Compression-positive normal strain along axis k."""
+        num = den = 0.0
+        mk = self.mean[k]
+        for p, c in zip(self.ref, coords):
+            x = p[k] - mk
+            num += (c - p[k]) * x
+            den += x * x
+        return -num / den
