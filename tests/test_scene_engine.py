@@ -159,4 +159,4 @@ def test_every_scene_starts_through_the_guard(tmp_path):
     assert Path(cmd[1]).name == "boot.py" and cmd[2:] == [str(LAB_SCENE), str(tmp_path / "run.json")]
     assert env["YADECAL_PARENT_PID"] == str(os.getpid()) and env["OMP_NUM_THREADS"] == "1"
     boot = Path(cmd[1]).read_text()
-    assert boot.index("import guard") < boot.index("run_path")
+    assert boot.index("import guard") < boot.index("exec(_code)")

@@ -1,6 +1,6 @@
 # Compression-family tests in six rigid frictionless walls (TriaxialStressController):
 # ucs, triaxial_compression, triaxial_extension (sigma1 = sigma2 > sigma3), uniaxial_strain.
-from yade.wrapper import O, TriaxialStressController
+from yade.wrapper import O, NewtonIntegrator, TriaxialStressController
 from yade.utils import aabbWalls
 from yade.minieigenHP import Vector3
 
@@ -32,7 +32,8 @@ def walled_test(ctx, confining):
                                      computeStressStrainInterval=10, label="triax")
     (triax.wall_left_id, triax.wall_right_id, triax.wall_bottom_id, triax.wall_top_id,
      triax.wall_back_id, triax.wall_front_id) = walls
-    O.engines = O.engines[:-1] + [triax, O.engines[-1]]
+    k = [n for n, e in enumerate(O.engines) if isinstance(e, NewtonIntegrator)][0]
+    O.engines = O.engines[:k] + [triax] + O.engines[k:]         # just before the integrator
     if confining > 0:
         triax.goal1 = triax.goal2 = triax.goal3 = -confining
         chunks = [0]

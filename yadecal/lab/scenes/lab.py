@@ -82,6 +82,9 @@ def build(ctx):
 def main(path):
     ctx = Scene(Run(path))
     build(ctx)
+    # Per-run features go here, one module and one call each (e.g. an output recorder added to
+    # O.engines: the tests insert their controllers before the NewtonIntegrator, and the
+    # loading loop's PyRunner goes last).
     try:
         if ctx.test not in TESTS:
             raise ValueError("unknown test %r" % ctx.test)

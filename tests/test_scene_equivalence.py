@@ -1,0 +1,67 @@
+"""The split scene with its loop inside YADE gives what the previous scene gave: the same run
+file (same packing, same seed) through the previous scenes/lab.py (``git show 4885bdd``, run
+by the yade launcher as it was) and through the current one.  Measured run-to-run tolerance
+with one thread and the same packing: none (bit-identical), so properties, curves and crack
+records must be identical, not merely close.  Real YADE, 300 spheres."""
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from yadecal.lab.engines.yade import YadeEngine
+from yadecal.lab.laboratory import LAB_SCENE, scene_conditions
+from yadecal.lab.specimen import prepare
+
+PREVIOUS = "4885bdd"
+REPO = Path(__file__).resolve().parent.parent
+CASES = {   # name: (test, model, conditions): every loop of the scene at least once
+    "ucs": ("ucs", "cohfrict", {}),
+    "triaxial": ("triaxial_compression", "cohfrict", {"confining_pressure": 5e6}),
+    "tension_jcfpm": ("direct_tension", "jcfpm", {}),
+    "shear_jcfpm": ("direct_shear", "jcfpm", {"joint_dip": 0.0, "confining_pressure": 5e5,
+                                             "shear_velocity": 0.05, "max_shear_displacement": 0.0003}),
+}
+
+
+@pytest.fixture(scope="module")
+def previous_scene(tmp_path_factory):
+    out = subprocess.run(["git", "-C", str(REPO), "show", f"{PREVIOUS}:yadecal/lab/scenes/lab.py"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, f"the previous scene ({PREVIOUS}) is not in this checkout's history: {out.stderr}"
+    path = tmp_path_factory.mktemp("previous") / "lab.py"
+    path.write_text(out.stdout)
+    return path
+
+
+def run_both(lab, tiny, tmp_path, previous_scene, test, model, conditions):
+    req = lab.request(test, model=model, conditions=conditions, specimen=tiny)
+    spec = prepare(req.specimen, lab.store.root, lab.engine)
+    out = {}
+    for name, engine, scene in (("previous", YadeEngine(launcher=True), previous_scene),
+                                ("current", YadeEngine(), LAB_SCENE)):
+        work = tmp_path / name
+        work.mkdir()
+        (work / "run.json").write_text(json.dumps({
+            "model": req.model, "material": req.material, "test": req.test,
+            "conditions": scene_conditions(req.conditions), "specimen": str(spec),
+            "numerics": dict(req.numerics, seed=req.seed), "joint": req.joint, "out_dir": str(work)}))
+        engine.run_script(scene, work / "run.json", work, timeout=900)
+        res = json.loads((work / "result.json").read_text())
+        assert res["status"] == "ok", f"{name}: {res['message']}"
+        out[name] = (res, (work / "curve.csv").read_text(), (work / "cracks.csv").read_text())
+    return out
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_current_scene_gives_the_previous_results(lab, tiny, tmp_path, previous_scene, case):
+    test, model, cond = CASES[case]
+    runs = run_both(lab, tiny, tmp_path, previous_scene, test, model, cond)
+    (old, old_curve, old_cracks), (new, new_curve, new_cracks) = runs["previous"], runs["current"]
+    assert new["properties"] == old["properties"]
+    assert (new["steps"], new["n_bonds"], new["n_particles"]) == (old["steps"], old["n_bonds"], old["n_particles"])
+    assert new_curve == old_curve and len(new_curve.splitlines()) > 10
+    assert new_cracks == old_cracks
+    # and the loop ran inside YADE: one phase per loop, its Python a fraction of its time
+    loading = [p for p in new["loop_phases"] if p["name"] == "loading"]
+    assert len(loading) == 1 and loading[0]["python_s"] < 0.5 * loading[0]["wall_s"]
