@@ -1,14 +1,17 @@
 """Batch benchmark, measured side by side in one run (run it on an otherwise idle machine):
 orchestration overhead as a fraction of DEM time, speed-up of 2 local workers over 1, and the
-time of a fully cached re-run.
+time of a fully cached re-run; with --persistent also the same batches through long-lived YADE
+workers (YadeEngine(persistent=True): start-up paid once per worker, not per run).
 
-    python workflows/benchmark_batch.py [--particles 300] [--runs 6] [--json OUT]
+    python workflows/benchmark_batch.py [--particles 300] [--runs 6] [--persistent] [--json OUT]
 """
 import argparse
 import json
+import os
 import tempfile
 import time
 
+from yadecal.lab.engines.yade import YadeEngine
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.specimen import Specimen, prepare
 
@@ -24,12 +27,26 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--runs", type=int, default=6)
+    ap.add_argument("--persistent", action="store_true", help="also through long-lived YADE workers")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as store:
         lab = Laboratory(store)
         prepare(Specimen(n_particles=a.particles), lab.store.root, lab.engine)   # packing outside the timing
         out = {}
+        if a.persistent:
+            plab = Laboratory(lab.store, YadeEngine(persistent=True))
+            for workers, tag in ((1, 3), (2, 4)):
+                reqs = batch(plab, a.runs, a.particles, tag)
+                t0 = time.perf_counter()
+                res = plab.run_many(reqs, workers=workers, progress=False)
+                wall = time.perf_counter() - t0
+                assert all(r.ok for r in res), [r.message for r in res if not r.ok]
+                dem = sum(r.dem_time_s for r in res)
+                run_wall = sum(r.wall_time_s for r in res)
+                out[f"persistent-{workers}"] = {"batch_wall_s": wall, "sum_dem_time_s": dem,
+                                                "sum_run_wall_s": run_wall,
+                                                "overhead_fraction": (run_wall - dem) / dem}
         for workers, tag in ((1, 1), (2, 2)):
             reqs = batch(lab, a.runs, a.particles, tag)
             t0 = time.perf_counter()
@@ -46,15 +63,15 @@ def main():
         cached_wall = time.perf_counter() - t0
         assert all(r.cached for r in res)
     speedup = out[1]["batch_wall_s"] / out[2]["batch_wall_s"]
-    print(f"{a.runs} UCS runs of {a.particles} spheres")
-    for w in (1, 2):
+    print(f"{a.runs} UCS runs of {a.particles} spheres (load average {os.getloadavg()[0]:.1f} at the end)")
+    for w in [1, 2] + (["persistent-1", "persistent-2"] if a.persistent else []):
         o = out[w]
         print(f"  {w} worker(s): batch {o['batch_wall_s']:.1f} s; YADE scene time {o['sum_dem_time_s']:.1f} s; "
               f"orchestration + YADE start-up {100 * o['overhead_fraction']:.1f} % of the scene time")
     print(f"  speed-up 2 workers vs 1: {speedup:.2f}x")
     print(f"  fully cached re-run of the batch: {cached_wall:.3f} s")
     if a.json:
-        json.dump({"workers": out, "speedup": speedup, "cached_rerun_s": cached_wall}, open(a.json, "w"), indent=1)
+        json.dump({"workers": {str(k): v for k, v in out.items()}, "speedup": speedup, "cached_rerun_s": cached_wall}, open(a.json, "w"), indent=1)
 
 
 if __name__ == "__main__":

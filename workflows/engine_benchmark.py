@@ -11,7 +11,9 @@ particle-step (whole process, and for the loading phase where it is timed inside
 whether the previous and the current scene give the same properties.  Also the start-up cost
 of a YADE process (launcher vs library import) and, with ``--threads``, one run at ``-j2``
 against two ``-j1`` runs at once.  Every figure is printed with the load average it was taken
-under (the machine may be shared: compare ratios within one run).
+under (the machine may be shared: compare ratios within one run).  On a loaded machine wall
+times measure the contention more than the code; the CPU time per particle-step (the
+process's, all threads) is the steadier figure for old vs new vs plain.
 
     python workflows/engine_benchmark.py [--sizes 300,1000,4000] [--tests ucs,triaxial_compression]
                                          [--rev 4885bdd] [--threads] [--store DIR] [--json OUT]
@@ -143,9 +145,12 @@ def compare(work: Path, lab, test: str, n: int, old_scene: Path) -> dict:
         r = row[k]
         r["core_pct"] = 100 * r["cpu_s"] / r["wall_s"]
         r["us_per_particle_step"] = 1e6 * r["wall_s"] / (n_part * steps)
+        r["cpu_us_per_particle_step"] = 1e6 * r["cpu_s"] / (n_part * steps)
     row["loading"] = {"steps": loading["steps"],
                       "new_us": 1e6 * loading["wall_s"] / (n_part * loading["steps"]),
                       "new_python_s": loading["python_s"], "new_wall_s": loading["wall_s"],
+                      "new_cpu_us": 1e6 * loading["cpu_s"] / (n_part * loading["steps"]),
+                      "plain_cpu_us": 1e6 * plain["cpu_s"] / (n_part * plain["steps"]),
                       "plain_us": 1e6 * plain["wall_s"] / (n_part * plain["steps"]),
                       "plain_wall_s": plain["wall_s"], "plain_core_pct": 100 * plain["cpu_s"] / plain["wall_s"]}
     row["n_particles"], row["steps"] = n_part, steps
@@ -209,9 +214,13 @@ def main():
                   f"{o['us_per_particle_step']:8.3f} {w['us_per_particle_step']:8.3f} {p['us_per_particle_step']:8.3f}    | "
                   f"{ld['new_us']:8.3f} {ld['plain_us']:8.3f}   | {'yes' if r['same_properties'] else 'NO '}  | "
                   f"{o['load0']:.1f}-{p['load1']:.1f}", flush=True)
-            print(f"{'':21s} loading phase: new/plain wall {ld['new_wall_s'] / ld['plain_wall_s']:.2f}x "
-                  f"(Python in ticks {ld['new_python_s']:.2f} s of {ld['new_wall_s']:.2f} s); set-up {r['setup_s']:.2f} s; "
-                  f"whole process new/old {w['wall_s'] / o['wall_s']:.2f}x", flush=True)
+            print(f"{'':21s} loading phase: new/plain wall {ld['new_wall_s'] / ld['plain_wall_s']:.2f}x, "
+                  f"CPU µs/particle-step {ld['new_cpu_us']:.3f}/{ld['plain_cpu_us']:.3f} = "
+                  f"{ld['new_cpu_us'] / ld['plain_cpu_us']:.2f}x (Python in ticks {ld['new_python_s']:.2f} s of "
+                  f"{ld['new_wall_s']:.2f} s); set-up {r['setup_s']:.2f} s", flush=True)
+            print(f"{'':21s} whole process CPU µs/particle-step old/new/plain {o['cpu_us_per_particle_step']:.3f}/"
+                  f"{w['cpu_us_per_particle_step']:.3f}/{p['cpu_us_per_particle_step']:.3f}; wall new/old "
+                  f"{w['wall_s'] / o['wall_s']:.2f}x", flush=True)
     if a.threads:
         for n in map(int, a.sizes.split(",")):
             t = threads(work, lab, n)

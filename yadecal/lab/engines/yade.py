@@ -23,11 +23,14 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import os
 import re
+import select
 import shutil
 import signal
 import subprocess
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +51,7 @@ class Outcome:
     stalled: bool = False
 
 
+_WORKERS = threading.local()    # persistent=True: this thread's YADE worker processes
 STALL_CPU_FRACTION = 0.05      # a running YADE uses far more, even on an overloaded machine
 POLL_S = 5.0
 
@@ -86,6 +90,7 @@ class YadeEngine:
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
     launcher: bool = False         # True: through the yade launcher (opens its servers)
     python: str | None = None      # YADE's interpreter (default: the launcher's #! line)
+    persistent: bool = False       # run scenes with a main() in a long-lived worker (scenes/worker.py)
 
     def __post_init__(self):
         if int(self.threads) < 1:
@@ -117,16 +122,17 @@ class YadeEngine:
                                 "Debian's yade launcher does; run with YadeEngine(launcher=True)")
         return python, folder.group(1)
 
-    def command(self, script: Path, params: Path) -> tuple[list[str], dict]:
+    def command(self, script: Path, params: Path | None) -> tuple[list[str], dict]:
         """The command line and environment that run ``script`` on ``params``."""
         threads = str(int(self.threads))
         env = dict(os.environ, OMP_NUM_THREADS=threads, YADECAL_PARENT_PID=str(os.getpid()))
+        args = [str(script)] + ([] if params is None else [str(params)])
         if self.launcher:
-            return [self.path, "-n", "-x", f"-j{threads}", str(script), str(params)], env
+            return [self.path, "-n", "-x", f"-j{threads}"] + args, env
         python, folder = self.library
         if folder:
             env["PYTHONPATH"] = os.pathsep.join([folder] + [p for p in [env.get("PYTHONPATH")] if p])
-        return [python, str(resources.scene("boot.py")), str(script), str(params)], env
+        return [python, str(resources.scene("boot.py"))] + args, env
 
     @functools.cached_property
     def version(self) -> str:
@@ -138,6 +144,8 @@ class YadeEngine:
 
     def run_script(self, script: Path, params: Path, workdir: Path,
                    timeout: float | None = None) -> Outcome:
+        if self.persistent and not self.launcher and "\ndef main(" in Path(script).read_text():
+            return self._run_in_worker(Path(script), Path(params), Path(workdir), timeout)
         workdir = Path(workdir)
         log = workdir / "yade.log"
         cmd, env = self.command(script, params)
@@ -148,13 +156,68 @@ class YadeEngine:
             rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
         return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out, stalled)
 
-    def _watch(self, proc, timeout: float, t0: float):
-        """Wait for the process; kill its group at the timeout or when it stalls.
-        Returns (returncode, timed_out, stalled)."""
+    # -- a long-lived worker per calling thread: YADE's start-up paid once ---------------------
+    def _worker(self) -> subprocess.Popen:
+        key = (self.path if self.python is None else self.python, int(self.threads))
+        procs = _WORKERS.__dict__.setdefault("procs", {})
+        proc = procs.get(key)
+        if proc is None or proc.poll() is not None:
+            cmd, env = self.command(resources.scene("worker.py"), None)
+            proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                    stderr=subprocess.DEVNULL, start_new_session=True, env=env,
+                                    text=True, bufsize=1)
+            procs[key] = proc
+        return proc
+
+    def _drop_worker(self, proc):
+        procs = _WORKERS.__dict__.get("procs", {})
+        for k, p in list(procs.items()):
+            if p is proc:
+                del procs[k]
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+    def _run_in_worker(self, script: Path, params: Path, workdir: Path, timeout) -> Outcome:
+        """One run in this thread's worker; a crash, timeout or stall ends the worker (the next
+        run starts a new one), so only the run in flight is lost."""
+        t0 = time.perf_counter()
+        proc = self._worker()
+        try:
+            proc.stdin.write(json.dumps({"scene": str(script), "params": str(params),
+                                         "workdir": str(workdir)}) + "\n")
+            proc.stdin.flush()
+        except OSError:                  # the worker died since its last run: a fresh one
+            self._drop_worker(proc)
+            proc = self._worker()
+            proc.stdin.write(json.dumps({"scene": str(script), "params": str(params),
+                                         "workdir": str(workdir)}) + "\n")
+            proc.stdin.flush()
+
+        def wait(seconds):
+            ready, _, _ = select.select([proc.stdout], [], [], seconds)
+            if not ready:
+                raise subprocess.TimeoutExpired(proc.args, seconds)
+            line = proc.stdout.readline()
+            if not line:
+                return proc.wait()       # end of file: the worker died with the run
+            if line.startswith('{"done"'):
+                return 0                 # the run ended; the scene wrote its result file
+            raise subprocess.TimeoutExpired(proc.args, 0)    # not an answer: read on
+
+        rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0, wait)
+        if rc != 0:
+            self._drop_worker(proc)
+        return Outcome(rc, tail(workdir / "yade.log"), time.perf_counter() - t0, timed_out, stalled)
+
+    def _watch(self, proc, timeout: float, t0: float, wait=None):
+        """Wait for the process (or, with ``wait``, for its answer); kill its group at the
+        timeout or when it stalls.  Returns (returncode, timed_out, stalled)."""
+        wait = wait or (lambda seconds: proc.wait(timeout=seconds))
         history = []                    # (wall time, cpu seconds) samples over the stall window
         while True:
             try:
-                return proc.wait(timeout=POLL_S), False, False
+                return wait(POLL_S), False, False
             except subprocess.TimeoutExpired:
                 pass
             now = time.perf_counter()

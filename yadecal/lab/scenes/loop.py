@@ -17,13 +17,14 @@ class Loop:
 
     def __init__(self):
         self.python_s = 0.0        # wall time spent in ticks (the Python part of the loop)
+        # per run(): name, steps, wall_s, cpu_s (the process's, all threads), python_s
         self.ticks = 0
-        self.phases = []           # per run(): name, steps, wall_s, python_s (result.json)
+        self.phases = []           # (written to result.json)
 
     def run(self, tick, every, name="loading"):
         every = max(1, int(every))
         error = []
-        it0, py0, t_start = O.iter, self.python_s, time.perf_counter()
+        it0, py0, t_start, cpu0 = O.iter, self.python_s, time.perf_counter(), time.process_time()
 
         def call():
             t0 = time.perf_counter()
@@ -47,7 +48,7 @@ class Loop:
         finally:
             O.engines = [e for e in O.engines if getattr(e, "label", "") != "lab_loop"]
             del __main__._yadecal_tick
-            self.phases.append({"name": name, "steps": O.iter - it0,
-                                "wall_s": time.perf_counter() - t_start, "python_s": self.python_s - py0})
+            self.phases.append({"name": name, "steps": O.iter - it0, "wall_s": time.perf_counter() - t_start,
+                                "cpu_s": time.process_time() - cpu0, "python_s": self.python_s - py0})
         if error:
             raise error[0]
