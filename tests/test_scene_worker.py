@@ -15,7 +15,9 @@ def test_runs_in_one_worker_equal_fresh_processes_and_a_crash_costs_one_run(tmp_
             lab.request("direct_tension", specimen=tiny, material={"bond_tensile_strength": 21e6}),
             lab.request("triaxial_compression", specimen=tiny, conditions={"confining_pressure": 2e6},
                         material={"bond_tensile_strength": 21e6})]
-    fresh = [lab.run(r) for r in reqs]                 # one process per run (the lab's engine)
+    fresh_lab = Laboratory(tmp_path / "fresh", YadeEngine(persistent=False))
+    fresh = [fresh_lab.run(r) for r in reqs]           # one process per run
+    _WORKERS.__dict__.pop("procs", None)               # forget (not kill) earlier tests' workers
     worker_lab = Laboratory(tmp_path / "store", YadeEngine(persistent=True))
     pooled = [worker_lab.run(r) for r in reqs]
     assert all(r.ok for r in fresh + pooled), [r.message for r in fresh + pooled]

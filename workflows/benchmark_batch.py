@@ -1,7 +1,8 @@
 """Batch benchmark, measured side by side in one run (run it on an otherwise idle machine):
 orchestration overhead as a fraction of DEM time, speed-up of 2 local workers over 1, and the
 time of a fully cached re-run; with --persistent also the same batches through long-lived YADE
-workers (YadeEngine(persistent=True): start-up paid once per worker, not per run).
+workers (YadeEngine(persistent=True), the default: start-up paid once per worker, not per run)
+against one YADE process per run (persistent=False).
 
     python workflows/benchmark_batch.py [--particles 300] [--runs 6] [--persistent] [--json OUT]
 """
@@ -31,7 +32,7 @@ def main():
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as store:
-        lab = Laboratory(store)
+        lab = Laboratory(store, YadeEngine(persistent=False))
         prepare(Specimen(n_particles=a.particles), lab.store.root, lab.engine)   # packing outside the timing
         out = {}
         if a.persistent:

@@ -2,12 +2,23 @@
 
 A scene runs in YADE's own Python (Debian's ``/usr/bin/python3``) with YADE imported as a
 library: ``python3 scenes/boot.py scene.py PARAMS.json`` with YADE's module folder on
-``PYTHONPATH``, both read from the ``yade`` launcher script.  Unlike ``yade -n -x scene.py``, which starts a Python
-console and an XML-RPC server on TCP ports of all interfaces and prints the console's cookie
-into the log, this opens no socket and writes no secret.  ``launcher=True`` runs the launcher
+``PYTHONPATH``, both read from the ``yade`` launcher script.  Unlike ``yade -n -x scene.py``,
+which starts a Python console and an XML-RPC server on TCP ports of all interfaces and prints
+the console's cookie into the log, this opens no socket and writes no secret.  ``launcher=True`` runs the launcher
 instead (the old way, for comparisons).  OpenMP threads: ``OMP_NUM_THREADS``.  boot.py arms
 a parent-death signal (scenes/guard.py, with the pid passed in ``YADECAL_PARENT_PID``) before
 the scene starts, so a killed orchestrator never leaves an engine running.
+
+Threads: one per run (``threads=1``), runs in parallel instead (``workers`` of the
+laboratory).  Measured with ``workflows/engine_benchmark.py --threads`` on the 2-core
+machines: ``-j2`` changes the results (another peak and step count for the same seed, so a
+stored run would no longer be reproducible) and two ``-j1`` runs at once used both cores
+(throughput 1.09x that of ``-j2`` at 300 spheres); so the laboratory never uses ``-j2``.
+
+``persistent=True`` (the default) runs yadecal's scenes that define ``main(params)``
+(scenes/lab.py) in a long-lived worker per calling thread (scenes/worker.py): YADE's start-up is paid once per
+worker, each run gets a clean ``O.reset()`` scene and gives the same numbers as a fresh
+process, and a crash, timeout or stall ends only the worker (the next run starts a new one).
 
 Parameters travel as a JSON file; the scene writes its results next to it.  A run that
 exceeds its timeout is killed with its whole process group; the tail of YADE's log is kept
@@ -90,7 +101,7 @@ class YadeEngine:
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
     launcher: bool = False         # True: through the yade launcher (opens its servers)
     python: str | None = None      # YADE's interpreter (default: the launcher's #! line)
-    persistent: bool = False       # run scenes with a main() in a long-lived worker (scenes/worker.py)
+    persistent: bool = True        # run scenes with a main() in a long-lived worker (scenes/worker.py)
 
     def __post_init__(self):
         if int(self.threads) < 1:
@@ -144,7 +155,8 @@ class YadeEngine:
 
     def run_script(self, script: Path, params: Path, workdir: Path,
                    timeout: float | None = None) -> Outcome:
-        if self.persistent and not self.launcher and "\ndef main(" in Path(script).read_text():
+        if (self.persistent and not self.launcher and Path(script).parent == resources.scene("worker.py").parent
+                and "\ndef main(" in Path(script).read_text()):    # yadecal's own scenes with a main()
             return self._run_in_worker(Path(script), Path(params), Path(workdir), timeout)
         workdir = Path(workdir)
         log = workdir / "yade.log"
@@ -158,14 +170,21 @@ class YadeEngine:
 
     # -- a long-lived worker per calling thread: YADE's start-up paid once ---------------------
     def _worker(self) -> subprocess.Popen:
+        """This thread's worker; a new one when the scene code changed since it started (it
+        has the old modules loaded) or it died."""
         key = (self.path if self.python is None else self.python, int(self.threads))
         procs = _WORKERS.__dict__.setdefault("procs", {})
         proc = procs.get(key)
-        if proc is None or proc.poll() is not None:
+        code = scene_code_hash(resources.scene("worker.py"))
+        if proc is not None and (proc.poll() is not None or proc.scene_code != code):
+            self._drop_worker(proc)
+            proc = None
+        if proc is None:
             cmd, env = self.command(resources.scene("worker.py"), None)
             proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                     stderr=subprocess.DEVNULL, start_new_session=True, env=env,
                                     text=True, bufsize=1)
+            proc.scene_code = code
             procs[key] = proc
         return proc
 
