@@ -1,4 +1,24 @@
-"""Run a YADE scene headless as a subprocess: ``yade -n -x -jN scene.py PARAMS.json``.
+"""Run a YADE scene headless as a subprocess.
+
+A scene runs in YADE's own Python (Debian's ``/usr/bin/python3``) with YADE imported as a
+library: ``python3 scenes/boot.py scene.py PARAMS.json`` with YADE's module folder on
+``PYTHONPATH``, both read from the ``yade`` launcher script.  Unlike ``yade -n -x scene.py``,
+which starts a Python console and an XML-RPC server on TCP ports of all interfaces and prints
+the console's cookie into the log, this opens no socket and writes no secret.  ``launcher=True`` runs the launcher
+instead (the old way, for comparisons).  OpenMP threads: ``OMP_NUM_THREADS``.  boot.py arms
+a parent-death signal (scenes/guard.py, with the pid passed in ``YADECAL_PARENT_PID``) before
+the scene starts, so a killed orchestrator never leaves an engine running.
+
+Threads: one per run (``threads=1``), runs in parallel instead (``workers`` of the
+laboratory).  Measured with ``workflows/engine_benchmark.py --threads`` on the 2-core
+machines: ``-j2`` changes the results (another peak and step count for the same seed, so a
+stored run would no longer be reproducible) and two ``-j1`` runs at once used both cores
+(throughput 1.09x that of ``-j2`` at 300 spheres); so the laboratory never uses ``-j2``.
+
+``persistent=True`` (the default) runs yadecal's scenes that define ``main(params)``
+(scenes/lab.py) in a long-lived worker per calling thread (scenes/worker.py): YADE's start-up is paid once per
+worker, each run gets a clean ``O.reset()`` scene and gives the same numbers as a fresh
+process, and a crash, timeout or stall ends only the worker (the next run starts a new one).
 
 Parameters travel as a JSON file; the scene writes its results next to it.  A run that
 exceeds its timeout is killed with its whole process group; the tail of YADE's log is kept
@@ -13,13 +33,20 @@ laboratory retries such a run once.
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import os
+import re
+import select
 import shutil
 import signal
 import subprocess
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from yadecal.lab import resources
 
 
 class EngineMissing(RuntimeError):
@@ -35,6 +62,7 @@ class Outcome:
     stalled: bool = False
 
 
+_WORKERS = threading.local()    # persistent=True: this thread's YADE worker processes
 STALL_CPU_FRACTION = 0.05      # a running YADE uses far more, even on an overloaded machine
 POLL_S = 5.0
 
@@ -56,12 +84,24 @@ def tail(path: Path, lines: int = 40) -> str:
     return "\n".join(text.splitlines()[-lines:])
 
 
+def scene_code_hash(script: Path) -> str:
+    """Hash of a scene script and every Python module beside it (a scene is split into
+    modules: a change in any of them is a new scene)."""
+    h = hashlib.sha256()
+    for f in sorted(Path(script).parent.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
 @dataclass
 class YadeEngine:
     executable: str = "yade"
     threads: int = 1
     timeout: float = 3600.0
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
+    launcher: bool = False         # True: through the yade launcher (opens its servers)
+    python: str | None = None      # YADE's interpreter (default: the launcher's #! line)
+    persistent: bool = True        # run scenes with a main() in a long-lived worker (scenes/worker.py)
 
     def __post_init__(self):
         if int(self.threads) < 1:
@@ -77,6 +117,35 @@ class YadeEngine:
         return found
 
     @functools.cached_property
+    def library(self) -> tuple[str, str | None]:
+        """(interpreter, YADE's Python module folder) read from the launcher script."""
+        if self.python:
+            return self.python, None
+        try:
+            text = Path(self.path).read_text(errors="replace")
+        except OSError as exc:
+            raise EngineMissing(f"cannot read the YADE launcher {self.path}: {exc}") from None
+        shebang = text.splitlines()[0] if text.startswith("#!") else ""
+        folder = re.search(r"sys\.path\.insert\(\s*1\s*,\s*'([^']+)'\s*\)", text)
+        python = shebang[2:].strip().split()[0] if shebang else ""
+        if not (python and folder and Path(python).exists() and Path(folder.group(1)).is_dir()):
+            raise EngineMissing(f"{self.path} does not name YADE's Python and module folder as "
+                                "Debian's yade launcher does; run with YadeEngine(launcher=True)")
+        return python, folder.group(1)
+
+    def command(self, script: Path, params: Path | None) -> tuple[list[str], dict]:
+        """The command line and environment that run ``script`` on ``params``."""
+        threads = str(int(self.threads))
+        env = dict(os.environ, OMP_NUM_THREADS=threads, YADECAL_PARENT_PID=str(os.getpid()))
+        args = [str(script)] + ([] if params is None else [str(params)])
+        if self.launcher:
+            return [self.path, "-n", "-x", f"-j{threads}"] + args, env
+        python, folder = self.library
+        if folder:
+            env["PYTHONPATH"] = os.pathsep.join([folder] + [p for p in [env.get("PYTHONPATH")] if p])
+        return [python, str(resources.scene("boot.py"))] + args, env
+
+    @functools.cached_property
     def version(self) -> str:
         out = subprocess.run([self.path, "--version"], capture_output=True, text=True, timeout=120)
         for line in out.stdout.splitlines():
@@ -86,10 +155,12 @@ class YadeEngine:
 
     def run_script(self, script: Path, params: Path, workdir: Path,
                    timeout: float | None = None) -> Outcome:
+        if (self.persistent and not self.launcher and Path(script).parent == resources.scene("worker.py").parent
+                and "\ndef main(" in Path(script).read_text()):    # yadecal's own scenes with a main()
+            return self._run_in_worker(Path(script), Path(params), Path(workdir), timeout)
         workdir = Path(workdir)
         log = workdir / "yade.log"
-        cmd = [self.path, "-n", "-x", f"-j{int(self.threads)}", str(script), str(params)]
-        env = dict(os.environ, OMP_NUM_THREADS=str(int(self.threads)))
+        cmd, env = self.command(script, params)
         t0 = time.perf_counter()
         with open(log, "w") as fh:
             proc = subprocess.Popen(cmd, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT,
@@ -97,13 +168,75 @@ class YadeEngine:
             rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
         return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out, stalled)
 
-    def _watch(self, proc, timeout: float, t0: float):
-        """Wait for the process; kill its group at the timeout or when it stalls.
-        Returns (returncode, timed_out, stalled)."""
+    # -- a long-lived worker per calling thread: YADE's start-up paid once ---------------------
+    def _worker(self) -> subprocess.Popen:
+        """This thread's worker; a new one when the scene code changed since it started (it
+        has the old modules loaded) or it died."""
+        key = (self.path if self.python is None else self.python, int(self.threads))
+        procs = _WORKERS.__dict__.setdefault("procs", {})
+        proc = procs.get(key)
+        code = scene_code_hash(resources.scene("worker.py"))
+        if proc is not None and (proc.poll() is not None or proc.scene_code != code):
+            self._drop_worker(proc)
+            proc = None
+        if proc is None:
+            cmd, env = self.command(resources.scene("worker.py"), None)
+            proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                    stderr=subprocess.DEVNULL, start_new_session=True, env=env,
+                                    text=True, bufsize=1)
+            proc.scene_code = code
+            procs[key] = proc
+        return proc
+
+    def _drop_worker(self, proc):
+        procs = _WORKERS.__dict__.get("procs", {})
+        for k, p in list(procs.items()):
+            if p is proc:
+                del procs[k]
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+    def _run_in_worker(self, script: Path, params: Path, workdir: Path, timeout) -> Outcome:
+        """One run in this thread's worker; a crash, timeout or stall ends the worker (the next
+        run starts a new one), so only the run in flight is lost."""
+        t0 = time.perf_counter()
+        proc = self._worker()
+        try:
+            proc.stdin.write(json.dumps({"scene": str(script), "params": str(params),
+                                         "workdir": str(workdir)}) + "\n")
+            proc.stdin.flush()
+        except OSError:                  # the worker died since its last run: a fresh one
+            self._drop_worker(proc)
+            proc = self._worker()
+            proc.stdin.write(json.dumps({"scene": str(script), "params": str(params),
+                                         "workdir": str(workdir)}) + "\n")
+            proc.stdin.flush()
+
+        def wait(seconds):
+            ready, _, _ = select.select([proc.stdout], [], [], seconds)
+            if not ready:
+                raise subprocess.TimeoutExpired(proc.args, seconds)
+            line = proc.stdout.readline()
+            if not line:
+                return proc.wait()       # end of file: the worker died with the run
+            if line.startswith('{"done"'):
+                return 0                 # the run ended; the scene wrote its result file
+            raise subprocess.TimeoutExpired(proc.args, 0)    # not an answer: read on
+
+        rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0, wait)
+        if rc != 0:
+            self._drop_worker(proc)
+        return Outcome(rc, tail(workdir / "yade.log"), time.perf_counter() - t0, timed_out, stalled)
+
+    def _watch(self, proc, timeout: float, t0: float, wait=None):
+        """Wait for the process (or, with ``wait``, for its answer); kill its group at the
+        timeout or when it stalls.  Returns (returncode, timed_out, stalled)."""
+        wait = wait or (lambda seconds: proc.wait(timeout=seconds))
         history = []                    # (wall time, cpu seconds) samples over the stall window
         while True:
             try:
-                return proc.wait(timeout=POLL_S), False, False
+                return wait(POLL_S), False, False
             except subprocess.TimeoutExpired:
                 pass
             now = time.perf_counter()
