@@ -227,7 +227,7 @@ class Calibrator:
         for reqs, ks in zip(per_point, keys):
             for c, q in reqs.items():
                 unique.setdefault(ks[c], (labs[c], q))
-        new = sum(1 for k in unique if self.lab.store.get(k) is None)
+        new = sum(1 for k in unique if self.lab.store.reusable(k) is None)   # retried failures count
         if budget_left is not None and new > budget_left:
             raise BudgetExhausted(f"{desc} needs {new} new DEM runs, {budget_left} left in the budget")
         results = self.run_many([lb for lb, _ in unique.values()], [q for _, q in unique.values()], desc)

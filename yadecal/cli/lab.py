@@ -8,8 +8,20 @@ import click
 
 from yadecal.lab.parameters import CONDITIONS, MATERIAL, MODELS, NUMERICS, TESTS, ParameterError, describe
 
+def open_store(ctx, param, value):
+    """Refuse a store that cannot be opened (read-only, no parent folder, corrupt) with one
+    sentence, before anything runs; the value stays the folder's path."""
+    from yadecal.lab.store import RunStore, StoreError
+    try:
+        RunStore(value)
+    except StoreError as exc:
+        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+    return value
+
+
 store_option = click.option(
     "--store", "store", default=None, envvar="YADECAL_STORE", type=click.Path(file_okay=False),
+    callback=open_store,
     help="Run store directory (default: the user's cache directory; env YADECAL_STORE).")
 
 
@@ -153,14 +165,145 @@ def params_cmd(model):
     click.echo(describe(model))
 
 
-@click.command("store")
+def _selected_failures(s, runs, reason, kind, all_):
+    """The failed runs named by --run (key or prefix), --reason, --kind or --all."""
+    from yadecal.lab.store import KINDS, REASONS
+    if reason and reason not in REASONS:
+        raise click.BadParameter(f"{reason!r} is not a failure reason; known: {', '.join(REASONS)}",
+                                 param_hint="--reason")
+    if kind and kind not in KINDS:
+        raise click.BadParameter(f"{kind!r} is not a failure kind; known: {', '.join(KINDS)}",
+                                 param_hint="--kind")
+    if not (runs or reason or kind or all_):
+        raise click.UsageError("say which failures: --run KEY (repeatable), --reason REASON, "
+                               "--kind KIND or --all")
+    if runs:
+        found = []
+        for key in runs:
+            hits = s.failures(None, key=key, reason=reason, kind=kind)
+            if not hits:
+                raise click.UsageError(f"no failed run {key!r} in {s.root}"
+                                       + (" with that reason/kind" if reason or kind else ""))
+            if len(hits) > 1 and not any(h["key"] == key for h in hits):
+                raise click.UsageError(f"run {key!r} is ambiguous: {len(hits)} failed runs start with it")
+            found += [h for h in hits if h["key"] == key] or hits
+        return found
+    return s.failures(None, reason=reason, kind=kind)
+
+
+def _failure_line(f) -> str:
+    return f"  {f['key']} {f['test'] or '-'} [{f['failure_kind'] or 'error'}: {f['reason'] or 'error'}] {f['message']}"
+
+
+_which = [click.option("--run", "runs", multiple=True, metavar="KEY", help="A failed run (its key or a unique prefix). Repeatable."),
+          click.option("--reason", default=None, help="Every failed run with this reason (e.g. timed_out, interrupted, nan)."),
+          click.option("--kind", default=None, help="Every failed run of this kind: environment, physics or error."),
+          click.option("--all", "all_", is_flag=True, help="Every failed run.")]
+
+
+def _with_selection(f):
+    for opt in reversed(_which):
+        f = opt(f)
+    return f
+
+
+@click.group("store", invoke_without_command=True)
 @store_option
-def store_cmd(store):
-    """Summarise the run store: where it is, runs by status, latest failures with reasons."""
+@click.pass_context
+def store_cmd(ctx, store):
+    """Summarise the run store: where it is, runs by status, latest failures with reasons.
+
+    Failures are of three kinds: environment (killed, interrupted, timed out, stalled, disk
+    full, engine missing: computed again by the next command that needs them), physics
+    (nan, fell apart, not quasi-static, not consolidated) and error (a crash or an exception
+    the same input repeats); the last two stay recorded until retried or forgotten.
+    """
+    ctx.obj = store
+    if ctx.invoked_subcommand is not None:
+        return
     from yadecal.lab.store import RunStore
     s = RunStore(store)
     click.echo(f"run store: {s.db_path}")
     for status, n in s.summary().items():
         click.echo(f"  {status}: {n}")
     for f in s.failures(10):
-        click.echo(f"  failed {f['key']} {f['test']}: {f['message']}")
+        click.echo(_failure_line(f))
+
+
+@store_cmd.command("failures")
+@_with_selection
+@click.option("--limit", type=click.IntRange(min=1), default=None, help="At most this many, newest first.")
+@click.pass_obj
+def store_failures_cmd(store, runs, reason, kind, all_, limit):
+    """List failed runs (all of them unless --run, --reason or --kind says which)."""
+    from yadecal.lab.store import RunStore
+    s = RunStore(store)
+    found = _selected_failures(s, runs, reason, kind, True) if (runs or reason or kind) else s.failures(limit)
+    for f in found[:limit] if limit else found:
+        click.echo(_failure_line(f))
+    click.echo(f"{len(found)} failed run(s) in {s.root}")
+
+
+@store_cmd.command("forget")
+@_with_selection
+@click.pass_obj
+def store_forget_cmd(store, runs, reason, kind, all_):
+    """Delete failed runs from the store: the next command that needs them computes them."""
+    from yadecal.lab.store import RunStore
+    s = RunStore(store)
+    found = _selected_failures(s, runs, reason, kind, all_)
+    n = s.forget([f["key"] for f in found])
+    click.echo(f"forgot {n} failed run(s) in {s.root}")
+
+
+@store_cmd.command("retry")
+@_with_selection
+@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=3600, show_default=True,
+              help="Kill an engine after this many seconds.")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Engine processes side by side.")
+@click.pass_obj
+def store_retry_cmd(store, runs, reason, kind, all_, timeout, workers):
+    """Compute failed runs again now, from the requests they were stored with."""
+    from yadecal.lab.store import RunStore
+    s = RunStore(store)
+    found = _selected_failures(s, runs, reason, kind, all_)
+    if not found:
+        click.echo(f"no failed run to retry in {s.root}")
+        return
+    labs, batches = {}, {}
+    for f in found:
+        engine = (f["engine"] or "yade").split()[0]
+        if engine not in labs:
+            labs[engine] = _lab_for_engine(engine, s, timeout)
+        rec = s.get(f["key"])
+        try:
+            req = labs[engine].request_from_record(rec["request"])
+        except (KeyError, TypeError, ValueError) as exc:
+            click.echo(f"  {f['key']}: cannot rebuild its request ({type(exc).__name__}: {exc}); skipped", err=True)
+            continue
+        new_key = labs[engine].key(req)
+        if new_key != f["key"]:
+            click.echo(f"  {f['key']}: the scene, decks or engine changed since; it runs as {new_key}")
+        batches.setdefault(engine, []).append((f["key"], req))
+    s.forget([k for b in batches.values() for k, _ in b])
+    bad = 0
+    for engine, batch in batches.items():
+        results = labs[engine].run_many([q for _, q in batch], workers=workers, timeout=timeout,
+                                        desc=f"retry ({engine})")
+        for res in results:
+            bad += not res.ok
+            click.echo(f"  {res.key} {res.request.test}: {res.status}"
+                       + ("" if res.ok else f" [{res.failure_kind}: {res.reason}] {res.message}"))
+    click.echo(f"retried {sum(map(len, batches.values()))} run(s): {bad} failed again")
+    sys.exit(1 if bad else 0)
+
+
+def _lab_for_engine(engine: str, store, timeout: float):
+    if engine == "liggghts":
+        from yadecal.lab.engines.liggghts import LiggghtsEngine
+        from yadecal.lab.granular import GranularLab
+        return GranularLab(store, LiggghtsEngine(timeout=timeout))
+    from yadecal.lab.engines.yade import YadeEngine
+    from yadecal.lab.laboratory import Laboratory
+    return Laboratory(store, YadeEngine(timeout=timeout))

@@ -7,7 +7,22 @@ import click
 from yadecal import __version__
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Main(click.Group):
+    """Errors of the run store and interrupted batches end in one sentence, not a traceback."""
+
+    def invoke(self, ctx):
+        from yadecal.lab.cluster import BatchInterrupted
+        from yadecal.lab.store import StoreError
+        try:
+            return super().invoke(ctx)
+        except StoreError as exc:
+            raise click.ClickException(str(exc)) from None
+        except BatchInterrupted as exc:
+            click.echo(str(exc), err=True)
+            ctx.exit(130)
+
+
+@click.group(cls=_Main, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="yadecal")
 def main():
     """Calibrate bonded-particle DEM models of rock against laboratory tests.

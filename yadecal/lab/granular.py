@@ -6,9 +6,11 @@
 >>> res = lab.run(req)
 >>> res.properties["peak_stress"], res.properties["friction_angle_peak"]
 
-It mirrors ``yadecal.lab.laboratory.Laboratory``: a request is validated once (names and ranges, errors
-name the parameter), hashed with the deck texts and the engine version, and looked up in the
-same run store; a failed run is stored with its reason and the tail of the screen output.
+It shares ``yadecal.lab.runs.RunLab`` with the YADE laboratory: a request is validated once
+(names and ranges through ``parameters``, errors name the parameter), hashed with the deck
+texts and the engine version, and looked up in the same run store (claims, failure kinds,
+interrupts, batches local or on Dask); a failed run is stored with its reason and the tail
+of the screen output.
 
 Tests (load axis z, gravity along -z while settling):
 
@@ -24,24 +26,23 @@ Tests (load axis z, gravity along -z while settling):
   are stopped and the top plate compresses the sample: constrained_modulus, k0.
 
 ``friction_envelope`` fits a Mohr-Coulomb line through the peak (or critical) states of a set
-of triaxial runs at different confining pressures.
+of triaxial runs at different confining pressures (``stats.strength.mohr_coulomb_triaxial``).
 """
 from __future__ import annotations
 
 import json
 import math
-import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Mapping
 
 import numpy as np
 
 from yadecal.lab.engines.liggghts import DECK_DIR, LiggghtsEngine, box_plates
-from yadecal.lab.laboratory import RunResult, _Progress
-from yadecal.lab.parameters import CONDITIONS, MATERIAL, Parameter, ParameterError
+from yadecal.lab.parameters import CONDITIONS, MATERIAL, Parameter, ParameterError, validate_table
+from yadecal.lab.runs import Computed, RunLab, RunResult
 from yadecal.lab.store import RunStore, content_key
+from yadecal.stats.strength import mohr_coulomb_triaxial
 
 ENGINE_NAME = "liggghts"
 TESTS = ("pack", "triaxial_compression", "oedometer")
@@ -169,42 +170,33 @@ class GranularRequest:
 # Validation
 # ------------------------------------------------------------------------------------------
 def validate_material(values: Mapping) -> dict:
-    out = {n: p.default for n, p in MATERIAL_LG.items()}
-    out.update({n: c[1] for n, c in CHOICES_LG.items()})
+    """Defaults overlaid with ``values``: the sub-model choices and the numbers of MATERIAL_LG."""
+    known = ", ".join(list(MATERIAL_LG) + list(CHOICES_LG))
+    choices = {n: c[1] for n, c in CHOICES_LG.items()}
+    numbers = {}
     for name, v in values.items():
         if name in CHOICES_LG:
-            choices = CHOICES_LG[name][0]
-            if v not in choices:
-                raise ParameterError(f"{name} = {v!r} is not one of {', '.join(choices)} ({CHOICES_LG[name][2]})")
-            out[name] = v
-        elif name in MATERIAL_LG:
-            out[name] = MATERIAL_LG[name].check(v)
-        elif name in MATERIAL:
+            if v not in CHOICES_LG[name][0]:
+                raise ParameterError(f"{name} = {v!r} is not one of {', '.join(CHOICES_LG[name][0])} "
+                                     f"({CHOICES_LG[name][2]})")
+            choices[name] = v
+        elif name in MATERIAL and name not in MATERIAL_LG:
             raise ParameterError(f"micro-parameter {name!r} does not exist in the LIGGGHTS granular "
-                                 f"model (no bonds); known: {', '.join(list(MATERIAL_LG) + list(CHOICES_LG))}")
+                                 f"model (no bonds); known: {known}")
+        elif name not in MATERIAL_LG:
+            raise ParameterError(f"unknown micro-parameter {name!r}; known: {known}")
         else:
-            raise ParameterError(f"unknown micro-parameter {name!r}; known: "
-                                 f"{', '.join(list(MATERIAL_LG) + list(CHOICES_LG))}")
-    return out
+            numbers[name] = v
+    return {**validate_table(numbers, MATERIAL_LG, "micro-parameter"), **choices}
 
 
 def validate_conditions(test: str, values: Mapping) -> dict:
-    out = {}
-    for name, v in values.items():
-        if name not in CONDITIONS_LG:
-            raise ParameterError(f"test condition {name!r} is not used by the LIGGGHTS {test} test; "
-                                 f"known: {', '.join(CONDITIONS_LG)}")
-        out[name] = CONDITIONS_LG[name].check(v)
-    return out
+    return validate_table(values, CONDITIONS_LG, f"test condition for the LIGGGHTS {test} test",
+                          defaults=False)
 
 
 def validate_numerics(values: Mapping) -> dict:
-    out = {n: p.default for n, p in NUMERICS_LG.items()}
-    for name, v in values.items():
-        if name not in NUMERICS_LG:
-            raise ParameterError(f"unknown numerical setting {name!r} for LIGGGHTS; known: {', '.join(NUMERICS_LG)}")
-        out[name] = NUMERICS_LG[name].check(v)
-    return out
+    return validate_table(values, NUMERICS_LG, "numerical setting for LIGGGHTS")
 
 
 def rayleigh_time(r: float, density: float, young: float, poisson: float) -> float:
@@ -226,10 +218,13 @@ def primes_from(seed: int, count: int) -> list[int]:
 # ------------------------------------------------------------------------------------------
 # The laboratory
 # ------------------------------------------------------------------------------------------
-class GranularLab:
+class GranularLab(RunLab):
+    """The LIGGGHTS granular laboratory (see the module docstring)."""
+
+    engine_name = ENGINE_NAME
+
     def __init__(self, store: RunStore | str | Path | None = None, engine: LiggghtsEngine | None = None):
-        self.store = store if isinstance(store, RunStore) else RunStore(store)
-        self.engine = engine or LiggghtsEngine()
+        super().__init__(store, engine or LiggghtsEngine())
 
     def request(self, test: str, material: Mapping | None = None, conditions: Mapping | None = None,
                 specimen: GranularSpecimen | None = None, numerics: Mapping | None = None,
@@ -251,49 +246,27 @@ class GranularLab:
                               spec, validate_numerics(numerics or {}))
         return req.pack_request() if test == "pack" else req   # the packing a test would share
 
-    # -- running -------------------------------------------------------------------------
-    def run(self, req: GranularRequest, timeout: float | None = None) -> RunResult:
-        key = req.key(self.engine.version)
-        rec = self.store.get(key)
-        if rec is not None:
-            return RunResult.from_record(key, rec, req)
-        t0 = time.perf_counter()
-        status, props, message, log_tail, curve = "failed", {}, "", "", None
-        try:
-            if req.test == "pack":
-                status, props, message, log_tail = self._pack(req, key, timeout)
-            else:
-                pack = self.run(req.pack_request(), timeout=timeout)
-                if not pack.ok:
-                    message = f"packing failed: {pack.message}"
-                else:
-                    status, props, message, log_tail, curve = self._test(req, key, pack, timeout)
-        except Exception as exc:       # I/O or parsing: still a recorded failure
-            message = f"{type(exc).__name__}: {exc}"
-        wall = time.perf_counter() - t0
-        self.store.put(key, status=status, request=req.as_dict(), properties=props, curve=curve,
-                       message=message, log_tail=log_tail, wall_time_s=wall, dem_time_s=wall,
-                       engine=f"{ENGINE_NAME} {self.engine.version}")
-        return RunResult(key, status, props, curve, message, wall, wall, False, req)
+    def request_from_record(self, request: dict) -> GranularRequest:
+        """The request a stored record was made from (``yadecal store retry``)."""
+        return GranularRequest(request["test"], request["material"], request["conditions"],
+                               GranularSpecimen(**request["specimen"]), request["numerics"])
 
-    def run_many(self, requests: Iterable[GranularRequest], workers: int = 1, progress: bool = True,
-                 desc: str = "LIGGGHTS runs") -> list[RunResult]:
-        """A batch in request order, ``workers`` LIGGGHTS processes at a time.  Packings are
-        shared: a batch's packings run first (one per distinct packing)."""
-        requests = list(requests)
-        packs = {r.pack_request().key(self.engine.version): r.pack_request()
-                 for r in requests if r.test != "pack"}
-        results: list = [None] * len(requests)
-        bar = _Progress(len(requests), desc, enabled=progress)
-        with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
-            list(pool.map(self.run, packs.values()))
-            futures = {pool.submit(self.run, r): n for n, r in enumerate(requests)}
-            for fut in as_completed(futures):
-                n = futures[fut]
-                results[n] = fut.result()
-                bar.update(results[n])
-        bar.close()
-        return results
+    # -- running -------------------------------------------------------------------------
+    def stages(self, requests: list) -> list[list]:
+        """A batch's packings run first (one per distinct packing), then the batch."""
+        packs = {self.key(r.pack_request()): r.pack_request() for r in requests if r.test != "pack"}
+        return [list(packs.values()), requests]
+
+    def execute(self, req: GranularRequest, key: str, timeout) -> Computed:
+        if req.test == "pack":
+            status, props, message, log_tail = self._pack(req, key, timeout)
+            return Computed(status, props, message, log_tail)
+        pack = self.compute(req.pack_request(), timeout=timeout)
+        if not pack.ok:
+            return Computed("failed", message=f"packing failed: {pack.message}",
+                            reason=pack.reason if pack.failure_kind == "environment" else None)
+        status, props, message, log_tail, curve = self._test(req, key, pack, timeout)
+        return Computed(status, props, message, log_tail, curve)
 
     # -- stages --------------------------------------------------------------------------
     def _common_vars(self, req: GranularRequest, r_min: float) -> dict:
@@ -526,14 +499,12 @@ def oedometer_properties(curve, lz0) -> dict:
 # ------------------------------------------------------------------------------------------
 def friction_envelope(s3, s1) -> dict:
     """Mohr-Coulomb fit s1 = N s3 + 2 c sqrt(N), N = (1 + sin phi)/(1 - sin phi): friction
-    angle (deg) and cohesion (Pa) of the line through (s3, s1); a single point gives the
-    cohesionless angle."""
+    angle (deg) and cohesion (Pa) of the line through (s3, s1) (``stats.strength``); a single
+    point gives the cohesionless angle."""
     s3, s1 = np.asarray(s3, float), np.asarray(s1, float)
     if len(s3) == 1:
         return {"friction_angle": float(mobilised_angle(s1, s3)[0]), "cohesion": 0.0, "n_points": 1}
-    slope, icpt = np.polyfit(s3, s1, 1)
-    phi = math.degrees(math.asin((slope - 1) / (slope + 1)))
-    coh = icpt / (2 * math.sqrt(slope)) if slope > 0 else float("nan")
-    fit = slope * s3 + icpt
-    return {"friction_angle": phi, "cohesion": float(coh), "n_points": int(len(s3)),
-            "rms_residual": float(np.sqrt(np.mean((fit - s1) ** 2)))}
+    fit = mohr_coulomb_triaxial(s3, s1)
+    resid = fit["intercept_ucs"] + fit["slope_q"] * s3 - s1
+    return {"friction_angle": fit["friction_angle"], "cohesion": float(fit["cohesion"]),
+            "n_points": int(len(s3)), "rms_residual": float(np.sqrt(np.mean(resid ** 2)))}

@@ -9,25 +9,28 @@ Each request is validated once (names and ranges, see ``parameters``), hashed, a
 up in the run store; only new requests start YADE.  Batches run in parallel on the local
 machine (one YADE process per worker) or on a Dask cluster given a ``dask.distributed.Client``.
 A run that crashes, diverges or hangs becomes a stored failure with its reason; it never
-raises out of a batch.
+raises out of a batch.  The store lookup, claims, timing, failure kinds and batches are
+shared with the LIGGGHTS laboratory (``runs.RunLab``).
 """
 from __future__ import annotations
 
 import json
 import math
-import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Mapping
 
 from yadecal.lab import specimen as specimens
 from yadecal.lab.engines.yade import YadeEngine
 from yadecal.lab.parameters import (ParameterError, validate_conditions, validate_material,
                          validate_numerics)
 from yadecal.lab.specimen import Specimen
+from yadecal.lab.runs import Computed, RunLab, RunResult
 from yadecal.lab.store import RunStore, content_key
 from yadecal.lab import resources
+
+__all__ = ["Laboratory", "LabRequest", "RunResult", "parse_result", "LAB_SCENE", "TEST_DEFAULTS",
+           "DEFAULT_STRAIN_RATE"]
 
 LAB_SCENE = resources.scene("lab.py")
 
@@ -88,7 +91,7 @@ class LabRequest:
 
     def key(self, engine_version: str) -> str:
         return content_key({
-            "scene": specimens._file_hash(LAB_SCENE), "test": self.test, "model": self.model,
+            "scene": specimens.file_hash(LAB_SCENE), "test": self.test, "model": self.model,
             "material": self.material, "conditions": self.conditions,
             "specimen": self.specimen.key(), "numerics": self.numerics, "seed": self.seed,
             "engine": engine_version, **({"joints": list(self.joints)} if self.joints else {})})
@@ -99,38 +102,13 @@ class LabRequest:
         return d
 
 
-@dataclass
-class RunResult:
-    key: str
-    status: str                  # ok | failed
-    properties: dict
-    curve: str | None
-    message: str
-    wall_time_s: float
-    dem_time_s: float
-    cached: bool
-    request: LabRequest | None = field(default=None, repr=False)
+class Laboratory(RunLab):
+    """The YADE laboratory (see the module docstring)."""
 
-    @property
-    def ok(self) -> bool:
-        return self.status == "ok"
+    engine_name = "yade"
 
-    @classmethod
-    def from_record(cls, key: str, rec: dict, request=None) -> "RunResult":
-        """A result served from the run store."""
-        return cls(key, rec["status"], rec["properties"], rec["curve"], rec["message"] or "",
-                   rec["wall_time_s"], rec["dem_time_s"], True, request)
-
-    def to_json(self) -> dict:
-        return {"run_id": self.key, "status": self.status, "properties": self.properties,
-                "curve": self.curve, "message": self.message, "wall_time_s": self.wall_time_s,
-                "dem_time_s": self.dem_time_s, "cached": self.cached}
-
-
-class Laboratory:
     def __init__(self, store: RunStore | str | Path | None = None, engine: YadeEngine | None = None):
-        self.store = store if isinstance(store, RunStore) else RunStore(store)
-        self.engine = engine or YadeEngine()
+        super().__init__(store, engine or YadeEngine())
 
     # -- requests ------------------------------------------------------------------------
     def request(self, test: str, model: str = "cohfrict", material: Mapping | None = None,
@@ -158,73 +136,30 @@ class Laboratory:
                           conditions=cond, specimen=spec, numerics=validate_numerics(numerics or {}),
                           seed=int(spec.seed if seed is None else seed))
 
+    def request_from_record(self, request: dict) -> LabRequest:
+        """The request a stored record was made from (``yadecal store retry``)."""
+        d = dict(request)
+        return LabRequest(test=d["test"], model=d["model"], material=d["material"],
+                          conditions=d["conditions"], specimen=Specimen(**d["specimen"]),
+                          numerics=d["numerics"], seed=int(d.get("seed", 0)),
+                          joints=tuple(d.get("joints") or ()))
+
     # -- running -------------------------------------------------------------------------
-    def run(self, req: LabRequest, timeout: float | None = None) -> RunResult:
-        key = req.key(self.engine.version)
-        rec = self.store.get(key)
-        if rec is not None:
-            return RunResult.from_record(key, rec, req)
-        t0 = time.perf_counter()
-        status, props, message, log_tail, dem_time = "failed", {}, "", "", 0.0
-        curve = None
+    def execute(self, req: LabRequest, key: str, timeout: float | None) -> Computed:
         run_dir = self.store.run_dir(key)
-        try:
-            spec_path = specimens.prepare(req.specimen, self.store.root, self.engine)
-            run_file = run_dir / "run.json"
-            run_file.write_text(json.dumps({
-                "model": req.model, "material": req.material, "test": req.test,
-                "conditions": req.conditions, "specimen": str(spec_path),
-                "numerics": dict(req.numerics, seed=req.seed), "joint": req.joint,
-                "out_dir": str(run_dir)}, indent=1))
+        spec_path = specimens.prepare(req.specimen, self.store.root, self.engine)
+        run_file = run_dir / "run.json"
+        run_file.write_text(json.dumps({
+            "model": req.model, "material": req.material, "test": req.test,
+            "conditions": req.conditions, "specimen": str(spec_path),
+            "numerics": dict(req.numerics, seed=req.seed), "joint": req.joint,
+            "out_dir": str(run_dir)}, indent=1))
+        outcome = self.engine.run_script(LAB_SCENE, run_file, run_dir, timeout=timeout)
+        if outcome.stalled and not self.cancelled():     # a hung YADE (see engines/yade.py): one more try
             outcome = self.engine.run_script(LAB_SCENE, run_file, run_dir, timeout=timeout)
-            if outcome.stalled:         # a hung YADE (see engines/yade.py): one more try
-                outcome = self.engine.run_script(LAB_SCENE, run_file, run_dir, timeout=timeout)
-            log_tail = outcome.log_tail
-            status, props, message, dem_time = parse_result(run_dir, outcome)
-            if (run_dir / "curve.csv").exists():
-                curve = str(run_dir / "curve.csv")
-        except Exception as exc:        # specimen generation or I/O: still a recorded failure
-            message = f"{type(exc).__name__}: {exc}"
-        wall = time.perf_counter() - t0
-        self.store.put(key, status=status, request=req.as_dict(), properties=props, curve=curve,
-                       message=message, log_tail=log_tail, wall_time_s=wall, dem_time_s=dem_time,
-                       engine=f"yade {self.engine.version}")
-        return RunResult(key, status, props, curve, message, wall, dem_time, False, req)
-
-    def run_many(self, requests: Iterable[LabRequest], workers: int = 1, client=None,
-                 progress: bool = True, desc: str = "DEM runs") -> list[RunResult]:
-        """Run a batch; results in request order.  ``client``: a dask.distributed.Client."""
-        requests = list(requests)
-        results: list[RunResult | None] = [None] * len(requests)
-        bar = _Progress(len(requests), desc, enabled=progress)
-        if client is not None:
-            from dask.distributed import as_completed as dask_completed
-            futures = {client.submit(_run_remote, str(self.store.root), self.engine, r, pure=False): n
-                       for n, r in enumerate(requests)}
-            for fut in dask_completed(futures):
-                n = futures[fut]
-                results[n] = _attach(fut.result(), requests[n])
-                bar.update(results[n])
-        else:
-            with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
-                futures = {pool.submit(self.run, r): n for n, r in enumerate(requests)}
-                for fut in as_completed(futures):
-                    n = futures[fut]
-                    results[n] = fut.result()
-                    bar.update(results[n])
-        bar.close()
-        return results  # type: ignore[return-value]
-
-
-def _run_remote(store_root: str, engine: YadeEngine, req: LabRequest) -> RunResult:
-    res = Laboratory(store_root, engine).run(req)
-    res.request = None
-    return res
-
-
-def _attach(res: RunResult, req: LabRequest) -> RunResult:
-    res.request = req
-    return res
+        status, props, message, dem_time = parse_result(run_dir, outcome)
+        curve = str(run_dir / "curve.csv") if (run_dir / "curve.csv").exists() else None
+        return Computed(status, props, message, outcome.log_tail, curve, dem_time)
 
 
 def parse_result(run_dir: Path, outcome) -> tuple[str, dict, str, float]:
@@ -252,21 +187,3 @@ def parse_result(run_dir: Path, outcome) -> tuple[str, dict, str, float]:
                  mean_radius=data.get("mean_radius"), timestep=data.get("timestep"),
                  steps=data.get("steps"))
     return data.get("status", "failed"), props, data.get("message", ""), data.get("dem_time_s", 0.0)
-
-
-class _Progress:
-    """A tqdm bar showing runs done, failed, cached and the ETA."""
-
-    def __init__(self, total: int, desc: str, enabled: bool = True):
-        from tqdm import tqdm
-        self.failed = self.cached = 0
-        self.bar = tqdm(total=total, desc=desc, disable=not enabled, unit="run", leave=True)
-
-    def update(self, res: RunResult):
-        self.failed += not res.ok
-        self.cached += res.cached
-        self.bar.set_postfix(failed=self.failed, cached=self.cached, refresh=False)
-        self.bar.update(1)
-
-    def close(self):
-        self.bar.close()

@@ -151,3 +151,16 @@ def describe(model: str | None = None) -> str:
             lines.append(f"  {p.name:26s} [{p.unit}] default {p.default:g}, range "
                          f"[{p.low:g}, {p.high:g}]  {p.meaning}")
     return "\n".join(lines)
+
+
+def validate_table(values: Mapping[str, float], table: Mapping[str, Parameter], what: str,
+                   defaults: bool = True) -> dict:
+    """The defaults of ``table`` (if ``defaults``) overlaid with ``values``: every name one of
+    the table's (``what`` names the kind in the error, e.g. "LIGGGHTS numerical setting") and
+    every value in its range.  The laboratories' tables of other engines use this rule."""
+    out = {n: p.default for n, p in table.items()} if defaults else {}
+    for name, v in values.items():
+        if name not in table:
+            raise ParameterError(f"unknown {what} {name!r}; known: {', '.join(table)}")
+        out[name] = table[name].check(v)
+    return out

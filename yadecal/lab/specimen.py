@@ -197,14 +197,15 @@ class Specimen:
                 del spec[name]
         if self.opening is None:
             del spec["opening_size"]
-        blob = json.dumps({"spec": spec, "scene": _file_hash(PACK_SCENE)}, sort_keys=True)
+        blob = json.dumps({"spec": spec, "scene": file_hash(PACK_SCENE)}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def _file_hash(path: Path) -> str:
+def file_hash(path: Path) -> str:
+    """SHA-256 of a file's bytes (part of the keys of specimens and runs)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from yadecal.lab.engines import processes
 from yadecal.lab.engines.yade import EngineMissing
 from yadecal.lab import resources
 
@@ -165,12 +166,15 @@ class LiggghtsEngine:
             proc = subprocess.Popen(cmd, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True,
                                     env=dict(os.environ, OMP_NUM_THREADS="1"))
+            processes.started(proc)         # an interrupt can stop it (engines/processes.py)
             try:
                 rc, timed_out = proc.wait(timeout=timeout or self.timeout), False
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
                 rc, timed_out = None, True
+            finally:
+                processes.ended(proc)
         wall = time.perf_counter() - t0
         text = _decode(screen)
         files = tuple(v for v in variables.values() if isinstance(v, (str, Path)))

@@ -18,8 +18,10 @@ import shutil
 import signal
 import subprocess
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from yadecal.lab.engines import processes
 
 
 class EngineMissing(RuntimeError):
@@ -58,7 +60,7 @@ def tail(path: Path, lines: int = 40) -> str:
 
 @dataclass
 class YadeEngine:
-    executable: str = "yade"
+    executable: str = field(default_factory=lambda: os.environ.get("YADECAL_YADE", "yade"))
     threads: int = 1
     timeout: float = 3600.0
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
@@ -94,7 +96,11 @@ class YadeEngine:
         with open(log, "w") as fh:
             proc = subprocess.Popen(cmd, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True, env=env)
-            rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
+            processes.started(proc)         # an interrupt can stop it (engines/processes.py)
+            try:
+                rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
+            finally:
+                processes.ended(proc)
         return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out, stalled)
 
     def _watch(self, proc, timeout: float, t0: float):
