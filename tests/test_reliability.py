@@ -12,13 +12,11 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import sqlite3
 import stat
 import subprocess
 import sys
-import textwrap
 import threading
 import time
 from pathlib import Path
@@ -432,7 +430,7 @@ def test_a_stale_claim_is_taken_over(stub):
 
 
 # --- real YADE: an interrupted and a killed run -------------------------------------------------
-def _yade_pids_in_group(pgid: int) -> list[int]:
+def _alive_in_group(pgid: int) -> list[int]:
     out = []
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
@@ -477,7 +475,7 @@ def test_real_yade_run_is_stopped_by_an_interrupt_and_retried(tmp_path, yade_ava
     assert proc.returncode == 130, (out, err)
     assert "interrupted:" in err and "Traceback" not in err, err
     assert took < 10, took
-    assert not any(_yade_pids_in_group(g) for g in groups)        # no YADE left behind
+    assert not any(_alive_in_group(g) for g in groups)        # no YADE left behind
     fails = RunStore(store).failures()
     assert [f["reason"] for f in fails] == ["interrupted"], fails
     out = CliRunner().invoke(main, ["store", "--store", str(store)])

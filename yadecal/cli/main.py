@@ -8,14 +8,16 @@ from yadecal import __version__
 
 
 class _Main(click.Group):
-    """Errors of the run store and interrupted batches end in one sentence, not a traceback."""
+    """Errors of the run store, a missing engine and interrupted batches end in one sentence,
+    not a traceback."""
 
     def invoke(self, ctx):
         from yadecal.lab.cluster import BatchInterrupted
+        from yadecal.lab.engines.yade import EngineMissing
         from yadecal.lab.store import StoreError
         try:
             return super().invoke(ctx)
-        except StoreError as exc:
+        except (StoreError, EngineMissing) as exc:
             raise click.ClickException(str(exc)) from None
         except BatchInterrupted as exc:
             click.echo(str(exc), err=True)
