@@ -171,7 +171,9 @@ def test_failed_run_is_stored_with_reason(glab):
     assert not res.ok and "timed out" in res.message
     rec = glab.store.get(res.key)
     assert rec["status"] == "failed" and "timed out" in rec["message"]
-    assert glab.run(req).cached             # failures are served from the store too
+    # a timeout is the environment's failure: recorded, but the next call computes the run again
+    assert (rec["failure_kind"], rec["reason"]) == ("environment", "timed_out")
+    assert glab.store.reusable(res.key) is None
 
 
 # --- the command line --------------------------------------------------------------------------
