@@ -480,3 +480,23 @@ def test_real_yade_run_is_stopped_by_an_interrupt_and_retried(tmp_path, yade_ava
     assert [f["reason"] for f in fails] == ["interrupted"], fails
     out = CliRunner().invoke(main, ["store", "--store", str(store)])
     assert "failed (environment): 1" in out.output and "interrupted" in out.output
+
+
+def test_real_yade_killed_from_outside_is_computed_again(tmp_path, yade_available, monkeypatch):
+    """Someone (the OOM killer, a user) SIGKILLs the engine: an environment failure, not served."""
+    monkeypatch.delenv("YADECAL_YADE", raising=False)
+    store = tmp_path / "store"
+    lab = Laboratory(store, YadeEngine())
+    req = lab.request("ucs", specimen=Specimen(n_particles=150), conditions={"strain_rate": 0.0005})
+    box = {}
+    worker = threading.Thread(target=lambda: box.setdefault("res", lab.compute(req)))
+    worker.start()
+    wait_until(lambda: any(g for g in _engine_groups(store)
+                           if (Path(f"/proc/{g}/cmdline").exists() and b"lab.py" in Path(f"/proc/{g}/cmdline").read_bytes())), 180)
+    for g in _engine_groups(store):
+        os.killpg(g, signal.SIGKILL)
+    worker.join(60)
+    res = box["res"]
+    assert (res.status, res.reason, res.failure_kind) == ("failed", "killed", "environment"), res.message
+    assert lab.store.reusable(res.key) is None             # the next call computes it again
+    assert lab.store.claim_holder(res.key) is None         # and nobody holds it
