@@ -224,6 +224,17 @@ def test_an_old_store_is_migrated_and_its_failures_classified(tmp_path):
     assert store.reusable("a") is None                  # a timeout of the old days is computed again
     assert store.reusable("b")["reason"] == "nan"
     assert {f["key"]: f["failure_kind"] for f in store.failures()} == {"a": "environment", "b": "physics"}
+    # an older yadecal can still write the store (its INSERT names no columns) ...
+    with sqlite3.connect(old / "runs.sqlite") as db:
+        db.execute("INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                   ("d", "failed", "ucs", "cohfrict", "yade 2023.02a", "{}", "{}", None,
+                    "YADE stalled twice (hung)", "", 1.0, 1.0, 5.0))
+        db.execute("INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                   ("b", "ok", "ucs", "cohfrict", "yade 2023.02a", "{}", "{}", None, "", "", 1.0, 1.0, 6.0))
+    # ... and what it wrote is read with its kind: a stall is retried, a run now ok is ok
+    assert store.get("d")["reason"] == "stalled" and store.reusable("d") is None
+    assert store.reusable("b")["status"] == "ok" and store.get("b")["reason"] is None
+    assert {f["key"] for f in RunStore(old).failures()} == {"a", "d"}
 
 
 # --- stores that cannot be used: one sentence, before anything runs ---------------------------

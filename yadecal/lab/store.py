@@ -16,7 +16,10 @@ three kinds (``classify``):
 * ``error`` — the engine or scene failed in a way the same input repeats (a crash, an
   exception in the scene): kept and served.
 
-``yadecal store`` lists, retries and forgets failures (by run, by reason, or all).
+``yadecal store`` lists, retries and forgets failures (by run, by reason, or all).  Kinds and
+reasons live in their own table (``failures``); the ``runs`` table keeps its first layout, so
+an older yadecal can still use the store, and a failure it records without a kind is
+classified from its message when this version next opens the store.
 
 A run in flight is *claimed* (table ``claims``: key, host, pid, process start time,
 heartbeat), so that a second command on the same store waits for the first one's run instead
@@ -42,9 +45,10 @@ from pathlib import Path
 
 import platformdirs
 
-SCHEMA_VERSION = 2
 COLUMNS = ("key", "status", "test", "model", "engine", "request", "properties", "curve", "message",
-           "log_tail", "wall_time_s", "dem_time_s", "created", "failure_kind", "reason")
+           "log_tail", "wall_time_s", "dem_time_s", "created")
+# The runs table keeps the layout of the first stores, so that older yadecal versions can still
+# use a store this one has opened; the kind and reason of a failure live in their own table.
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     key TEXT PRIMARY KEY,
@@ -55,9 +59,13 @@ CREATE TABLE IF NOT EXISTS runs (
     curve TEXT,                      -- path of the curve CSV
     message TEXT, log_tail TEXT,
     wall_time_s REAL, dem_time_s REAL,
-    created REAL,
-    failure_kind TEXT,               -- environment | physics | error (failed runs only)
-    reason TEXT                      -- e.g. timed_out, interrupted, nan (see REASONS)
+    created REAL
+);
+CREATE TABLE IF NOT EXISTS failures (
+    key TEXT PRIMARY KEY,            -- a failed run of the runs table
+    kind TEXT NOT NULL,              -- environment | physics | error
+    reason TEXT NOT NULL,            -- e.g. timed_out, interrupted, nan (see REASONS)
+    created REAL                     -- the run record's created time it classifies
 );
 CREATE TABLE IF NOT EXISTS claims (
     key TEXT PRIMARY KEY,            -- a run in flight
@@ -188,19 +196,15 @@ class RunStore:
             raise StoreError(f"{where} cannot be opened: {text}") from None
 
     def _migrate(self, db) -> None:
-        """Bring a store written by an older yadecal to this schema (keeps every run)."""
-        have = {r[1] for r in db.execute("PRAGMA table_info(runs)")}
-        for col in ("failure_kind", "reason"):
-            if col not in have:
-                db.execute(f"ALTER TABLE runs ADD COLUMN {col} TEXT")
-        version = db.execute("PRAGMA user_version").fetchone()[0]
-        if version < SCHEMA_VERSION:
-            rows = db.execute("SELECT key, message, log_tail FROM runs WHERE status = 'failed' "
-                              "AND reason IS NULL").fetchall()
-            for key, message, log_tail in rows:
-                kind, reason = classify(message or "", log_tail or "")
-                db.execute("UPDATE runs SET failure_kind = ?, reason = ? WHERE key = ?", (kind, reason, key))
-            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        """Classify the failures recorded without a kind (by an older yadecal, or before this
+        version) from their messages; drop classifications of runs that are gone or ok."""
+        rows = db.execute("SELECT r.key, r.message, r.log_tail, r.created FROM runs r "
+                          "LEFT JOIN failures f ON f.key = r.key WHERE r.status != 'ok' "
+                          "AND (f.key IS NULL OR f.created IS NOT r.created)").fetchall()
+        for key, message, log_tail, created in rows:
+            kind, reason = classify(message or "", log_tail or "")
+            db.execute("INSERT OR REPLACE INTO failures VALUES (?,?,?,?)", (key, kind, reason, created))
+        db.execute("DELETE FROM failures WHERE key NOT IN (SELECT key FROM runs WHERE status != 'ok')")
 
     @contextmanager
     def _connect(self):
@@ -233,10 +237,17 @@ class RunStore:
     def get(self, key: str) -> dict | None:
         """The stored record of a run (whatever its status), or None."""
         with self._connect() as db:
-            row = db.execute("SELECT * FROM runs WHERE key = ?", (key,)).fetchone()
+            row = db.execute("SELECT r.*, f.kind AS failure_kind, f.reason AS reason, f.created AS classified "
+                             "FROM runs r LEFT JOIN failures f ON f.key = r.key WHERE r.key = ?",
+                             (key,)).fetchone()
         if row is None:
             return None
         rec = dict(row)
+        if rec["status"] == "ok":
+            rec["failure_kind"] = rec["reason"] = None
+        elif rec["failure_kind"] is None or rec.pop("classified") != rec["created"]:
+            rec["failure_kind"], rec["reason"] = classify(rec["message"] or "", rec["log_tail"] or "")
+        rec.pop("classified", None)
         rec["request"] = json.loads(rec["request"])
         rec["properties"] = json.loads(rec["properties"] or "{}")
         return rec
@@ -259,22 +270,28 @@ class RunStore:
             kind, reason = (REASONS[reason], reason) if reason else classify(message, log_tail)
         else:
             reason = None
+        created = time.time()
         values = (key, status, request.get("test"), request.get("model"), engine,
                   json.dumps(request, sort_keys=True), json.dumps(properties or {}), curve,
-                  message, log_tail, wall_time_s, dem_time_s, time.time(), kind, reason)
+                  message, log_tail, wall_time_s, dem_time_s, created)
         with self._connect() as db:
             db.execute(f"INSERT OR REPLACE INTO runs ({', '.join(COLUMNS)}) "
                        f"VALUES ({', '.join('?' * len(COLUMNS))})", values)
+            if kind is None:
+                db.execute("DELETE FROM failures WHERE key = ?", (key,))
+            else:
+                db.execute("INSERT OR REPLACE INTO failures VALUES (?,?,?,?)", (key, kind, reason, created))
 
     def delete(self, key: str) -> None:
         with self._connect() as db:
             db.execute("DELETE FROM runs WHERE key = ?", (key,))
+            db.execute("DELETE FROM failures WHERE key = ?", (key,))
 
     def summary(self) -> dict:
         """Runs by status, failures split by kind: {"ok": n, "failed (physics)": m, ...}."""
         with self._connect() as db:
-            rows = db.execute("SELECT status, failure_kind, COUNT(*) FROM runs "
-                              "GROUP BY status, failure_kind").fetchall()
+            rows = db.execute("SELECT r.status, f.kind, COUNT(*) FROM runs r LEFT JOIN failures f "
+                              "ON f.key = r.key GROUP BY r.status, f.kind").fetchall()
         return {(r[0] if r[0] == "ok" else f"{r[0]} ({r[1] or 'error'})"): r[2] for r in rows}
 
     # -- failures ------------------------------------------------------------------------
@@ -282,18 +299,19 @@ class RunStore:
                  kind: str | None = None) -> list[dict]:
         """Failed runs, newest first, optionally one run (a key or its unique prefix), one
         reason or one kind."""
-        sql, args = "SELECT key, test, model, engine, message, failure_kind, reason, created FROM runs " \
-                    "WHERE status != 'ok'", []
+        sql, args = ("SELECT r.key, r.test, r.model, r.engine, r.message, f.kind AS failure_kind, "
+                     "f.reason AS reason, r.created FROM runs r LEFT JOIN failures f ON f.key = r.key "
+                     "WHERE r.status != 'ok'"), []
         if key:
-            sql += " AND key LIKE ?"
-            args.append(key + "%")
+            sql += " AND substr(r.key, 1, ?) = ?"
+            args += [len(key), key]
         if reason:
-            sql += " AND reason = ?"
+            sql += " AND f.reason = ?"
             args.append(reason)
         if kind:
-            sql += " AND failure_kind = ?"
+            sql += " AND f.kind = ?"
             args.append(kind)
-        sql += " ORDER BY created DESC"
+        sql += " ORDER BY r.created DESC"
         if limit:
             sql += f" LIMIT {int(limit)}"
         with self._connect() as db:
@@ -305,6 +323,7 @@ class RunStore:
         with self._connect() as db:
             for k in keys:
                 n += db.execute("DELETE FROM runs WHERE key = ? AND status != 'ok'", (k,)).rowcount
+                db.execute("DELETE FROM failures WHERE key = ?", (k,))
         return n
 
     # -- claims on runs in flight --------------------------------------------------------
