@@ -118,10 +118,15 @@ def alive(pid: int) -> bool:
         return False
 
 
-def wait_until(cond, timeout=30.0):
+def wait_until(cond, timeout=30.0, proc=None):
+    """Poll ``cond``; on a timeout (or if ``proc`` ended first) kill ``proc`` and fail."""
     t0 = time.monotonic()
     while not cond():
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"the command ended early: {proc.communicate()}")
         if time.monotonic() - t0 > timeout:
+            if proc is not None:
+                proc.kill()
             raise AssertionError("condition not reached in time")
         time.sleep(0.05)
 
@@ -323,7 +328,7 @@ def test_first_ctrl_c_stops_a_local_batch_within_seconds(stub):
     stub.modes(s1="sleep:120", s2="sleep:120", s3="sleep:120", s4="sleep:120")
     proc = subprocess.Popen([sys.executable, "-c", BATCH, str(stub.store), str(stub.path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    wait_until(lambda: len(stub.calls()) == 2)          # two engines running, two queued
+    wait_until(lambda: len(stub.calls()) == 2, proc=proc)     # two engines running, two queued
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)
@@ -344,7 +349,7 @@ def test_sigterm_of_the_orchestrator_stops_its_engines(stub):
     stub.modes(s1="sleep:120", s2="sleep:120", s3="sleep:120", s4="sleep:120")
     proc = subprocess.Popen([sys.executable, "-c", BATCH, str(stub.store), str(stub.path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    wait_until(lambda: len(stub.calls()) == 2)
+    wait_until(lambda: len(stub.calls()) == 2, proc=proc)
     proc.terminate()
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "BATCH 0 2 2" in out
@@ -402,7 +407,7 @@ def test_two_commands_on_one_store_compute_a_run_once(stub):
     lab.run(Laboratory(stub.store, lab.engine).request("ucs", specimen=SPEC, seed=99))  # the packing, once
     first = subprocess.Popen([sys.executable, "-c", ONE, str(stub.store), str(stub.path)],
                              stdout=subprocess.PIPE, text=True, cwd=ROOT)
-    wait_until(lambda: any(c["seed"] == "5" for c in stub.calls()))
+    wait_until(lambda: any(c["seed"] == "5" for c in stub.calls()), proc=first)
     second = subprocess.Popen([sys.executable, "-c", ONE, str(stub.store), str(stub.path)],
                               stdout=subprocess.PIPE, text=True, cwd=ROOT)
     a, b = (json.loads(p.communicate(timeout=60)[0]) for p in (first, second))
@@ -475,8 +480,8 @@ def test_real_yade_run_is_stopped_by_an_interrupt_and_retried(tmp_path, yade_ava
     args = [sys.executable, "-m", "yadecal.cli.main", "run", "ucs", "--particles", "150",
             "--set", "strain_rate=0.0005", "--store", str(store)]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    wait_until(lambda: any((p / "yade.log").exists() and p.name != "tmp" for p in store.glob("runs/*/*")), 180)
-    wait_until(lambda: _engine_groups(store), 30)
+    wait_until(lambda: any((p / "yade.log").exists() for p in store.glob("runs/*/*")), 180, proc)
+    wait_until(lambda: _engine_groups(store), 30, proc)
     groups = _engine_groups(store)
     time.sleep(1.0)
     t0 = time.monotonic()
@@ -511,3 +516,31 @@ def test_real_yade_killed_from_outside_is_computed_again(tmp_path, yade_availabl
     assert (res.status, res.reason, res.failure_kind) == ("failed", "killed", "environment"), res.message
     assert lab.store.reusable(res.key) is None             # the next call computes it again
     assert lab.store.claim_holder(res.key) is None         # and nobody holds it
+
+
+def test_real_calibrate_stops_at_the_first_ctrl_c(tmp_path, yade_available, monkeypatch):
+    """``yadecal calibrate`` used to ignore Ctrl-C until its batch ended: now the batch stops."""
+    monkeypatch.delenv("YADECAL_YADE", raising=False)
+    store, out = tmp_path / "store", tmp_path / "out"
+    (tmp_path / "m.csv").write_text("test,confining_pressure_MPa,property,value,unit\n"
+                                    "ucs,0,peak_stress,20,MPa\nucs,0,youngs_modulus,10,GPa\n")
+    (tmp_path / "p.yaml").write_text(
+        "free: {bond_tensile_strength: [10.0e+6, 40.0e+6], contact_modulus: [10.0e+9, 40.0e+9]}\n"
+        "fixed: {stiffness_ratio: 2.0, friction_angle: 30.0}\n"
+        "specimen: {n_particles: 150}\ndesign: {kind: central_composite, centre_points: 3}\n"
+        "budget: 40\n")
+    args = [sys.executable, "-m", "yadecal.cli.main", "calibrate", "--measurements", str(tmp_path / "m.csv"),
+            "--project", str(tmp_path / "p.yaml"), "--workers", "1", "--store", str(store), "--out", str(out),
+            "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    wait_until(lambda: _engine_groups(store) and any(store.glob("runs/*/*/yade.log")), 240, proc)
+    groups = _engine_groups(store)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    stdout, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted:" in err and "Traceback" not in err, (stdout, err)
+    assert time.monotonic() - t0 < 10
+    assert not any(_alive_in_group(g) for g in groups)
+    assert not (out / "calibration.json").exists()
+    reasons = [f["reason"] for f in RunStore(store).failures()]
+    assert reasons and set(reasons) == {"interrupted"}, reasons
