@@ -42,6 +42,9 @@ script, params = sys.argv[-2], sys.argv[-1]
 p = json.load(open(params))
 log = os.environ["STUB_LOG"]
 if "out" in p and "box" in p:                     # the packing scene: a few spheres in the box
+    with open(log, "a") as f:
+        f.write(json.dumps({"event": "pack", "pid": os.getpid(), "t": time.time()}) + "\n")
+    time.sleep(float(os.environ.get("STUB_PACK_SLEEP", "0")))
     lo, hi = [0.0, 0.0, 0.0], p["box"]
     spheres = [[hi[0] * (i + 0.5) / 4, hi[1] * 0.5, hi[2] * 0.5, 0.001] for i in range(4)]
     json.dump({"box_min": lo, "box_max": list(hi), "spheres": spheres, "porosity": 0.4,
@@ -387,6 +390,19 @@ def test_first_ctrl_c_stops_a_dask_batch(stub):
         client.close()
     finally:
         cluster.close()
+
+
+def test_an_interrupt_during_specimen_generation_is_recorded(stub, monkeypatch):
+    monkeypatch.setenv("STUB_PACK_SLEEP", "120")
+    lab = stub.lab()
+    _interrupt_when(lambda: len(stub.calls("pack")) == 1)
+    with pytest.raises(BatchInterrupted) as info:
+        lab.run_many([stub.request(lab, 8)], progress=False)
+    assert info.value.stopped == 1
+    assert not any(alive(c["pid"]) for c in stub.calls("pack"))
+    assert [f["reason"] for f in lab.store.failures()] == ["interrupted"]
+    monkeypatch.setenv("STUB_PACK_SLEEP", "0")
+    assert lab.run(stub.request(lab, 8)).ok           # the packing is made, the run computed
 
 
 # --- claims on runs in flight -------------------------------------------------------------------
