@@ -43,10 +43,11 @@ import signal
 import subprocess
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from yadecal.lab import resources
+from yadecal.lab.engines import processes
 
 
 class EngineMissing(RuntimeError):
@@ -95,7 +96,7 @@ def scene_code_hash(script: Path) -> str:
 
 @dataclass
 class YadeEngine:
-    executable: str = "yade"
+    executable: str = field(default_factory=lambda: os.environ.get("YADECAL_YADE", "yade"))
     threads: int = 1
     timeout: float = 3600.0
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
@@ -165,7 +166,11 @@ class YadeEngine:
         with open(log, "w") as fh:
             proc = subprocess.Popen(cmd, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True, env=env)
-            rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
+            processes.started(proc)         # an interrupt can stop it (engines/processes.py)
+            try:
+                rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0)
+            finally:
+                processes.ended(proc)
         return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out, stalled)
 
     # -- a long-lived worker per calling thread: YADE's start-up paid once ---------------------
@@ -186,6 +191,7 @@ class YadeEngine:
                                     text=True, bufsize=1)
             proc.scene_code = code
             procs[key] = proc
+            processes.started(proc)     # an interrupt stops the worker with the run in it
         return proc
 
     def _drop_worker(self, proc):
@@ -193,6 +199,7 @@ class YadeEngine:
         for k, p in list(procs.items()):
             if p is proc:
                 del procs[k]
+        processes.ended(proc)
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
