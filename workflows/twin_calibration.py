@@ -1,29 +1,92 @@
-"""Twin calibration: measurements produced by the DEM itself at known micro-parameters (not a
-design point); how many DEM runs the loop needs to bring every target within 2 % in the
-validation runs, and how close the recovered parameters are.  (The BB-DFO paper: 17 runs +
-one validation, E 6 % off.)
+"""Twin calibration under honest conditions: measurements made by the DEM at known
+micro-parameters on *other* specimens than the calibration's (cylinders instead of prisms,
+packing seeds 101-103 instead of 1-3, glued end layers 2 instead of 3 radii thick) with 2 %
+noise; how many DEM runs the calibration needs to bring every quantity within tolerance, and
+how close the recovered parameters are.  (The BB-DFO paper: 17 runs + one validation, E 6 % off.)
 
-    python workflows/twin_calibration.py [--particles 300] [--tolerance 0.02] [--budget 150] [--json OUT]
+    python workflows/twin_calibration.py [--problem ucs|full] [--method auto|scaled|full]
+        [--particles 300] [--tolerance 0.02] [--budget 150] [--store DIR] [--json OUT]
+
+``--problem ucs``: UCS peak, E and nu; free bond strength, contact modulus, kn/ks (the papers'
+3-parameter problem).  ``--problem full``: + direct tension and triaxial peaks at 5, 10 and
+20 MPa; five free micro-parameters with ranges from the pilot run (as `yadecal calibrate`).
 """
 import argparse
 import json
+import time
 from pathlib import Path
 
-from yadecal.calibration.calibrate import Calibrator
-from yadecal.lab.laboratory import Laboratory
+from yadecal.calibration.calibrate import Calibrator, CalibrationStopped
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import Project
+from yadecal.calibration.ranges import default_project
+from yadecal.calibration.twin_data import FULL_QUANTITIES, UCS_QUANTITIES, honest_twin
+from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.specimen import Specimen
-from yadecal.diagnosis.twin import make_twin
 
 TRUTH = {"bond_tensile_strength": 57e6, "bond_shear_strength": 57e6, "contact_modulus": 33e9,
          "stiffness_ratio": 2.7, "friction_angle": 30.0}
-QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "youngs_modulus"),
-              ("ucs", 0.0, None, "poissons_ratio")]
+TRUTH_FULL = {"bond_tensile_strength": 40e6, "bond_shear_strength": 60e6, "contact_modulus": 30e9,
+              "stiffness_ratio": 2.5, "friction_angle": 35.0}
+
+
+def ucs_project(particles, tolerance, budget, **kw):
+    return Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
+                         "stiffness_ratio": (1.0, 4.0)},
+                   fixed={"friction_angle": 30.0}, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
+                   specimen=Specimen(n_particles=particles), tolerance=tolerance, budget=budget,
+                   max_iterations=6, workers=1, ranges_from="twin experiment", **kw)
+
+
+def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=print, progress=True):
+    """Make (or reuse) the twin data, calibrate; returns a dict of figures."""
+    truth = TRUTH if problem == "ucs" else TRUTH_FULL
+    quantities = UCS_QUANTITIES if problem == "ucs" else FULL_QUANTITIES
+    path = honest_twin(lab, truth, Path(out) / f"twin_{problem}_{particles}.csv", quantities=quantities,
+                       particles=particles, progress=progress)
+    meas = load_measurements(path)
+    t0 = time.perf_counter()
+    pilot = 0
+    if problem == "ucs":
+        project = ucs_project(particles, tolerance, budget)
+    else:
+        project = default_project(meas, lab, Specimen(n_particles=particles), progress=progress,
+                                  tolerance=tolerance, budget=budget, workers=1)
+        pilot = len(meas.conditions())
+        from dataclasses import replace
+        project = replace(project, budget=budget - pilot)
+    cal_obj = Calibrator(lab, project, meas, progress=progress, log=log, method=method)
+    try:
+        cal = cal_obj.run()
+    except CalibrationStopped as exc:
+        cal = exc.calibration
+    wall = time.perf_counter() - t0
+    runs = cal.dem_runs + cal.cached_runs + pilot
+    within = [it.number for it in cal.iterations if it.within_tolerance]
+    runs_to_tol = None
+    if within:
+        n, acc = within[0], pilot
+        for it in cal.iterations:
+            acc += it.dem_runs
+            if it.number == n:
+                runs_to_tol = acc
+    rec = {k: {"true": truth[k], "recovered": cal.parameters.get(k),
+               "relative_difference": cal.parameters[k] / truth[k] - 1 if k in cal.parameters else None}
+           for k in project.free}
+    zs = [r.get("z") for r in cal.comparison]
+    return {"problem": problem, "method": cal.method, "particles": particles, "tolerance": tolerance,
+            "runs": runs, "new_runs": cal.dem_runs, "pilot_runs": pilot, "runs_to_tolerance": runs_to_tol,
+            "error": cal.error, "max_abs_z": max((abs(z) for z in zs if z is not None), default=None),
+            "converged": cal.converged, "complete": cal.complete, "stop_reason": cal.stop_reason,
+            "resolved": cal.resolved, "wall_time_s": wall, "recovery": rec,
+            "per_iteration_error": [it.error for it in cal.iterations], "warnings": cal.warnings,
+            "summary": cal.summary(), "measurements": str(path)}
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--problem", choices=["ucs", "full"], default="ucs")
+    ap.add_argument("--method", choices=["auto", "scaled", "full"], default="auto")
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--tolerance", type=float, default=0.02)
     ap.add_argument("--budget", type=int, default=150)
@@ -31,29 +94,15 @@ def main():
     ap.add_argument("--out", default="out/twin_calibration")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
-    lab = Laboratory(a.store)
-    project = Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
-                            "stiffness_ratio": (1.0, 4.0)},
-                      fixed={"friction_angle": 30.0}, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
-                      specimen=Specimen(n_particles=a.particles), tolerance=a.tolerance, budget=a.budget,
-                      max_iterations=6, ranges_from="twin experiment")
-    # The "lab" measures on the validation packings (seeds 1-3), without noise: the question is
-    # how fast the loop gets there.  (On other packings the seed scatter of a few hundred
-    # spheres, 5-15 % on the UCS, would make a 2 % target a matter of luck.)
-    path = make_twin(lab, project, TRUTH, Path(a.out) / "measurements.csv", quantities=QUANTITIES,
-                     noise=0.0, seeds=(1, 2, 3), progress=True)
-    cal = Calibrator(lab, project, load_measurements(path)).run()
-    print(cal.summary())
-    rec = {k: {"true": TRUTH[k], "recovered": cal.parameters[k],
-               "relative_difference": cal.parameters[k] / TRUTH[k] - 1} for k in project.free}
-    print(f"\nDEM runs: {cal.dem_runs} new ({cal.cached_runs} cached) over {len(cal.iterations)} iteration(s); "
-          f"converged: {cal.converged}")
-    for k, v in rec.items():
+    lab = Laboratory(a.store and str(Path(a.store).resolve()))
+    r = calibrate_twin(lab, a.problem, a.method, a.particles, a.tolerance, a.budget, a.out)
+    print(r["summary"])
+    print(f"\nDEM runs: {r['runs']} ({r['new_runs']} new, pilot {r['pilot_runs']}); runs to tolerance: "
+          f"{r['runs_to_tolerance']}; converged: {r['converged']}; wall {r['wall_time_s']:.0f} s")
+    for k, v in r["recovery"].items():
         print(f"  {k:24s} true {v['true']:.4g}  recovered {v['recovered']:.4g}  ({100 * v['relative_difference']:+.1f} %)")
     if a.json:
-        json.dump({"dem_runs": cal.dem_runs, "iterations": len(cal.iterations), "converged": cal.converged,
-                   "error": cal.error, "recovery": rec,
-                   "per_iteration_error": [it.error for it in cal.iterations]}, open(a.json, "w"), indent=1)
+        json.dump(r, open(a.json, "w"), indent=1, default=float)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,12 @@ from typing import Callable
 import numpy as np
 
 from yadecal.stats.desirability import Goal, optimize
-from yadecal.stats.design import make_design
+from yadecal.stats.design import fitting_design, make_design
+from yadecal.calibration.budget import BudgetPlan, calibration_plan
+from yadecal.calibration.scaling import ScaledSpace
+from yadecal.calibration.sequential import ScaledModel, describe_reach, design_points, star_points
+from yadecal.calibration.uncertainty import (MAX_EXTRA_SEEDS, parameter_intervals, resolution,
+                                             resolution_warning)
 from yadecal.lab.laboratory import Laboratory, LabRequest, RunResult
 from yadecal.calibration.measurements import Measurement, Measurements
 from yadecal.lab.parameters import MATERIAL
@@ -35,8 +40,7 @@ from yadecal.stats.strength import mohr_coulomb_shear, mohr_coulomb_triaxial
 Condition = tuple   # (test, confining_pressure Pa, joint_dip deg | None)
 
 
-class BudgetExhausted(RuntimeError):
-    pass
+from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # noqa: E402,F401  (re-exported)
 
 
 # ------------------------------------------------------------------------------------------
@@ -88,6 +92,7 @@ class Iteration:
     within_tolerance: bool
     dem_runs: int             # new runs in this iteration
     failed_runs: list         # (key, test, message)
+    resolved: bool | None = None   # every validated mean's seed standard error within tolerance
 
 
 @dataclass
@@ -103,16 +108,33 @@ class Calibration:
     stop_reason: str = ""
     validation_curves: dict = field(default_factory=dict)   # measurement condition label -> curve path
     points: list = field(default_factory=list)               # every evaluated (factors, seed, responses)
+    method: str = "full"                 # "scaled" (dimensionless design) or "full" (every factor)
+    complete: bool = True                # False: stopped by the budget or a failure before the end
+    left_undone: list = field(default_factory=list)          # what the stop left undone
+    plan: dict = field(default_factory=dict)                 # BudgetPlan.to_json()
+    resolution: dict = field(default_factory=dict)           # key -> seed scatter vs tolerance
+    intervals: dict = field(default_factory=dict)            # parameter_intervals() output
+    out_of_reach: list = field(default_factory=list)         # quantities the model cannot reach
+    verdict: str = ""                                        # the out-of-reach sentence
+    warnings: list = field(default_factory=list)
+    scaling: dict = field(default_factory=dict)              # ScaledSpace.to_json()
+    validated: bool = True               # False: no validation run succeeded (parameters = a guess)
 
     @property
     def converged(self) -> bool:
-        return bool(self.iterations) and self.iterations[-1].within_tolerance
+        return bool(self.iterations) and self.iterations[-1].within_tolerance and \
+            self.iterations[-1].resolved is not False
+
+    @property
+    def resolved(self) -> bool | None:
+        vals = [v.get("resolved") for v in self.resolution.values() if v.get("resolved") is not None]
+        return all(vals) if vals else None
 
     def to_json(self) -> dict:
         return {"parameters": self.parameters, "comparison": self.comparison, "error": self.error,
                 "dem_runs": self.dem_runs, "cached_runs": self.cached_runs,
                 "iterations": [{"iteration": it.number, "error": it.error,
-                                "within_tolerance": it.within_tolerance,
+                                "within_tolerance": it.within_tolerance, "resolved": it.resolved,
                                 "bounds": {f.name: [f.low, f.high] for f in it.problem.factors},
                                 "optimum": it.optimum, "design_points": it.design_points,
                                 "dem_runs": it.dem_runs,
@@ -121,24 +143,45 @@ class Calibration:
                                 "failed_runs": it.failed_runs}
                                for it in self.iterations],
                 "converged": self.converged, "stop_reason": self.stop_reason,
+                "method": self.method, "complete": self.complete, "incomplete": not self.complete,
+                "left_undone": self.left_undone, "validated": self.validated,
+                "plan": self.plan, "resolution": self.resolution, "resolved": self.resolved,
+                "parameter_intervals": self.intervals.get("intervals", {}),
+                "identifiability": {k: v for k, v in self.intervals.items() if k != "intervals"},
+                "out_of_reach": self.out_of_reach, "verdict": self.verdict, "warnings": self.warnings,
+                "scaling": self.scaling,
                 "project": self.project.to_dict(), "measurements": self.measurements.path}
 
     def summary(self) -> str:
         engines = {self.project.engine_of(c[0]) for c in self.measurements.conditions()}
         model = "the LIGGGHTS granular model" if engines == {"liggghts"} else self.project.model
-        lines = [f"calibration of {model} ({', '.join(self.project.free)}), "
+        state = "" if self.complete else " (INCOMPLETE)"
+        lines = [f"calibration of {model} ({', '.join(self.project.free)}){state}, "
                  f"{len(self.iterations)} iteration(s), {self.dem_runs} new DEM runs, "
                  f"{self.cached_runs} from the store; {self.stop_reason}",
                  f"rms relative error of the validation runs: {100 * self.error:.2f} %", "parameters:"]
+        ints = self.intervals.get("intervals", {})
         for k in self.project.free:
-            lines.append(f"  {k:24s} {self.parameters[k]:.6g}")
-        lines.append(f"{'measured quantity':52s} {'measured':>10s} {'simulated':>10s} {'± seeds':>8s} {'error':>8s}")
+            ci = ints.get(k)
+            ci_text = "" if not ci else (f"  95 % interval [{ci['low']:.4g}, {ci['high']:.4g}]"
+                                         + ("" if ci["identified"] else "  (not identified by these measurements)"))
+            lines.append(f"  {k:24s} {self.parameters[k]:.6g}{ci_text}")
+        lines.append(f"{'measured quantity':52s} {'measured':>10s} {'simulated':>10s} {'± seeds':>8s} "
+                     f"{'± mean':>8s} {'error':>8s} {'z':>6s}")
         for row in self.comparison:
             sim, err = row["simulated"], row["relative_error"]
             sim_text = "-" if sim is None else f"{sim:.4g}"
             err_text = "-" if err is None else f"{100 * err:+.2f}%"
+            se = row.get("simulated_se")
+            z = row.get("z")
             lines.append(f"{row['label']:52s} {row['measured']:10.4g} {sim_text:>10s} "
-                         f"{(row['simulated_std'] or 0):8.3g} {err_text:>8s}")
+                         f"{(row['simulated_std'] or 0):8.3g} {('-' if se is None else f'{se:.3g}'):>8s} "
+                         f"{err_text:>8s} {('-' if z is None else f'{z:+.1f}'):>6s}")
+        lines += [f"warning: {w}" for w in self.warnings]
+        if self.verdict:
+            lines.append(self.verdict)
+        if not self.complete:
+            lines.append("left undone: " + "; ".join(self.left_undone))
         return "\n".join(lines)
 
 
@@ -167,7 +210,11 @@ def save_calibration(cal: Calibration, path) -> None:
 class Calibrator:
     def __init__(self, lab: Laboratory, project: Project, measurements: Measurements,
                  client=None, progress: bool = True, log: Callable[[str], None] = print,
-                 granular_lab=None):
+                 granular_lab=None, method: str = "auto"):
+        if method not in ("auto", "scaled", "full"):
+            raise ValueError(f"method = {method!r}; choose auto, scaled or full")
+        self.method = method      # auto: scaled where the dimensional analysis applies, else full
+        self.plan = None
         self.lab, self.project, self.measurements = lab, project, measurements
         self.granular = granular_lab          # the LIGGGHTS laboratory, if a test runs there
         if self.granular is None and project.uses_liggghts:
@@ -275,44 +322,104 @@ class Calibrator:
         return goals
 
     # -- validation ---------------------------------------------------------------------
-    def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None):
+    def validation_seeds(self, n: int | None = None) -> list[int]:
+        return [self.project.specimen.seed + j for j in range(n or self.project.validation_seeds)]
+
+    def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None, seeds=None):
         """Mean and sd over the validation seeds of every measured quantity at one point."""
-        seeds = [self.project.specimen.seed + j for j in range(self.project.validation_seeds)]
+        seeds = list(seeds or self.validation_seeds())
         responses, failed = self.evaluate([(factors, s) for s in seeds], desc, budget_left)
-        mean, std = {}, {}
+        mean, std, count = {}, {}, {}
         for m in self.measurements:
             vals = [r[m.key] for r in responses if math.isfinite(r[m.key])]
             mean[m.key] = float(np.mean(vals)) if vals else None
             std[m.key] = float(np.std(vals, ddof=1)) if len(vals) > 1 else None
+            count[m.key] = len(vals)
+        self._last_counts = count
         return mean, std, failed
 
-    def validate(self, factors: dict, budget_left: int):
-        means, stds, failed = self.seed_statistics(factors, "validation", budget_left)
+    def validate(self, factors: dict, budget_left: int | None, seeds=None):
+        means, stds, failed = self.seed_statistics(factors, "validation", budget_left, seeds)
         rows = []
         for m in self.measurements:
-            mean, std = means[m.key], stds[m.key]
+            mean, std, n = means[m.key], stds[m.key], self._last_counts[m.key]
             rel = relative_error(mean, m.value) if mean is not None else None
+            se = std / math.sqrt(n) if std is not None and n > 1 else None
+            unc = math.hypot(m.std or 0.0, se or 0.0)
+            z = (mean - m.value) / unc if mean is not None and unc > 0 else None
             rows.append({"test": m.test, "confining_pressure_MPa": m.confining_pressure / 1e6,
                          "joint_dip_deg": m.joint_dip, "property": m.property, "unit": m.unit,
                          "measured": m.to_display(m.value), "simulated": m.to_display(mean),
-                         "simulated_std": m.to_display(std), "relative_error": rel,
+                         "simulated_std": m.to_display(std), "simulated_se": m.to_display(se),
+                         "seeds": n, "z": z, "relative_error": rel,
                          "measured_std": m.to_display(m.std) if m.std is not None else None,
                          "key": m.key, "label": m.label})
         return rows, failed
 
+    def _judge(self, rows) -> tuple[float, bool, dict, bool | None]:
+        pr = self.project
+        err = rms(r["relative_error"] for r in rows)
+        ok = all(r["relative_error"] is not None and abs(r["relative_error"]) <= pr.tolerance for r in rows)
+        res = resolution(rows, pr.tolerance, pr.specimen.n_particles)
+        flags = [v["resolved"] for v in res.values() if v["resolved"] is not None]
+        return err, ok, res, (all(flags) if flags else None)
+
+    def _more_seeds(self, factors: dict, rows, res: dict):
+        """Extra validation seeds at the same point when only the seed scatter stands between
+        the match and the tolerance (within the budget and MAX_EXTRA_SEEDS).  None if not."""
+        pr = self.project
+        need = max((v["seeds_needed"] or 0) for v in res.values() if v["resolved"] is False)
+        have = pr.validation_seeds
+        target = min(need, have + MAX_EXTRA_SEEDS)
+        if target <= have:
+            return None
+        per_seed = len(self.conditions)
+        left = pr.budget - self.dem_runs
+        target = min(target, have + left // max(per_seed, 1))
+        if target <= have:
+            return None
+        self.log(f"seed scatter above the tolerance: {target - have} more validation seeds at the same point")
+        return self.validate(factors, pr.budget - self.dem_runs, self.validation_seeds(target))
+
     # -- loop ----------------------------------------------------------------------------
     def run(self) -> Calibration:
+        """Calibrate.  Returns a Calibration (``complete`` False when the budget or a failure
+        stopped it after at least one validated point); raises CalibrationStopped with what
+        was computed when no point could be validated."""
+        space, why = (None, "method full") if self.method == "full" else ScaledSpace.of(self.project, self.measurements)
+        if self.method == "scaled" and space is None:
+            raise ValueError(f"the scaled method does not apply: {why}")
+        self.space = space
+        if space is None:
+            return self._run_full()
+        return self._run_scaled(space)
+
+    def _plan(self, design_points: int) -> BudgetPlan:
+        pr = self.project
+        plan = calibration_plan(pr.budget - self.dem_runs, len(self.conditions), design_points,
+                                pr.validation_seeds, rounds=pr.max_iterations)
+        self.plan = plan
+        self.log(plan.describe())
+        return plan
+
+    def _run_full(self) -> Calibration:
+        """Today's loop: a full quadratic design in every free parameter at every iteration."""
         pr = self.project
         problem = pr.problem
         iterations: list[Iteration] = []
-        best: tuple[float, dict, list] | None = None
-        stop = "iteration limit reached"
+        best = None
+        stop, undone = "iteration limit reached", []
+        per_point = len(self.conditions)
         for it in range(1, pr.max_iterations + 1):
             before = self.dem_runs
-            options = {"center_points": pr.centre_points} if pr.design in ("box_behnken", "central_composite") else {}
-            if pr.design == "latin_hypercube":
-                options = {"samples": max(10, 4 * problem.k), "seed": pr.specimen.seed + it}
-            design = make_design(problem, pr.design, **options).with_seeds(pr.specimen.seed)
+            left = pr.budget - self.dem_runs
+            design = self._full_design(problem, it, (left - pr.validation_seeds * per_point) // per_point)
+            if design is None:
+                stop = f"budget exhausted: {left} runs left, not enough for a design and its validation"
+                undone.append(f"iteration {it} (design and validation)")
+                break
+            if it == 1:
+                self._plan(design.n)
             points = [(dict(zip(problem.names, map(float, row))), int(seed))
                       for row, seed in zip(design.actual, design.seeds)]
             try:
@@ -320,6 +427,7 @@ class Calibrator:
                 surfaces = self.fit_surfaces(problem)
                 if not surfaces:
                     stop = "no response surface could be fitted (too many failed runs)"
+                    undone.append(f"iteration {it}: optimum and validation")
                     break
                 goals = self.goals(surfaces)
                 opt = optimize(surfaces, goals, problem, seed=it)
@@ -327,35 +435,300 @@ class Calibrator:
                 rows, vfailed = self.validate(factors, pr.budget - self.dem_runs)
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
+                undone.append(f"iteration {it}")
                 break
-            err = rms(r["relative_error"] for r in rows)
-            ok = all(r["relative_error"] is not None and abs(r["relative_error"]) <= pr.tolerance for r in rows)
+            err, ok, res, resolved = self._judge(rows)
+            if ok and resolved is False:
+                more = self._more_seeds(factors, rows, res)
+                if more:
+                    rows, vfailed2 = more
+                    vfailed += vfailed2
+                    err, ok, res, resolved = self._judge(rows)
+            if not math.isfinite(err):
+                stop = "every validation run failed"
+                undone.append(f"iteration {it}: validation")
+                break
             iterations.append(Iteration(it, problem, design.n, surfaces, goals, opt.best, rows, err, ok,
-                                        self.dem_runs - before, failed + vfailed))
+                                        self.dem_runs - before, failed + vfailed, resolved))
             self.log(f"iteration {it}: optimum {fmt(factors)}, D = {opt.best['desirability']:.3f}, "
-                     f"validation rms error {100 * err:.2f} % over {pr.validation_seeds} seeds")
-            if best is None or (math.isfinite(err) and err < best[0]):
-                best = (err, factors, rows)
+                     f"validation rms error {100 * err:.2f} % over {rows[0]['seeds']} seeds")
+            if best is None or err < best[0]:
+                best = (err, factors, rows, res)
             if ok:
-                stop = f"every quantity within {100 * pr.tolerance:g} % at iteration {it}"
+                stop = (f"every quantity within {100 * pr.tolerance:g} % at iteration {it}" if resolved is not False
+                        else f"every quantity within {100 * pr.tolerance:g} % at iteration {it}, but not resolved "
+                             "by the seed scatter")
+                break
+            if len(iterations) >= 3 and err > 0.95 * min(i.error for i in iterations[:-1]) \
+                    and iterations[-2].error > 0.95 * min(i.error for i in iterations[:-2]):
+                stop = "the validated error did not fall in two iterations"
                 break
             problem = problem.shrunk(factors, pr.shrink, limits=pr.problem)
+        return self._finish(best, iterations, stop, undone, method="full")
+
+    def _full_design(self, problem: Problem, it: int, max_points: int):
+        pr = self.project
+        if max_points < 1:
+            return None
+        if pr.design == "latin_hypercube":
+            design = make_design(problem, pr.design, samples=min(max(10, 4 * problem.k), max_points),
+                                 seed=pr.specimen.seed + it)
+        elif pr.design == "box_behnken" and problem.k < 3:
+            design = fitting_design(problem, max_points, centre_points=pr.centre_points)
+        else:
+            options = {"center_points": pr.centre_points} if pr.design in ("box_behnken", "central_composite") else {}
+            design = make_design(problem, pr.design, **options)
+            if design.n > max_points:      # shrink: fewer centre points, then a smaller design
+                self.log(f"the {pr.design} design ({design.n} points) does not fit the budget "
+                         f"({max_points} points): using a smaller one")
+                prefer = {"box_behnken": "box_behnken", "central_composite": "face_centred"}.get(pr.design)
+                design = fitting_design(problem, max_points, centre_points=pr.centre_points, prefer=prefer)
+        return design.with_seeds(pr.specimen.seed)
+
+    def _run_scaled(self, space: ScaledSpace) -> Calibration:
+        """Design over the dimensionless factors only; scales in closed form (sequential.py)."""
+        pr = self.project
+        per_point = len(self.conditions)
+        s_ref, e_ref = space.reference_scales()
+        weights = {m.key: pr.importance.get(m.key, 5) for m in self.measurements}
+        seed = pr.specimen.seed
+        points, design = design_points(space, pr.budget - self.dem_runs, per_point, pr.validation_seeds,
+                                       min(pr.centre_points, 2), s_ref, e_ref, seed)
+        self._plan(len(points))
+        self.log("design over the dimensionless factors "
+                 + (", ".join(space.shape_names) if space.shape_names else "(none: every free parameter is a scale)")
+                 + f"; scales in closed form: {', '.join(space.scale_names)}")
+        iterations: list[Iteration] = []
+        best = None
+        stop, undone = "iteration limit reached", []
+        failed: list = []
+        n_design = len(points)
+        before = self.dem_runs
+        try:
+            if points:
+                _, failed = self.evaluate(points, "design (dimensionless factors)", pr.budget - self.dem_runs)
+        except BudgetExhausted as exc:
+            return self._finish(None, [], f"budget exhausted: {exc}", ["the design", "every validation"],
+                                method="scaled")
+        last_valid = None       # (shape, observed normalised means)
+        stalls = 0
+        reach_reasons: list = []
+        for it in range(1, pr.max_iterations + 1):
+            model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
+            if model.problem is not None and not model.surfaces and not model.rows:
+                stop = "every design run failed"
+                undone.append("every validation")
+                break
+            if last_valid is not None:
+                model.set_bias(*last_valid)
+            opt = model.optimum(weights, seed=it)
+            factors = space.free_values(opt["shape"], opt["strength"], opt["modulus"])
+            reach_reasons = model.pinned(opt)
+            beyond = model.beyond_span(opt)
+            left = pr.budget - self.dem_runs
+            if left < pr.validation_seeds * per_point and self._new_runs_for(factors) > left:
+                stop = f"budget exhausted: {left} runs left, a validation needs {pr.validation_seeds * per_point}"
+                undone.append(f"validation round {it}")
+                break
+            try:
+                rows, vfailed = self.validate(factors, pr.budget - self.dem_runs)
+                err, ok, res, resolved = self._judge(rows)
+                if ok and resolved is False:
+                    more = self._more_seeds(factors, rows, res)
+                    if more:
+                        rows, vfailed2 = more
+                        vfailed += vfailed2
+                        err, ok, res, resolved = self._judge(rows)
+            except BudgetExhausted as exc:
+                stop = f"budget exhausted: {exc}"
+                undone.append(f"validation round {it}")
+                break
+            if not math.isfinite(err):
+                stop = "every validation run failed"
+                undone.append(f"validation round {it}")
+                break
+            problem = model.problem or pr.problem
+            optimum = {"factors": dict(opt["shape"]) if model.problem is not None else dict(factors),
+                       "desirability": opt["desirability"], "predicted": opt["predicted"],
+                       "individual": opt["individual"],
+                       "scales": {"bond_tensile_strength": opt["strength"], "contact_modulus": opt["modulus"]},
+                       "parameters": factors}
+            iterations.append(Iteration(it, problem, n_design if it == 1 else 0, model.surfaces,
+                                        model.report_goals(opt), optimum, rows, err, ok,
+                                        self.dem_runs - before, (failed if it == 1 else []) + vfailed, resolved))
+            before = self.dem_runs
+            self.log(f"round {it}: {fmt(factors)}, D = {opt['desirability']:.3f}, validation rms error "
+                     f"{100 * err:.2f} % over {rows[0]['seeds']} seeds")
+            improved = best is None or err < 0.95 * best[0]
+            if best is None or err < best[0]:
+                best = (err, factors, rows, res)
+            observed = self._observed_q(space, factors, s_ref, rows)
+            last_valid = (dict(opt["shape"]), observed)
+            if ok:
+                stop = (f"every quantity within {100 * pr.tolerance:g} % at round {it}" if resolved is not False
+                        else f"every quantity within {100 * pr.tolerance:g} % at round {it}, but not resolved "
+                             "by the seed scatter")
+                break
+            confirmed = [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) > pr.tolerance
+                         and (reach_reasons or r["key"] in beyond)
+                         and abs(opt["predicted"][r["key"]] / self._measured(r["key"]) - 1) > pr.tolerance]
+            if confirmed:
+                stop = "out of reach"
+                break
+            stalls = 0 if improved else stalls + 1
+            if stalls >= 2:
+                stop = "the validated error did not fall in two rounds"
+                break
+            if stalls == 1 and model.problem is not None:      # refine the surfaces around the optimum
+                existing = [r["shape"] for r in model.rows]
+                star = star_points(space, opt["shape"], pr.shrink * 0.5, opt["strength"], opt["modulus"], seed,
+                                   existing)
+                room = (pr.budget - self.dem_runs - pr.validation_seeds * per_point) // per_point
+                star = star[:max(0, room)]
+                if star:
+                    self.log(f"round {it}: error not falling, {len(star)} new points around the optimum")
+                    try:
+                        _, f2 = self.evaluate(star, f"round {it}: refinement", pr.budget - self.dem_runs)
+                        failed += f2
+                    except BudgetExhausted:
+                        pass
+        cal = self._finish(best, iterations, stop, undone, method="scaled")
+        if stop in ("out of reach", "the validated error did not fall in two rounds", "iteration limit reached") \
+                and best is not None and not cal.converged:
+            cal.out_of_reach, cal.verdict = describe_reach(self.measurements, best[2], pr.tolerance,
+                                                           reach_reasons, {})
+            if stop == "out of reach":
+                cal.stop_reason = "stopped refining: " + (cal.verdict or "quantities out of reach")
+        cal.scaling = space.to_json()
+        if best is not None:
+            self._intervals(cal, space, s_ref, weights, last_valid)
+        return cal
+
+    def _measured(self, key):
+        return next(m.value for m in self.measurements if m.key == key)
+
+    def _new_runs_for(self, factors: dict) -> int:
+        reqs = [self.requests(factors, s) for s in self.validation_seeds()]
+        return sum(1 for r in reqs for c, q in r.items()
+                   if self.lab.store.get(q.key(self.lab_for(c[0]).engine.version)) is None)
+
+    def _observed_q(self, space: ScaledSpace, factors: dict, s_ref: float, rows) -> dict:
+        """Mean normalised responses of the validation runs at ``factors``."""
+        pts = [p for p in self.points if p["factors"] == factors]
+        model = ScaledModel(space, self.measurements, pts, s_ref, {})
+        out = {}
+        for m in self.measurements:
+            vals = [r["q"][m.key] for r in model.rows if m.key in r["q"]]
+            out[m.key] = float(np.mean(vals)) if vals else float("nan")
+        return out
+
+    def _intervals(self, cal: Calibration, space: ScaledSpace, s_ref: float, weights: dict, last_valid):
+        """95 % intervals of the free parameters at the best validated point."""
+        pr = self.project
+        model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
+        if last_valid is not None:
+            model.set_bias(*last_valid)
+        free = {k: cal.parameters[k] for k in pr.free}
+        shape0 = space.shape_of(free)
+        names = list(shape0)
+        theta0 = np.array([shape0[n] for n in names] + [math.log(space.strength_of(free)),
+                                                        math.log(space.modulus_of(free))])
+        meas = list(self.measurements)
+
+        def split(theta):
+            return dict(zip(names, theta[:len(names)])), math.exp(theta[-2]), math.exp(theta[-1])
+
+        def predict(theta):
+            shape, st, mo = split(theta)
+            q, _ = model.q(shape)
+            slope = model.slopes(q)
+            return [space.predict(m, q[m.key], slope, st, mo, s_ref) for m in meas]
+
+        def to_free(theta):
+            shape, st, mo = split(theta)
+            return space.free_values(shape, st, mo)
+
+        keep = [j for j, n in enumerate(names)] + [len(names) + i for i, f in
+                                                   enumerate((space.strength_free, space.modulus_free)) if f]
+        _, se = model.q(shape0)
+        rows = {r["key"]: r for r in cal.comparison}
+        var = []
+        for m in meas:
+            r = rows.get(m.key, {})
+            f = m.to_display(1.0) or 1.0
+            seed_se = (r.get("simulated_se") or 0.0) / f
+            surf = abs(space.scaled(m, se.get(m.key, 0.0), space.strength_of(free), space.modulus_of(free)))
+            surf = surf if math.isfinite(surf) else 0.0
+            var.append((m.std or 0.0) ** 2 + seed_se ** 2 + surf ** 2)
+        var = np.array(var)
+        steps_all = np.array([1e-3 * (model.problem[n].high - model.problem[n].low) for n in names] + [1e-3, 1e-3])
+
+        def predict_sub(t):
+            full = theta0.copy()
+            full[keep] = t
+            return predict(full)
+
+        def free_sub(t):
+            full = theta0.copy()
+            full[keep] = t
+            return to_free(full)
+
+        try:
+            cal.intervals = parameter_intervals(predict_sub, theta0[keep], [], free_sub,
+                                                np.array([m.value for m in meas]), var, steps_all[keep],
+                                                {k: tuple(v) for k, v in pr.free.items()})
+        except (ValueError, np.linalg.LinAlgError, KeyError) as exc:
+            cal.warnings.append(f"no confidence intervals: {exc}")
+
+    def _finish(self, best, iterations, stop, undone, method) -> Calibration:
+        """The Calibration of the best validated point; CalibrationStopped without one."""
+        pr = self.project
+        plan = self.plan.to_json() if getattr(self, "plan", None) else {}
+        pts = [{k: v for k, v in p.items() if k != "runs"} for p in self.points]
+        complete = not undone
         if best is None:
-            raise RuntimeError(f"calibration produced no validated optimum: {stop}")
-        err, factors, rows = best
+            sentence = ("calibration stopped before any validated point: " + stop
+                        + (f" (left undone: {'; '.join(undone)})" if undone else ""))
+            guess = self._best_design_guess()
+            cal = Calibration(pr, self.measurements, guess, [], float("nan"), self.dem_runs, self.cached_runs,
+                              iterations, stop, {}, pts, method, False, undone or ["validation"], plan,
+                              validated=False)
+            raise CalibrationStopped(sentence, cal)
+        err, factors, rows, res = best
         curves = {}
         seed = pr.specimen.seed
         for p in self.points:
             if p["factors"] == factors and p["seed"] == seed:
                 curves = {f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else ""): r.curve
                           for c, r in p["runs"].items() if r.curve}
+        cal = Calibration(pr, self.measurements, self._parameters(factors), rows, err, self.dem_runs,
+                          self.cached_runs, iterations, stop, curves, pts, method, complete, undone, plan, res)
+        warning = resolution_warning(res, rows, pr.tolerance, pr.specimen.n_particles)
+        if warning:
+            cal.warnings.append(warning)
+        return cal
+
+    def _parameters(self, factors: dict) -> dict:
+        pr = self.project
         material = pr.material(factors)
         if all(pr.engine_of(c[0]) == "liggghts" for c in self.conditions):   # no YADE test: the
             material = {k: v for k, v in pr.granular_material(factors).items() if k in MATERIAL}  # shared names
-        parameters = {**material, **{k: v for k, v in factors.items() if k not in material}}   # + packing factors
-        return Calibration(pr, self.measurements, parameters, rows, err, self.dem_runs,
-                           self.cached_runs, iterations, stop, curves,
-                           [{k: v for k, v in p.items() if k != "runs"} for p in self.points])
+        return {**material, **{k: v for k, v in factors.items() if k not in material}}   # + packing factors
+
+    def _best_design_guess(self) -> dict:
+        """Free values of the evaluated point closest to the measurements (unvalidated), or
+        the centre of the ranges."""
+        best, score = None, math.inf
+        for p in self.points:
+            e = rms(relative_error(p["responses"][m.key], m.value) for m in self.measurements)
+            if math.isfinite(e) and e < score:
+                best, score = p["factors"], e
+        if best is None:
+            best = {n: 0.5 * (lo + hi) for n, (lo, hi) in self.project.free.items()}
+        try:
+            return self._parameters(best)
+        except Exception:       # noqa: BLE001 - a guess is only informative
+            return dict(best)
 
 
 def fmt(factors: dict) -> str:

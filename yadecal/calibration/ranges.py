@@ -23,22 +23,21 @@ from yadecal.calibration.measurements import Measurements
 from yadecal.lab.parameters import MATERIAL
 from yadecal.calibration.project import Project
 from yadecal.lab.specimen import Specimen
+from yadecal.calibration.budget import BudgetPlan, calibration_plan
+from yadecal.stats.design import fitting_design
+from yadecal.stats.problem import Factor, Problem
 
 REFERENCE = {"contact_modulus": 20e9, "stiffness_ratio": 2.0, "friction_angle": 30.0,
              "bond_tensile_strength": 20e6, "bond_shear_strength": 20e6}
 STRENGTHS = {"peak_stress", "tensile_strength", "cohesion", "peak_shear_stress", "residual_shear_stress"}
 
 
-def default_project(measurements: Measurements, lab: Laboratory, specimen: Specimen | None = None,
-                    progress: bool = True, **overrides) -> Project:
-    from yadecal.calibration.calibrate import Calibrator   # the pilot run uses the same evaluation path
-
-    specimen = specimen or Specimen(n_particles=500)
+def free_parameter_names(measurements: Measurements) -> list[str]:
+    """The micro-parameters the measurements can calibrate (see the module docstring)."""
     props = {m.property for m in measurements}
     compressive = any(m.property in ("peak_stress", "cohesion") for m in measurements)
     tensile = any(m.property == "tensile_strength" for m in measurements)
     triaxial = any(m.test.startswith("triaxial") for m in measurements) or "friction_angle" in props
-
     free_names = []
     if props & STRENGTHS:
         free_names.append("bond_tensile_strength")
@@ -53,6 +52,31 @@ def default_project(measurements: Measurements, lab: Laboratory, specimen: Speci
     if not free_names:
         raise ValueError(f"{measurements.path}: nothing measured that a micro-parameter controls")
 
+    return free_names
+
+
+def default_plan(measurements: Measurements, budget: int, validation_seeds: int = 3,
+                 centre_points: int = 3) -> BudgetPlan:
+    """The budget plan of a calibration with a default project, known before the pilot run:
+    pilot (one point, every test), design over the dimensionless factors, validation rounds."""
+    names = free_parameter_names(measurements)
+    tests = len(measurements.conditions())
+    shape = [n for n in names if n not in ("bond_tensile_strength", "contact_modulus")]
+    points = 0
+    if shape:
+        room = (budget - tests - validation_seeds * tests) // max(tests, 1)
+        if room >= 1:
+            points = fitting_design(Problem(tuple(Factor(n, 0.0, 1.0) for n in shape)), room,
+                                    centre_points=centre_points, prefer="smallest_quadratic").n
+    return calibration_plan(budget, tests, points, validation_seeds, pilot=True)
+
+
+def default_project(measurements: Measurements, lab: Laboratory, specimen: Specimen | None = None,
+                    progress: bool = True, **overrides) -> Project:
+    from yadecal.calibration.calibrate import Calibrator   # the pilot run uses the same evaluation path
+
+    specimen = specimen or Specimen(n_particles=500)
+    free_names = free_parameter_names(measurements)
     fixed = {k: v for k, v in REFERENCE.items() if k not in free_names}
     tied = {} if "bond_shear_strength" in free_names else {"bond_shear_strength": ("bond_tensile_strength", 1.0)}
     fixed.pop("bond_shear_strength", None)
@@ -63,7 +87,11 @@ def default_project(measurements: Measurements, lab: Laboratory, specimen: Speci
     pilot_project = Project(free={n: (0.5 * v, 1.5 * v) for n, v in pilot_free.items()},
                             fixed=fixed, tied=tied, specimen=specimen, ranges_from="pilot")
     pilot = Calibrator(lab, pilot_project, measurements, progress=progress, log=lambda s: None)
-    (responses,), _ = pilot.evaluate([(pilot_free, specimen.seed)], "pilot run")
+    (responses,), failed = pilot.evaluate([(pilot_free, specimen.seed)], "pilot run")
+    if not any(math.isfinite(v) for v in responses.values()):
+        from yadecal.calibration.budget import CalibrationStopped
+        why = "; ".join(f"{test}: {msg.splitlines()[0] if msg else 'failed'}" for _, test, msg in failed[:3])
+        raise CalibrationStopped(f"the pilot run gave no valid result ({why})")
 
     def scaled(name, props_of_interest, reference):
         ests = [m.value / responses[m.key] * reference for m in measurements

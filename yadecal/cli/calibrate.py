@@ -72,21 +72,75 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     quantity is within tolerance or the budget is spent.  Re-running with the same inputs
     performs no new DEM run; an interrupted calibration resumes from the run store.
     """
-    from yadecal.calibration.calibrate import Calibrator, save_calibration
     from yadecal.lab.cluster import client_for
     from yadecal.lab.laboratory import Laboratory
     from yadecal.lab.engines.yade import YadeEngine
-    from yadecal.calibration.report import write_report
     meas = load_inputs(measurements, rock)
+    out = Path(out_dir)
     lab = Laboratory(store, YadeEngine())
-    project = build_project(meas, lab, project_file, particles, budget, workers, effects, scheduler,
-                            cluster, tolerance, progress=not quiet)
+    project, pilot_runs = plan_and_build(meas, lab, project_file, particles, budget, workers, effects, scheduler,
+                                         cluster, tolerance, progress=not quiet, log=click.echo)
     lab.engine.timeout = project.timeout
     client = client_for(project.scheduler, project.cluster, project.workers)
-    cal = Calibrator(lab, project, meas, client=client, progress=not quiet, log=click.echo).run()
-    out = Path(out_dir)
+    run_calibration(lab, project, meas, out, client=client, progress=not quiet, pilot_runs=pilot_runs)
+
+
+def plan_and_build(meas, lab, project_file, particles, budget, workers, effects, scheduler, cluster, tolerance,
+                   progress=True, log=click.echo):
+    """Say the budget plan, run the pilot (default project) inside the budget, build the
+    project.  Returns (project, pilot runs spent)."""
+    from dataclasses import replace
+
+    from yadecal.calibration.budget import CalibrationStopped
+    from yadecal.calibration.project import Project
+    from yadecal.calibration.ranges import default_plan
+    total = budget if budget is not None else Project.__dataclass_fields__["budget"].default
+    pilot_runs = 0
+    if not project_file:
+        try:
+            plan = default_plan(meas, total)
+        except ValueError as exc:
+            raise click.UsageError(str(exc)) from None
+        pilot_runs = plan.runs_of("pilot")
+        if total <= pilot_runs:
+            raise click.UsageError(f"--budget {total} does not cover the pilot run ({pilot_runs} DEM runs, one "
+                                   f"per test); give at least {pilot_runs + 3 * pilot_runs}")
+        log(plan.describe())
+    try:
+        project = build_project(meas, lab, project_file, particles, budget if project_file else total - pilot_runs,
+                                workers, effects,
+                                scheduler, cluster, tolerance, progress=progress)
+    except CalibrationStopped as exc:
+        raise click.ClickException(exc.sentence) from None
+    return project, pilot_runs
+
+
+def run_calibration(lab, project, meas, out: Path, client=None, progress=True, pilot_runs=0, method="auto",
+                    name="calibration.json", report=True, fail=True):
+    """Calibrate and write ``name`` (+ the report).  Every foreseeable stop writes what was
+    computed and, with ``fail``, ends the command with one sentence and a non-zero exit."""
+    from yadecal.calibration.budget import CalibrationStopped
+    from yadecal.calibration.calibrate import Calibrator, save_calibration
     out.mkdir(parents=True, exist_ok=True)
-    save_calibration(cal, out / "calibration.json")
-    md, html_path = write_report(cal, out)
-    click.echo(cal.summary())
-    click.echo(f"wrote {out / 'calibration.json'}, {html_path} and {md}")
+    try:
+        cal = Calibrator(lab, project, meas, client=client, progress=progress, log=click.echo, method=method).run()
+    except CalibrationStopped as exc:
+        if exc.calibration is not None:
+            exc.calibration.plan = {**exc.calibration.plan, "pilot_runs": pilot_runs}
+            save_calibration(exc.calibration, out / name)
+        if fail:
+            raise click.ClickException(f"{exc.sentence}; what was computed is in {out / name}") from None
+        return exc.calibration
+    cal.plan = {**cal.plan, "pilot_runs": pilot_runs}
+    save_calibration(cal, out / name)
+    if report:
+        from yadecal.calibration.report import write_report
+        md, html_path = write_report(cal, out)
+        click.echo(cal.summary())
+        click.echo(f"wrote {out / name}, {html_path} and {md}")
+    else:
+        click.echo(cal.summary())
+    if not cal.complete and fail:
+        raise click.ClickException(f"the calibration stopped early ({cal.stop_reason}); the best validated point "
+                                   f"so far is in {out / name}, marked incomplete")
+    return cal

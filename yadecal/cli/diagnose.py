@@ -11,6 +11,9 @@ from yadecal.cli.calibrate import build_project, load_inputs
 from yadecal.cli.lab import store_option
 
 
+BASE_SHARE = 0.4     # of the diagnose budget, for the base calibration when none is given
+
+
 def _lab(store):
     from yadecal.lab.laboratory import Laboratory
     return Laboratory(store)
@@ -90,25 +93,49 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
     re-tuned), confirm the best by recalibrating with the effect, rank by BIC (penalty for
     the extra parameters) and explain the ranking.  Writes diagnosis.json and report.md/html
     with the error history base -> +effect and the residual plots before and after."""
-    from yadecal.calibration.calibrate import Calibrator, save_calibration
+    from yadecal.calibration.budget import BudgetExhausted
+    from yadecal.cli.calibrate import plan_and_build, run_calibration
     from yadecal.diagnosis.diagnose import Diagnoser
     from yadecal.diagnosis.report import write_diagnosis
     meas = load_inputs(measurements, rock)
     lab = _lab(store)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    spent = 0
     if calibration:
         cal = _load_calibration(calibration)
         project, factors = cal["project"], cal["factors"]
     else:
-        project = build_project(meas, lab, None, particles, None, None, None, None, None, None,
-                                progress=not quiet)
-        base = Calibrator(lab, project, meas, progress=not quiet, log=click.echo).run()
-        save_calibration(base, out / "base_calibration.json")
+        # the base calibration is a phase of this budget: at most BASE_SHARE of it, and it
+        # stops as soon as it finds quantities out of the base model's reach
+        base_budget = max(1, int(BASE_SHARE * budget))
+        click.echo(f"diagnosis budget {budget} DEM runs: base calibration (pilot included) at most {base_budget}, "
+                   f"the screen and confirmations the rest")
+        project, pilot_runs = plan_and_build(meas, lab, None, particles, base_budget, None, None, None, None, None,
+                                             progress=not quiet, log=click.echo)
+        base = run_calibration(lab, project, meas, out, progress=not quiet, pilot_runs=pilot_runs,
+                               name="base_calibration.json", report=False, fail=False)
+        if base is None:
+            raise click.ClickException(f"the base calibration produced nothing to diagnose; see "
+                                       f"{out / 'base_calibration.json'}")
+        spent = pilot_runs + base.dem_runs
+        if base.verdict:
+            click.echo(f"base calibration: {base.verdict}")
+        elif not base.validated:
+            click.echo("base calibration: no validated point; the diagnosis starts from the best design point")
         factors = {k: base.parameters[k] for k in project.free}
     names = [e for e in (effects or "").split(",") if e] or None
-    diag = Diagnoser(lab, meas, project, factors, effects=names, budget=budget, confirm=confirm,
-                     confirm_by=confirm_by, progress=not quiet, log=click.echo).run()
+    left = budget - spent
+    if left <= 0:
+        raise click.ClickException(f"the base calibration used the whole budget ({spent} DEM runs of {budget}); "
+                                   f"nothing left to screen effects — raise --budget")
+    click.echo(f"diagnosis: {left} DEM runs left for the screen and confirmations")
+    try:
+        diag = Diagnoser(lab, meas, project, factors, effects=names, budget=left, confirm=confirm,
+                         confirm_by=confirm_by, progress=not quiet, log=click.echo).run()
+    except BudgetExhausted as exc:
+        raise click.ClickException(f"the diagnosis ran out of budget: {exc}; the base calibration is in "
+                                   f"{out / 'base_calibration.json'}") from None
     write_diagnosis(diag, meas, out)
     click.echo("\n".join(diag.explanation))
     click.echo(f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")

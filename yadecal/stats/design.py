@@ -143,7 +143,8 @@ def _codes_to_unit_interval(codes: np.ndarray, n_levels: int) -> np.ndarray:
 
 def _box_behnken(k, center_points=None):
     if k < 3:
-        raise ValueError("a Box-Behnken design needs at least 3 factors")
+        raise ValueError(f"a Box-Behnken design needs at least 3 factors, the problem has {k}: "
+                         "use central_composite (or fitting_design) for one or two factors")
     return pyDOE3.bbdesign(k, center=center_points)
 
 
@@ -264,6 +265,83 @@ def make_design(problem, kind: str, **options) -> Design:
     return Design(problem=problem, coded=coded, kind=kind, is_centre=is_centre)
 
 
+# -- designs that fit a budget -----------------------------------------------------
+# Quadratic-capable designs from the smallest to the largest, by factor count.  A design
+# has to estimate the model it is fitted with: a full quadratic in k factors has
+# (k + 1)(k + 2) / 2 terms, so the design needs at least that many distinct points.
+
+def quadratic_terms(k: int) -> int:
+    """Number of terms of a full quadratic model in k factors (intercept included)."""
+    return (k + 1) * (k + 2) // 2
+
+
+def _star(k: int) -> np.ndarray:
+    """Centre plus the 2k axial points at +-1: estimates the linear and pure quadratic terms
+    (no interactions) with 2k + 1 runs; the start of a sequential design."""
+    return np.vstack([np.zeros((1, k)), np.eye(k), -np.eye(k)])
+
+
+def _small_composite(k: int) -> np.ndarray:
+    """A face-centred composite on a half fraction of the cube (Hartley's small composite
+    design for k = 3, 4): 2^(k-1) + 2k + 1 runs, every quadratic term estimable for k >= 3."""
+    if k < 3:
+        raise ValueError("the small composite design needs at least 3 factors")
+    gen = " ".join(["a", "b", "c", "d", "e", "f", "g", "h"][:k - 1]
+                   + ["".join(["a", "b", "c", "d", "e", "f", "g", "h"][:k - 1])])
+    cube = pyDOE3.fracfact(gen)
+    return np.vstack([cube, np.eye(k), -np.eye(k), np.zeros((1, k))])
+
+
+def _face_centred(k: int) -> np.ndarray:
+    return np.vstack([pyDOE3.ff2n(k), np.eye(k), -np.eye(k), np.zeros((1, k))])
+
+
+def design_ladder(k: int) -> list[tuple[str, np.ndarray]]:
+    """Candidate designs for k factors, smallest first (coded, one centre point each).
+    One factor: the three-level star; two: star and face-centred 3^2; three or more: star,
+    small composite, face-centred composite (k <= 5), Box-Behnken."""
+    if k < 1:
+        raise ValueError("a design needs at least one factor")
+    ladder = [("star", _star(k))]
+    if k >= 3:
+        ladder.append(("small_composite", _small_composite(k)))
+    if 2 <= k <= 5:
+        ladder.append(("face_centred", _face_centred(k)))
+    if k >= 3:
+        ladder.append(("box_behnken", pyDOE3.bbdesign(k, center=1)))
+    return sorted(ladder, key=lambda e: len(e[1]))
+
+
+def fitting_design(problem, max_points: int, centre_points: int = 2, prefer: str | None = None) -> Design:
+    """The best design over ``problem`` that needs at most ``max_points`` points.
+
+    ``prefer`` (a name of :func:`design_ladder`, e.g. ``"box_behnken"``) is taken when it
+    fits; ``"smallest_quadratic"`` takes the smallest design a full quadratic can be fitted
+    to (3 levels for one factor, 3^2 for two, the small composite for three or four); otherwise the largest design of the ladder that fits, with as many centre
+    replicates (up to ``centre_points`` in all) as the points left allow.  Below the
+    smallest design (the star, 2k + 1 points) the star is cut to its centre and first axial
+    points: a budget is a plan, so the design shrinks rather than being refused.
+    """
+    problem = as_problem(problem)
+    if max_points < 1:
+        raise ValueError(f"no design fits {max_points} points")
+    k = problem.k
+    fits = [(n, c) for n, c in design_ladder(k) if len(c) <= max_points]
+    if prefer == "smallest_quadratic":    # the cheapest design a full quadratic can be fitted to
+        enough = [(n, c) for n, c in fits if len(c) >= quadratic_terms(k) + (1 if k > 1 else 0)]
+        fits = enough[:1] or fits
+    preferred = [(n, c) for n, c in fits if n == prefer or prefer == "smallest_quadratic"]
+    if preferred or fits:
+        name, coded = (preferred or fits)[-1]
+        extra = min(max(0, centre_points - 1), max_points - len(coded))
+        if extra:
+            coded = np.vstack([coded, np.zeros((extra, k))])
+    else:
+        name, coded = "partial_star", _star(k)[:max_points]
+    coded = np.asarray(coded, dtype=float)
+    coded[np.abs(coded) < 1e-12] = 0.0
+    return Design(problem=problem, coded=coded, kind=name, is_centre=np.all(np.abs(coded) < 1e-9, axis=1))
+
 def level_codes(values: Sequence[float]) -> np.ndarray:
     """Actual factor settings -> integer level codes 0 ... s-1 (sorted distinct values)."""
     v = np.asarray(values, dtype=float)
@@ -271,5 +349,5 @@ def level_codes(values: Sequence[float]) -> np.ndarray:
 
 
 __all__ = ["Design", "make_design", "DESIGN_KINDS", "gf_orthogonal_array", "is_orthogonal_array",
-           "level_codes"]
+           "level_codes", "fitting_design", "design_ladder", "quadratic_terms"]
 

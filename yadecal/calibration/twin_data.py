@@ -1,0 +1,61 @@
+"""Honest twin data for calibration benchmarks: measurements made by the base model at known
+micro-parameters, but *not* with the calibration's own settings - another specimen shape,
+packing seeds the calibration never uses, another platen (glued end-layer thickness) - and
+with relative noise, written as a normal measurements CSV (std = noise and seed scatter).
+
+>>> path = honest_twin(lab, truth, "m.csv", quantities=UCS_QUANTITIES)     # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES
+from yadecal.lab.specimen import Specimen
+
+UCS_QUANTITIES = [("ucs", 0.0, "peak_stress"), ("ucs", 0.0, "youngs_modulus"), ("ucs", 0.0, "poissons_ratio")]
+FULL_QUANTITIES = UCS_QUANTITIES + [("direct_tension", 0.0, "tensile_strength")] + \
+    [("triaxial_compression", p, "peak_stress") for p in (5e6, 10e6, 20e6)]
+TWIN_SEEDS = (101, 102, 103)            # calibrations use seeds 1, 2, 3, ...
+TWIN_NUMERICS = {"clamp_thickness_radii": 2.0}   # calibrations: 3.0 (the default)
+
+
+def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, shape: str = "cylinder",
+                seeds=TWIN_SEEDS, noise: float = 0.02, numerics=None, rng_seed: int = 0, model: str = "cohfrict",
+                workers: int = 1, progress: bool = False) -> Path:
+    """Run ``truth`` on ``shape`` specimens with ``seeds`` and ``numerics``; mean + noise -> CSV."""
+    quantities = quantities or FULL_QUANTITIES
+    numerics = TWIN_NUMERICS if numerics is None else numerics
+    rng = np.random.default_rng(rng_seed)
+    reqs = {}
+    for test, cp, _ in quantities:
+        cond = {"confining_pressure": cp} if test.startswith("triaxial") else {}
+        for s in seeds:
+            spec = Specimen(shape=shape, n_particles=particles, seed=s)
+            reqs[(test, cp, s)] = lab.request(test, model=model, material=truth, conditions=cond, specimen=spec,
+                                              numerics=numerics)
+    results = dict(zip(reqs, lab.run_many(list(reqs.values()), workers=workers, progress=progress,
+                                          desc="twin measurements")))
+    rows = []
+    for test, cp, prop in quantities:
+        vals = [results[(test, cp, s)].properties.get(prop) for s in seeds if results[(test, cp, s)].ok]
+        vals = [v for v in vals if v is not None]
+        if not vals:
+            raise RuntimeError(f"twin: every {test} run at {cp / 1e6:g} MPa failed")
+        mean, sd = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else 0.0
+        value = mean * (1 + noise * rng.standard_normal())
+        unit = DISPLAY_UNIT[prop]
+        f = PROPERTIES[prop][unit]
+        std = float(np.hypot(noise * mean, sd / np.sqrt(len(vals))))
+        rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
+                     "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
+                     "source": f"twin: {shape}, seeds {','.join(map(str, seeds))}, noise {100 * noise:g} %"})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
