@@ -63,8 +63,46 @@ def test_budget_stops_the_loop_with_a_reason(lab, twin, tmp_path):
     r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--project", str(d / "project.yaml"),
                                   "--store", str(tmp_path / "fresh"), "--budget", "3", "--out",
                                   str(tmp_path / "c"), "--quiet"])
-    assert r.exit_code != 0
-    assert "budget exhausted" in str(r.exception) or "budget exhausted" in r.output
+    assert r.exit_code == 1 and "budget exhausted" in r.output and "Traceback" not in r.output
+    cal = json.loads((tmp_path / "c" / "calibration.json").read_text())     # the best validated point so far
+    assert cal["incomplete"] and cal["left_undone"] and cal["dem_runs"] == 3 and cal["parameters"]
+
+
+def ucs_file(tmp_path, rows):
+    path = tmp_path / "ucs.csv"
+    path.write_text("test,confining_pressure_MPa,property,value,unit,std\n" + "".join(f"ucs,0,{r}\n" for r in rows))
+    return path
+
+
+@pytest.mark.parametrize("rows", [["peak_stress,60,MPa,3"], ["peak_stress,60,MPa,3", "youngs_modulus,15,GPa,0.5"]])
+def test_one_or_two_measured_properties_calibrate_with_a_plan(lab, tmp_path, rows):
+    """Issue 17 item 7: a file with only a UCS peak (or peak and E) calibrates: one or two
+    free parameters, both scales, found in closed form from the pilot and validation rounds."""
+    path = ucs_file(tmp_path, rows)
+    r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "10",
+                                  "--tolerance", "0.1", "--workers", "1", "--store", str(lab.store.root),
+                                  "--out", str(tmp_path / "o"), "--quiet"], catch_exceptions=False)
+    assert r.output.startswith("budget plan, 10 DEM runs: pilot 1"), r.output
+    cal = json.loads((tmp_path / "o" / "calibration.json").read_text())
+    assert cal["method"] == "scaled" and cal["dem_runs"] <= 9
+    assert set(cal["project"]["free"]) == ({"bond_tensile_strength"} if len(rows) == 1 else
+                                           {"bond_tensile_strength", "contact_modulus"})
+    for row in cal["comparison"]:
+        assert row["seeds"] >= 3 and row["simulated_se"] is not None
+        assert set(cal["resolution"][row["key"]]) >= {"sd", "se", "resolved", "seeds_needed"}
+    assert r.exit_code == (0 if cal["complete"] else 1), r.output
+
+
+def test_a_budget_below_one_validation_writes_what_it_has_and_says_so(lab, tmp_path):
+    path = ucs_file(tmp_path, ["peak_stress,60,MPa,3"])
+    r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "2",
+                                  "--workers", "1", "--store", str(lab.store.root), "--out", str(tmp_path / "o"),
+                                  "--quiet"])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    last = r.output.strip().splitlines()[-1]
+    assert last.startswith("Error: calibration stopped before any validated point: budget exhausted"), r.output
+    cal = json.loads((tmp_path / "o" / "calibration.json").read_text())
+    assert cal["incomplete"] and not cal["validated"] and cal["left_undone"]
 
 
 def test_bad_measurements_fail_before_any_dem_run(tmp_path):

@@ -323,7 +323,10 @@ class Calibrator:
 
     # -- validation ---------------------------------------------------------------------
     def validation_seeds(self, n: int | None = None) -> list[int]:
-        return [self.project.specimen.seed + j for j in range(n or self.project.validation_seeds)]
+        """Seeds of a validation: the project's count, or more once the seed scatter asked for
+        more (every later round then uses as many)."""
+        n = n or max(self.project.validation_seeds, getattr(self, "seeds_in_use", 0))
+        return [self.project.specimen.seed + j for j in range(n)]
 
     def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None, seeds=None):
         """Mean and sd over the validation seeds of every measured quantity at one point."""
@@ -369,8 +372,8 @@ class Calibrator:
         the match and the tolerance (within the budget and MAX_EXTRA_SEEDS).  None if not."""
         pr = self.project
         need = max((v["seeds_needed"] or 0) for v in res.values() if v["resolved"] is False)
-        have = pr.validation_seeds
-        target = min(need, have + MAX_EXTRA_SEEDS)
+        have = len(self.validation_seeds())
+        target = min(need, pr.validation_seeds + MAX_EXTRA_SEEDS)
         if target <= have:
             return None
         per_seed = len(self.conditions)
@@ -378,7 +381,9 @@ class Calibrator:
         target = min(target, have + left // max(per_seed, 1))
         if target <= have:
             return None
-        self.log(f"seed scatter above the tolerance: {target - have} more validation seeds at the same point")
+        self.log(f"seed scatter above the tolerance: {target - have} more validation seeds at the same point "
+                 f"(and {target} seeds in every later round)")
+        self.seeds_in_use = target
         return self.validate(factors, pr.budget - self.dem_runs, self.validation_seeds(target))
 
     # -- loop ----------------------------------------------------------------------------
@@ -526,8 +531,9 @@ class Calibrator:
             reach_reasons = model.pinned(opt)
             beyond = model.beyond_span(opt)
             left = pr.budget - self.dem_runs
-            if left < pr.validation_seeds * per_point and self._new_runs_for(factors) > left:
-                stop = f"budget exhausted: {left} runs left, a validation needs {pr.validation_seeds * per_point}"
+            n_val = len(self.validation_seeds()) * per_point
+            if left < n_val and self._new_runs_for(factors) > left:
+                stop = f"budget exhausted: {left} runs left, a validation round needs {n_val}"
                 undone.append(f"validation round {it}")
                 break
             try:
@@ -583,7 +589,7 @@ class Calibrator:
                 existing = [r["shape"] for r in model.rows]
                 star = star_points(space, opt["shape"], pr.shrink * 0.5, opt["strength"], opt["modulus"], seed,
                                    existing)
-                room = (pr.budget - self.dem_runs - pr.validation_seeds * per_point) // per_point
+                room = (pr.budget - self.dem_runs - len(self.validation_seeds()) * per_point) // per_point
                 star = star[:max(0, room)]
                 if star:
                     self.log(f"round {it}: error not falling, {len(star)} new points around the optimum")

@@ -140,7 +140,7 @@ def write_report(cal, out_dir, title: str = "yadecal calibration", extra_section
                 figures.append((f"{key} over {a} × {b} (others at the optimum)",
                                 rsm_plots.response_contour(s, _fig_path(out, f"rsm_{key}_{a}_{b}.png"), (a, b),
                                                            hold=last.optimum["factors"])))
-        if len(last.problem.names) >= 2:
+        if len(last.problem.names) >= 2 and last.goals:
             for a, b in list(itertools.combinations(last.problem.names, 2))[:3]:
                 figures.append((f"Overall desirability over {a} × {b}",
                                 rsm_plots.desirability_contour(last.surfaces, last.goals,

@@ -151,9 +151,8 @@ class ScaledModel:
             return {**ev, "coded": np.zeros(0), **self._desirability(ev, meas, importance, None)}
         k = self.problem.k
         cand = qmc.Sobol(k, seed=seed).random(128) * 2 - 1
-        design = np.array([self.problem.to_coded([r["shape"][n] for n in self.problem.names])[0] if False else
-                           self.problem.to_coded(np.array([[r["shape"][n] for n in self.problem.names]]))[0]
-                           for r in self.rows]) if self.rows else np.zeros((0, k))
+        design = (self.problem.to_coded(np.array([[r["shape"][n] for n in self.problem.names] for r in self.rows]))
+                  if self.rows else np.zeros((0, k)))
         cand = np.vstack([cand, np.clip(design, -1, 1)]) if len(design) else cand
 
         def shape_of(x):
@@ -235,8 +234,6 @@ class ScaledModel:
             if len(vals) < 3:
                 continue
             t = self.space.normalised(m, m.value, ev["strength"], ev["modulus"])
-            if dimension(m.property) != (0, 0) and m.key in ("",):
-                continue
             if dimension(m.property) == (0, 0):    # scales cannot move it: a plain span test
                 if t > max(vals):
                     out[m.key] = "above"
