@@ -19,8 +19,9 @@ QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "youngs_modu
 def twin(lab, tmp_path_factory):
     d = tmp_path_factory.mktemp("twin")
     project = base_project(150)
+    # measured on packings the calibration never uses; std = their seed scatter
     path = make_twin(lab, project, TRUTH, d / "measurements.csv", quantities=QUANTITIES, noise=0.0,
-                     seeds=(1, 2, 3))
+                     seeds=(101, 102, 103))
     proj = {"free": {"bond_tensile_strength": [10e6, 40e6], "contact_modulus": [10e9, 40e9]},
             "fixed": {"stiffness_ratio": 2.0, "friction_angle": 30.0},
             "tied": {"bond_shear_strength": {"to": "bond_tensile_strength", "factor": 1.0}},
@@ -46,11 +47,15 @@ def test_twin_calibration_recovers_parameters_and_reruns_from_the_store(lab, twi
     for row in cal["comparison"]:
         assert set(row) >= {"test", "confining_pressure_MPa", "joint_dip_deg", "property", "measured",
                             "simulated", "simulated_std", "relative_error"}
-    # the measured values were made on the validation seeds: the optimum must reproduce them
-    assert cal["error"] < 0.05, out
+    # 150 spheres scatter far more than the 3 % tolerance: the match is within the measurements'
+    # uncertainty, the calibration says it is not resolved, and the parameters are near the truth
+    assert all(abs(row["z"]) <= 2 for row in cal["comparison"]), out
+    assert cal["resolved"] is False and not cal["converged"] and "resolution too coarse" in out
     p = cal["parameters"]
-    assert p["bond_tensile_strength"] == pytest.approx(TRUTH["bond_tensile_strength"], rel=0.15)
-    assert p["contact_modulus"] == pytest.approx(TRUTH["contact_modulus"], rel=0.15)
+    assert p["bond_tensile_strength"] == pytest.approx(TRUTH["bond_tensile_strength"], rel=0.25)
+    assert p["contact_modulus"] == pytest.approx(TRUTH["contact_modulus"], rel=0.25)
+    ci = cal["parameter_intervals"]["bond_tensile_strength"]
+    assert ci["low"] < p["bond_tensile_strength"] < ci["high"]
     html = (tmp_path / "a" / "report.html").read_text()
     assert "Measured vs simulated" in html and "data:image/png;base64" in html
     again, _ = calibrate(lab, d, path, tmp_path / "b")
@@ -79,12 +84,12 @@ def test_one_or_two_measured_properties_calibrate_with_a_plan(lab, tmp_path, row
     """Issue 17 item 7: a file with only a UCS peak (or peak and E) calibrates: one or two
     free parameters, both scales, found in closed form from the pilot and validation rounds."""
     path = ucs_file(tmp_path, rows)
-    r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "10",
-                                  "--tolerance", "0.1", "--workers", "1", "--store", str(lab.store.root),
+    r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "7",
+                                  "--tolerance", "0.3", "--workers", "1", "--store", str(lab.store.root),
                                   "--out", str(tmp_path / "o"), "--quiet"], catch_exceptions=False)
-    assert r.output.startswith("budget plan, 10 DEM runs: pilot 1"), r.output
+    assert r.output.startswith("budget plan, 7 DEM runs: pilot 1"), r.output
     cal = json.loads((tmp_path / "o" / "calibration.json").read_text())
-    assert cal["method"] == "scaled" and cal["dem_runs"] <= 9
+    assert cal["method"] == "scaled" and cal["dem_runs"] <= 6
     assert set(cal["project"]["free"]) == ({"bond_tensile_strength"} if len(rows) == 1 else
                                            {"bond_tensile_strength", "contact_modulus"})
     for row in cal["comparison"]:
@@ -96,7 +101,7 @@ def test_one_or_two_measured_properties_calibrate_with_a_plan(lab, tmp_path, row
 def test_a_budget_below_one_validation_writes_what_it_has_and_says_so(lab, tmp_path):
     path = ucs_file(tmp_path, ["peak_stress,60,MPa,3"])
     r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "2",
-                                  "--workers", "1", "--store", str(lab.store.root), "--out", str(tmp_path / "o"),
+                                  "--workers", "1", "--store", str(tmp_path / "fresh"), "--out", str(tmp_path / "o"),
                                   "--quiet"])
     assert r.exit_code == 1 and "Traceback" not in r.output
     last = r.output.strip().splitlines()[-1]

@@ -599,7 +599,7 @@ class Calibrator:
                     except BudgetExhausted:
                         pass
         cal = self._finish(best, iterations, stop, undone, method="scaled")
-        if stop in ("out of reach", "the validated error did not fall in two rounds", "iteration limit reached") \
+        if stop in ("out of reach", "the validated error did not fall in two rounds") \
                 and best is not None and not cal.converged:
             cal.out_of_reach, cal.verdict = describe_reach(self.measurements, best[2], pr.tolerance,
                                                            reach_reasons, {})

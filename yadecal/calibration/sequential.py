@@ -278,6 +278,8 @@ def describe_reach(measurements, rows: list, tolerance: float, reasons: list, be
         e = r.get("relative_error")
         if e is None or abs(e) <= tolerance:
             continue
+        if r.get("z") is not None and abs(r["z"]) <= 2:     # within the seed scatter and the
+            continue                                       # measurement's std: noise, not reach
         direction = "too high" if e > 0 else "too low"
         out.append({"key": r["key"], "label": r["label"], "direction": direction,
                     "relative_error": e, "beyond_sampled_span": beyond.get(r["key"])})
