@@ -104,3 +104,40 @@ def test_module_examples_run():
     import yadecal.stats.rsm
     for mod in (yadecal.stats.design, yadecal.stats.rsm, yadecal.stats.desirability, yadecal.stats.range_analysis):
         assert doctest.testmod(mod).failed == 0
+
+
+# -- designs that fit a budget (issue 13) and one or two factors (issue 17 item 7) --------
+from yadecal.stats.design import design_ladder, fitting_design, quadratic_terms  # noqa: E402
+from yadecal.stats.rsm import ResponseSurface  # noqa: E402
+
+
+@pytest.mark.parametrize("k, kind, n", [(1, "star", 3), (2, "face_centred", 9), (3, "small_composite", 11),
+                                        (4, "small_composite", 17)])
+def test_smallest_quadratic_design_estimates_every_quadratic_term(k, kind, n):
+    p = Problem.from_dict({c: (0.0, 2.0) for c in "ABCD"[:k]})
+    d = fitting_design(p, 100, centre_points=1, prefer="smallest_quadratic")
+    assert d.kind == kind and d.n == n and d.n >= quadratic_terms(k) - (1 if k == 1 else 0)
+    rng = np.random.default_rng(0)
+    x = d.actual
+    y = 1 + x.sum(axis=1) + (x ** 2).sum(axis=1) + 0.01 * rng.standard_normal(d.n)
+    if d.n > quadratic_terms(k):
+        fit = ResponseSurface("quadratic").fit(x, y, p)
+        assert fit.r2 > 0.99
+
+
+def test_a_design_that_does_not_fit_is_shrunk_not_refused():
+    p = Problem.from_dict({c: (0.0, 1.0) for c in "ABC"})
+    assert fitting_design(p, 100, centre_points=3, prefer="box_behnken").kind == "box_behnken"
+    assert fitting_design(p, 12, centre_points=3).n == 12                      # small composite + 1 centre
+    assert fitting_design(p, 8).kind == "star"
+    small = fitting_design(p, 4)
+    assert small.kind == "partial_star" and small.n == 4 and small.is_centre[0]
+    with pytest.raises(ValueError):
+        fitting_design(p, 0)
+
+
+def test_box_behnken_for_fewer_than_three_factors_names_the_alternative():
+    p = Problem.from_dict({"A": (0, 1), "B": (0, 1)})
+    with pytest.raises(ValueError, match="central_composite"):
+        make_design(p, "box_behnken")
+    assert [n for n, _ in design_ladder(2)] == ["star", "face_centred"]
