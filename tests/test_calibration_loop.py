@@ -140,6 +140,7 @@ def test_full_loop_is_far_more_expensive_on_the_same_twin(stub, tmp_path):
     new = stub.runs
     full = Calibrator(stub, proj, meas, progress=False, log=lambda s: None, method="full").run()
     assert scaled.converged and full.method == "full" and full.dem_runs >= 2 * new
+    assert set(full.intervals["intervals"]) == set(proj.free)
 
 
 def test_out_of_reach_quantity_stops_the_loop_with_a_verdict(stub, tmp_path):

@@ -469,7 +469,37 @@ class Calibrator:
                 stop = "the validated error did not fall in two iterations"
                 break
             problem = problem.shrunk(factors, pr.shrink, limits=pr.problem)
-        return self._finish(best, iterations, stop, undone, method="full")
+        cal = self._finish(best, iterations, stop, undone, method="full")
+        if iterations:
+            self._surface_intervals(cal, iterations[-1].surfaces, best[1])
+        return cal
+
+    def _surface_intervals(self, cal: Calibration, surfaces: dict, factors: dict):
+        """95 % intervals of the free parameters from the last iteration's surfaces."""
+        names = list(self.project.free)
+        meas = [m for m in self.measurements if m.key in surfaces]
+        if not meas:
+            return
+        rows = {r["key"]: r for r in cal.comparison}
+        theta0 = np.array([factors[n] for n in names], dtype=float)
+
+        def predict(theta):
+            return [float(surfaces[m.key].predict(theta[None, :])[0]) for m in meas]
+
+        var = []
+        for m in meas:
+            _, lo, hi = surfaces[m.key].predict(theta0[None, :], return_ci=True)
+            surf = float(hi[0] - lo[0]) / (2 * 1.96) if np.isfinite(hi[0]) else 0.0
+            f = m.to_display(1.0) or 1.0
+            seed_se = (rows.get(m.key, {}).get("simulated_se") or 0.0) / f
+            var.append((m.std or 0.0) ** 2 + seed_se ** 2 + surf ** 2)
+        steps = np.array([1e-3 * (hi - lo) for lo, hi in self.project.free.values()])
+        try:
+            cal.intervals = parameter_intervals(predict, theta0, names, lambda t: dict(zip(names, map(float, t))),
+                                                np.array([m.value for m in meas]), np.array(var), steps,
+                                                {k: tuple(v) for k, v in self.project.free.items()})
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            cal.warnings.append(f"no confidence intervals: {exc}")
 
     def _full_design(self, problem: Problem, it: int, max_points: int):
         pr = self.project
