@@ -606,6 +606,7 @@ class Calibrator:
                              "by the seed scatter")
                 break
             confirmed = [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) > pr.tolerance
+                         and (r.get("z") is None or abs(r["z"]) > 2)
                          and (reach_reasons or r["key"] in beyond)
                          and abs(opt["predicted"][r["key"]] / self._measured(r["key"]) - 1) > pr.tolerance]
             if confirmed:
