@@ -98,16 +98,15 @@ def test_one_or_two_measured_properties_calibrate_with_a_plan(lab, tmp_path, row
     assert r.exit_code == (0 if cal["complete"] else 1), r.output
 
 
-def test_a_budget_below_one_validation_writes_what_it_has_and_says_so(lab, tmp_path):
+def test_a_budget_below_one_validation_is_refused_before_any_dem_run(tmp_path):
     path = ucs_file(tmp_path, ["peak_stress,60,MPa,3"])
-    r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "2",
-                                  "--workers", "1", "--store", str(tmp_path / "fresh"), "--out", str(tmp_path / "o"),
-                                  "--quiet"])
-    assert r.exit_code == 1 and "Traceback" not in r.output
-    last = r.output.strip().splitlines()[-1]
-    assert last.startswith("Error: calibration stopped before any validated point: budget exhausted"), r.output
-    cal = json.loads((tmp_path / "o" / "calibration.json").read_text())
-    assert cal["incomplete"] and not cal["validated"] and cal["left_undone"]
+    for cmd in (["calibrate", "--budget", "2"], ["diagnose", "--budget", "5"]):
+        r = CliRunner().invoke(main, [*cmd, "--measurements", str(path), "--particles", "150",
+                                      "--store", str(tmp_path / "fresh"), "--out", str(tmp_path / "o")])
+        assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+        assert "does not cover the pilot run" in r.output or "less than a pilot" in r.output
+    assert not (tmp_path / "fresh" / "runs").exists()
+
 
 
 def test_bad_measurements_fail_before_any_dem_run(tmp_path):

@@ -86,7 +86,7 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
 
 
 def plan_and_build(meas, lab, project_file, particles, budget, workers, effects, scheduler, cluster, tolerance,
-                   progress=True, log=click.echo):
+                   progress=True, log=click.echo, budget_name=None):
     """Say the budget plan, run the pilot (default project) inside the budget, build the
     project.  Returns (project, pilot runs spent)."""
     from dataclasses import replace
@@ -102,9 +102,10 @@ def plan_and_build(meas, lab, project_file, particles, budget, workers, effects,
         except ValueError as exc:
             raise click.UsageError(str(exc)) from None
         pilot_runs = plan.runs_of("pilot")
-        if total <= pilot_runs:
-            raise click.UsageError(f"--budget {total} does not cover the pilot run ({pilot_runs} DEM runs, one "
-                                   f"per test); give at least {pilot_runs + 3 * pilot_runs}")
+        if total < 4 * pilot_runs:
+            raise click.UsageError(f"{budget_name or f'--budget {total}'} does not cover the pilot run "
+                                   f"({pilot_runs} DEM runs, one per test) and one validation round "
+                                   f"({3 * pilot_runs}); give at least {pilot_runs + 3 * pilot_runs}")
         log(plan.describe())
     try:
         project = build_project(meas, lab, project_file, particles, budget if project_file else total - pilot_runs,

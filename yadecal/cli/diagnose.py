@@ -3,6 +3,7 @@ fails and which physical effect is missing."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -111,8 +112,14 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
         base_budget = max(1, int(BASE_SHARE * budget))
         click.echo(f"diagnosis budget {budget} DEM runs: base calibration (pilot included) at most {base_budget}, "
                    f"the screen and confirmations the rest")
+        tests = len(meas.conditions())
+        if base_budget < 4 * tests:
+            raise click.UsageError(f"--budget {budget} leaves the base calibration {base_budget} DEM runs, less than "
+                                   f"a pilot and one validation round ({4 * tests}); give --budget at least "
+                                   f"{math.ceil(4 * tests / BASE_SHARE)}, or a base --calibration")
+        share = f"the base calibration's share of --budget {budget} ({base_budget} runs)"
         project, pilot_runs = plan_and_build(meas, lab, None, particles, base_budget, None, None, None, None, None,
-                                             progress=not quiet, log=click.echo)
+                                             progress=not quiet, log=click.echo, budget_name=share)
         base = run_calibration(lab, project, meas, out, progress=not quiet, pilot_runs=pilot_runs,
                                name="base_calibration.json", report=False, fail=False)
         if base is None:
