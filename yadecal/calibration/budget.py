@@ -72,7 +72,8 @@ def calibration_plan(budget: int, tests: int, design_points: int, validation_see
     left = budget - plan.planned
     per_round = validation_seeds * tests
     design_runs = min(design_points * tests, max(0, left - per_round))
-    plan.add("design", design_runs, f"{design_runs // max(tests, 1)} points x {tests} tests")
+    plan.add("design", design_runs, f"{design_runs // max(tests, 1)} points x {tests} tests" if design_runs
+             else "none: every free parameter is a scale, found in closed form")
     left = budget - plan.planned
     n = left // per_round if per_round else 0
     if rounds is not None:
