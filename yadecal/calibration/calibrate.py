@@ -424,7 +424,11 @@ class Calibrator:
                 undone.append(f"iteration {it} (design and validation)")
                 break
             if it == 1:
-                self._plan(design.n)
+                per_it = (design.n + pr.validation_seeds) * per_point
+                self.plan = BudgetPlan(left).add(
+                    "each iteration", per_it, f"design {design.n} points + validation {pr.validation_seeds} seeds, "
+                    f"x {per_point} tests; up to {min(pr.max_iterations, left // max(per_it, 1))} iteration(s) fit")
+                self.log(self.plan.describe())
             points = [(dict(zip(problem.names, map(float, row))), int(seed))
                       for row, seed in zip(design.actual, design.seeds)]
             try:
