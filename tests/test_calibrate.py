@@ -19,8 +19,9 @@ QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "youngs_modu
 def twin(lab, tmp_path_factory):
     d = tmp_path_factory.mktemp("twin")
     project = base_project(150)
+    # measured on packings the calibration never uses; std = their seed scatter
     path = make_twin(lab, project, TRUTH, d / "measurements.csv", quantities=QUANTITIES, noise=0.0,
-                     seeds=(1, 2, 3))
+                     seeds=(101, 102, 103))
     proj = {"free": {"bond_tensile_strength": [10e6, 40e6], "contact_modulus": [10e9, 40e9]},
             "fixed": {"stiffness_ratio": 2.0, "friction_angle": 30.0},
             "tied": {"bond_shear_strength": {"to": "bond_tensile_strength", "factor": 1.0}},
@@ -46,11 +47,15 @@ def test_twin_calibration_recovers_parameters_and_reruns_from_the_store(lab, twi
     for row in cal["comparison"]:
         assert set(row) >= {"test", "confining_pressure_MPa", "joint_dip_deg", "property", "measured",
                             "simulated", "simulated_std", "relative_error"}
-    # the measured values were made on the validation seeds: the optimum must reproduce them
-    assert cal["error"] < 0.05, out
+    # 150 spheres scatter far more than the 3 % tolerance: the match is within the measurements'
+    # uncertainty, the calibration says it is not resolved, and the parameters are near the truth
+    assert all(abs(row["z"]) <= 2 for row in cal["comparison"]), out
+    assert cal["resolved"] is False and not cal["converged"] and "resolution too coarse" in out
     p = cal["parameters"]
-    assert p["bond_tensile_strength"] == pytest.approx(TRUTH["bond_tensile_strength"], rel=0.15)
-    assert p["contact_modulus"] == pytest.approx(TRUTH["contact_modulus"], rel=0.15)
+    assert p["bond_tensile_strength"] == pytest.approx(TRUTH["bond_tensile_strength"], rel=0.25)
+    assert p["contact_modulus"] == pytest.approx(TRUTH["contact_modulus"], rel=0.25)
+    ci = cal["parameter_intervals"]["bond_tensile_strength"]
+    assert ci["low"] < p["bond_tensile_strength"] < ci["high"]
     html = (tmp_path / "a" / "report.html").read_text()
     assert "Measured vs simulated" in html and "data:image/png;base64" in html
     again, _ = calibrate(lab, d, path, tmp_path / "b")
@@ -63,8 +68,45 @@ def test_budget_stops_the_loop_with_a_reason(lab, twin, tmp_path):
     r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--project", str(d / "project.yaml"),
                                   "--store", str(tmp_path / "fresh"), "--budget", "3", "--out",
                                   str(tmp_path / "c"), "--quiet"])
-    assert r.exit_code != 0
-    assert "budget exhausted" in str(r.exception) or "budget exhausted" in r.output
+    assert r.exit_code == 1 and "budget exhausted" in r.output and "Traceback" not in r.output
+    cal = json.loads((tmp_path / "c" / "calibration.json").read_text())     # the best validated point so far
+    assert cal["incomplete"] and cal["left_undone"] and cal["dem_runs"] == 3 and cal["parameters"]
+
+
+def ucs_file(tmp_path, rows):
+    path = tmp_path / "ucs.csv"
+    path.write_text("test,confining_pressure_MPa,property,value,unit,std\n" + "".join(f"ucs,0,{r}\n" for r in rows))
+    return path
+
+
+@pytest.mark.parametrize("rows", [["peak_stress,60,MPa,3"], ["peak_stress,60,MPa,3", "youngs_modulus,15,GPa,0.5"]])
+def test_one_or_two_measured_properties_calibrate_with_a_plan(lab, tmp_path, rows):
+    """Issue 17 item 7: a file with only a UCS peak (or peak and E) calibrates: one or two
+    free parameters, both scales, found in closed form from the pilot and validation rounds."""
+    path = ucs_file(tmp_path, rows)
+    r = CliRunner().invoke(main, ["calibrate", "--measurements", str(path), "--particles", "150", "--budget", "7",
+                                  "--tolerance", "0.3", "--workers", "1", "--store", str(lab.store.root),
+                                  "--out", str(tmp_path / "o"), "--quiet"], catch_exceptions=False)
+    assert r.output.startswith("budget plan, 7 DEM runs: pilot 1"), r.output
+    cal = json.loads((tmp_path / "o" / "calibration.json").read_text())
+    assert cal["method"] == "scaled" and cal["dem_runs"] <= 6
+    assert set(cal["project"]["free"]) == ({"bond_tensile_strength"} if len(rows) == 1 else
+                                           {"bond_tensile_strength", "contact_modulus"})
+    for row in cal["comparison"]:
+        assert row["seeds"] >= 3 and row["simulated_se"] is not None
+        assert set(cal["resolution"][row["key"]]) >= {"sd", "se", "resolved", "seeds_needed"}
+    assert r.exit_code == (0 if cal["complete"] else 1), r.output
+
+
+def test_a_budget_below_one_validation_is_refused_before_any_dem_run(tmp_path):
+    path = ucs_file(tmp_path, ["peak_stress,60,MPa,3"])
+    for cmd in (["calibrate", "--budget", "2"], ["diagnose", "--budget", "5"]):
+        r = CliRunner().invoke(main, [*cmd, "--measurements", str(path), "--particles", "150",
+                                      "--store", str(tmp_path / "fresh"), "--out", str(tmp_path / "o")])
+        assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+        assert "does not cover the pilot run" in r.output or "less than a pilot" in r.output
+    assert not (tmp_path / "fresh" / "runs").exists()
+
 
 
 def test_bad_measurements_fail_before_any_dem_run(tmp_path):
