@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from yadecal.diagnosis.compare import compare, findings_for
-from yadecal.diagnosis.diagnose import Diagnoser, bic
+from yadecal.diagnosis.diagnose import Diagnoser, penalised, required_error
 from yadecal.calibration.measurements import load_measurements
 from yadecal.stats.strength import hoek_brown, mogi, mohr_coulomb_shear, mohr_coulomb_triaxial
 
@@ -46,22 +46,35 @@ def test_a_model_within_uncertainty_has_no_failure(tmp_path):
     assert not comp.failing and "within its uncertainty" in comp.findings[0]
 
 
-def test_screen_projection_and_penalty():
+def test_screen_projection_and_the_one_measure():
     # two quantities; the base can only move both together, the effect moves them apart
     rel0 = np.array([0.10, -0.10])
     J = np.array([[1.0], [1.0]])
-    scale = np.array([1.0])
-    base = Diagnoser._project(rel0, J, scale, None)
-    eff = Diagnoser._project(rel0, J, scale, [np.array([-0.05, 0.05]), np.array([-0.10, 0.10])])
+    u0 = np.array([0.5])
+    base = Diagnoser.project_residual(rel0, J, u0, [])
+    g = np.array([[0.0, 0.0], [-0.05, 0.05], [-0.10, 0.10]])
+    eff = Diagnoser.project_residual(rel0, J, u0, [([0.0, 0.5, 1.0], g)])
     assert base["error"] == pytest.approx(0.10, abs=1e-6)
-    assert eff["error"] < 1e-6 and eff["theta"] == pytest.approx(1.0)
-    assert bic(10.0, 3, 6) - bic(10.0, 2, 6) == pytest.approx(np.log(6))
+    assert eff["error"] < 1e-6 and eff["theta"][0] == pytest.approx(1.0)
     # the top level's runs failed: only the middle one is used, linearly, and theta stops there
-    half = Diagnoser._project(rel0, J, scale, [np.array([-0.05, 0.05])])
-    assert half["theta"] == pytest.approx(0.5) and half["error"] < 0.05 + 1e-6
+    half = Diagnoser.project_residual(rel0, J, u0, [([0.0, 0.5], g[:2])])
+    assert half["theta"][0] == pytest.approx(0.5) and half["error"] == pytest.approx(0.05, abs=1e-6)
+    # a pair: each effect cures one quantity, only the two together cure both
+    ga = np.array([[0.0, 0.0], [-0.05, 0.0], [-0.10, 0.0]])
+    gb = np.array([[0.0, 0.0], [0.0, 0.05], [0.0, 0.10]])
+    J0 = np.zeros((2, 1))
+    one = Diagnoser.project_residual(rel0, J0, u0, [([0.0, 0.5, 1.0], ga)])
+    two = Diagnoser.project_residual(rel0, J0, u0, [([0.0, 0.5, 1.0], ga), ([0.0, 0.5, 1.0], gb)])
+    assert one["error"] == pytest.approx(0.10 / np.sqrt(2), abs=1e-6) and two["error"] < 1e-6
     # a quantity the base could not simulate is left out, not propagated as NaN
-    gap = Diagnoser._project(np.array([0.10, np.nan]), J, scale, None)
+    gap = Diagnoser.project_residual(np.array([0.10, np.nan]), J, u0, [])
     assert gap["error"] == pytest.approx(0.0, abs=1e-6) and np.isnan(gap["residual"][1])
+    # one measure: an extra parameter earns its penalty exactly when the error falls below
+    # required_error, and the penalised score says the same
+    n, e = 6, 0.40
+    need = required_error(e, 1, n)
+    assert penalised(need * 0.999, 3, n) < penalised(e, 2, n) < penalised(need * 1.001, 3, n)
+    assert required_error(e, 2, n) < need < e
 
 
 def test_strength_envelopes():

@@ -202,7 +202,8 @@ class Calibrator:
                                                   specimen=pr.granular_specimen_for(factors, seed))
             else:
                 out[cond] = self.lab.request(test, model=pr.model, material=material,
-                                             conditions=conditions, specimen=spec)
+                                             conditions=conditions, specimen=spec,
+                                             numerics=pr.numerics_for(factors))
         return out
 
     def run_many(self, labs: list, requests: list, desc: str) -> list[RunResult]:

@@ -38,7 +38,7 @@ import yaml
 
 from yadecal.lab import granular
 from yadecal.calibration.measurements import TESTS as MEASURED_TESTS
-from yadecal.lab.parameters import MATERIAL, MODELS, ParameterError, validate_material
+from yadecal.lab.parameters import MATERIAL, MODELS, NUMERICS, ParameterError, validate_material
 from yadecal.stats.problem import Factor, Problem
 from yadecal.lab.specimen import Specimen
 
@@ -84,9 +84,9 @@ class Project:
                 if not low <= lo < hi <= high:
                     raise ParameterError(f"project: free: {name} range [{lo}, {hi}] outside [{low}, {high}]")
                 continue
-            if name not in MATERIAL:
+            if name not in MATERIAL and name not in NUMERICS:
                 raise ParameterError(f"project: free: unknown micro-parameter {name!r}")
-            MATERIAL[name].check(lo), MATERIAL[name].check(hi)
+            (MATERIAL.get(name) or NUMERICS[name]).check(lo), (MATERIAL.get(name) or NUMERICS[name]).check(hi)
             if not hi > lo:
                 raise ParameterError(f"project: free: {name}: high {hi} must exceed low {lo}")
         for name, (other, factor) in self.tied.items():
@@ -94,7 +94,7 @@ class Project:
                 raise ParameterError(f"project: tied: unknown micro-parameter in {name} -> {other}")
             if name in self.free:
                 raise ParameterError(f"project: {name} is both free and tied")
-        validate_material(self.model, {**self.fixed})
+        validate_material(self.model, {k: v for k, v in self.fixed.items() if k not in NUMERICS})
         if self.design not in DESIGNS:
             raise ParameterError(f"project: design {self.design!r} unknown; choose one of {DESIGNS}")
         for name, lo, hi in (("tolerance", 1e-4, 1.0), ("budget", 1, 1e6), ("validation_seeds", 1, 50),
@@ -172,7 +172,8 @@ class Project:
     @property
     def problem(self) -> Problem:
         return Problem(tuple(Factor(n, float(lo), float(hi),
-                                    SPECIMEN_FACTORS[n][0] if n in SPECIMEN_FACTORS else MATERIAL[n].unit)
+                                    SPECIMEN_FACTORS[n][0] if n in SPECIMEN_FACTORS else
+                                    (MATERIAL.get(n) or NUMERICS[n]).unit)
                              for n, (lo, hi) in self.free.items()))
 
     def material(self, free_values: dict) -> dict:
@@ -180,7 +181,12 @@ class Project:
         values = {**self.fixed, **{k: v for k, v in free_values.items() if k not in SPECIMEN_FACTORS}}
         for name, (other, factor) in self.tied.items():
             values[name] = factor * values.get(other, MATERIAL[other].default)
-        return validate_material(self.model, values)
+        return validate_material(self.model, {k: v for k, v in values.items() if k not in NUMERICS})
+
+    def numerics_for(self, free_values: dict) -> dict:
+        """Numerical settings set by the project (fixed or free, e.g. bond_detection_factor as the
+        interaction_range effect); the rest keep their defaults."""
+        return {k: float(v) for k, v in {**self.fixed, **free_values}.items() if k in NUMERICS}
 
     def specimen_for(self, free_values: dict, seed: int) -> Specimen:
         """The specimen at one point of the free space (packing factors applied) and seed."""

@@ -32,7 +32,8 @@ def effects_cmd():
     for e in EFFECTS.values():
         params = ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in e.free.items())
         sig = ", ".join(f"{'raises' if v > 0 else 'lowers'} {k}" for k, v in e.signature.items())
-        click.echo(f"{e.name}: {params}\n    {e.explanation}\n    signature: {sig}\n")
+        click.echo(f"{e.name}: {params}\n    {e.explanation}\n    cures: {'; '.join(e.symptoms())}\n"
+                   f"    signature: {sig}\n")
 
 
 @click.command("compare")
@@ -76,9 +77,9 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @click.option("--effects", default=None, metavar="A,B,...", help="Candidate effects (default: all; see `yadecal effects`).")
 @click.option("--budget", type=int, default=400, show_default=True, help="New DEM runs at most.")
 @click.option("--confirm", type=int, default=2, show_default=True, help="Candidates to confirm with real DEM runs.")
-@click.option("--confirm-by", type=click.Choice(["recalibration", "screened_optimum"]), default="recalibration",
-              show_default=True, help="Recalibrate with the effect, or only run the validation seeds at the "
-                                      "screen's optimum (a few runs instead of a design).")
+@click.option("--confirm-by", type=click.Choice(["refit", "screened_optimum", "recalibration"]), default="refit",
+              show_default=True, help="Re-fit every parameter by a Gauss-Newton step from the screen's optimum, "
+                                      "only run the validation seeds there, or recalibrate with the effect.")
 @click.option("--particles", type=int, default=None, help="Sphere count when the base model is calibrated here.")
 @store_option
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
@@ -111,4 +112,5 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
                      confirm_by=confirm_by, progress=not quiet, log=click.echo).run()
     write_diagnosis(diag, meas, out)
     click.echo("\n".join(diag.explanation))
-    click.echo(f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")
+    click.echo(f"verdict: {diag.verdict}{'' if diag.complete else ' (incomplete)'}; "
+               f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")

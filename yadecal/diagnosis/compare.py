@@ -37,6 +37,9 @@ class Comparison:
     error: float                     # rms relative error
     chi2: float                      # sum of z^2
     figures: list = field(default_factory=list)
+    symptoms: list = field(default_factory=list)     # keys of effects.SYMPTOMS
+    candidates: list = field(default_factory=list)   # effects that cure them: {effect, cures}
+    specimens: list = field(default_factory=list)    # porosity and bond coordination of every run
 
     @property
     def failing(self) -> list:
@@ -44,7 +47,8 @@ class Comparison:
 
     def to_json(self) -> dict:
         return {"error": self.error, "chi2": self.chi2, "rows": self.rows, "derived": self.derived,
-                "findings": self.findings, "failing": len(self.failing)}
+                "findings": self.findings, "failing": len(self.failing), "symptoms": self.symptoms,
+                "candidates": self.candidates, "specimens": self.specimens}
 
     def markdown(self) -> list[str]:
         out = ["| measured quantity | measured | model ± seeds | relative | normalised | |",
@@ -62,6 +66,13 @@ class Comparison:
                 mod = "-" if d["model"] is None else f"{d['model']:.4g}"
                 out.append(f"| {d['name']} | {meas} | {mod} |")
         out += ["", "Findings:", ""] + [f"- {f}" for f in self.findings]
+        if self.specimens:
+            out += ["", "| test | σ3 MPa | seed | spheres | porosity | bond coordination number |",
+                    "|---|---:|---:|---:|---:|---:|"]
+            for sp in self.specimens:
+                z = sp["bond_coordination_number"]
+                out.append(f"| {sp['test']} | {sp['confining_pressure_MPa']:g} | {sp['seed']} | {sp['spheres']} | "
+                           f"{sp['porosity']:.3f} | {'-' if z is None else f'{z:.2f}'} |")
         return out
 
 
@@ -208,12 +219,72 @@ def derived_quantities(measurements: Measurements, simulated: dict, extra_runs: 
     return out
 
 
+def symptoms_of(rows: list[dict], derived: list[dict]) -> list[str]:
+    """The misfit in the field's words (keys of effects.SYMPTOMS): what an effect must cure."""
+    out = []
+    by = {d["name"]: d for d in derived}
+
+    def ratio(name):
+        d = by.get(name)
+        if d and d["measured"] and d["model"] and d["measured"] > 0 and d["model"] > 0:
+            return d["model"] / d["measured"]
+        return None
+
+    def failing(prop, test=None, sign=0):
+        return [r for r in rows if r["fails"] and r["property"] == prop and (test is None or r["test"] in test)
+                and (sign == 0 or np.sign(r["relative_error"]) == sign)]
+
+    ut = ratio("UCS / tensile strength")
+    if ut is not None and ut < 0.8:
+        out.append("low_ucs_over_t")
+    elif ut is not None and ut > 1.25:
+        out.append("high_ucs_over_t")
+    phi = by.get("Mohr–Coulomb friction angle, deg")
+    phis = [d for n, d in by.items() if "friction angle" in n and "(envelope)" in n]
+    if (phi and phi["model"] is not None and phi["model"] < phi["measured"] - 3) or failing("friction_angle", sign=-1) \
+            or any(d["model"] is not None and d["model"] < d["measured"] - 3 for d in phis):
+        out.append("low_friction_angle")
+    tri = sorted([r for r in rows if r["test"] == "triaxial_compression" and r["property"] == "peak_stress"
+                  and r["relative_error"] is not None], key=lambda r: r["confining_pressure_MPa"])
+    if tri and any(r["fails"] and r["relative_error"] < 0 for r in tri) and \
+            (len(tri) == 1 or tri[-1]["relative_error"] < tri[0]["relative_error"]):
+        out.append("flat_envelope")
+    unconfined = ("ucs",)
+    if failing("youngs_modulus", sign=+1):
+        out.append("too_stiff_for_porosity")
+    if failing("youngs_modulus", sign=-1):
+        out.append("too_soft")
+    if failing("poissons_ratio", sign=-1):
+        out.append("low_poisson")
+    if failing("poissons_ratio", sign=+1):
+        out.append("high_poisson")
+    if failing("peak_stress", unconfined, sign=-1):
+        out.append("too_weak")
+    if failing("peak_stress", unconfined, sign=+1) and failing("tensile_strength", sign=+1):
+        out.append("too_strong")
+    if failing("strain_at_peak", sign=-1):
+        out.append("brittle")
+    dips = {r["joint_dip_deg"] for r in rows if r["joint_dip_deg"] is not None}
+    if len(dips) >= 2 and any(r["fails"] for r in rows if r["joint_dip_deg"] is not None):
+        out.append("anisotropy")
+    return out
+
+
 def compare(measurements: Measurements, simulated: dict, simulated_std: dict) -> Comparison:
+    from yadecal.diagnosis.effects import SYMPTOMS, candidates_for
     rows = residual_rows(measurements, simulated, simulated_std)
     rels = [r["relative_error"] for r in rows if r["relative_error"] is not None]
     err = math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
     chi2 = float(sum(r["z"] ** 2 for r in rows if r["z"] is not None))
-    return Comparison(rows, derived_quantities(measurements, simulated), findings_for(rows), err, chi2)
+    derived = derived_quantities(measurements, simulated)
+    findings = findings_for(rows)
+    symptoms = symptoms_of(rows, derived) if any(r["fails"] for r in rows) else []
+    cands = [{"effect": e, "cures": [SYMPTOMS[s] for s in hit]} for e, hit in candidates_for(symptoms)]
+    if symptoms:
+        findings.append("symptoms: " + "; ".join(SYMPTOMS[s] for s in symptoms))
+        findings.append("candidates before any run: " + ("; ".join(
+            f"{c['effect']} (cures {', '.join(c['cures'])})" for c in cands) or "none in the catalogue"))
+    return Comparison(rows, derived, findings, err, chi2, symptoms=symptoms, candidates=cands)
 
 
 def plot_residuals(comparisons: dict, path, title: str = "") -> str:

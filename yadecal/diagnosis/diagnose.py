@@ -1,117 +1,259 @@
-"""Which physical effect is missing?  Screen every candidate cheaply, confirm the best by
-recalibrating with it, rank with a penalty for the extra parameters, explain in words.
+"""Which physical effect is missing?  Re-fit the base, screen every candidate around the
+re-fitted base, re-fit and confirm the best, judge with one measure of fit, explain in words.
 
-1. Baseline: the calibrated base model over the validation seeds -> residuals (compare.py).
-2. Screen (a few DEM runs per effect, one packing seed, common to all): the effect's
-   parameter at the middle and top of its range gives each quantity's response to the
-   effect; finite differences of the base parameters (+10 %) give their Jacobian.  The
-   linearised residual r0 + J_base db + g(theta) is minimised over db and theta in its range:
-   the screened error is how far the misfit could fall with the effect added and the base
-   re-tuned.
-3. Confirm the top candidates with real DEM runs over the validation seeds -> confirmed error.
-   ``confirm_by="recalibration"`` (default) recalibrates with the effect switched on (the
-   real loop); ``confirm_by="screened_optimum"`` runs the model once, on every validation
-   seed, at the screen's own optimum (effect value and re-tuned base): a few runs instead of
-   a design, which shows whether the error falls at the screen's linear guess, not how far a
-   full recalibration would take it.
-4. Rank by BIC with known measurement uncertainty: chi2 + k ln n (k free parameters, n
-   measured quantities).  An effect is judged missing only if it beats the base model after
-   that penalty; if the base already fits within the uncertainty, nothing is missing.
+One measure of fit, everywhere: the rms relative error e over the n measured quantities
+(what the tables print).  Its penalised form, used to rank and to judge, is the Gaussian BIC
+with unknown common variance, ``n ln(e^2) + k ln n`` (k free parameters): an effect with m
+extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2n)``
+(``required_error``), and every sentence that says so quotes those two errors.
+
+1. Baseline: the given base model over the validation seeds -> residuals (compare.py).  If
+   every |z| <= 2 the verdict is ``base_fits`` and no run is spent.
+2. Re-fit the base: finite differences of the base parameters (10 % of each range, one
+   packing) give the Jacobian; a bounded Gauss-Newton step (a trust region in the range-
+   normalised box) is run and kept if it lowers the error.  The candidates are screened
+   around this re-fitted base, not around a base that may sit far from its own optimum.
+3. Screen (one packing): each effect at three levels (1/3, 2/3 and all of the way from 'off'
+   to the top of its range; every parameter of a multi-parameter effect together).  Each
+   quantity's response is a monotone cubic (PCHIP) through off and the levels that ran; the
+   residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change db -> the
+   projected error.  Pairs of effects are projected from their single screens (responses
+   added, no new run).
+4. Re-fit and confirm the best candidates (``confirm_by``):
+   - ``refit`` (default): a Gauss-Newton step on every parameter (base and effect) from the
+     screen's optimum, with a fresh Jacobian there, then the validation seeds at the better
+     point -- a cheap recalibration per candidate;
+   - ``screened_optimum``: the validation seeds at the screen's optimum only;
+   - ``recalibration``: a full calibration (design, surfaces, validation) with the effect.
+   The re-fitted base is confirmed on the validation seeds too: every candidate is judged
+   against the best base, fitted as hard as it was.  The best pair is confirmed when no
+   single effect leaves every quantity within its uncertainty; the penalised score then
+   chooses between the single effect and the pair.
+5. Verdict, one of three:
+   - ``base_fits``: every measurement within its uncertainty;
+   - ``effect_missing``: a confirmed candidate (one effect or a pair) earns its penalty and
+     explains the misfit (halves the error, ``EXPLAINS``, or leaves every |z| <= 2);
+   - ``unexplained``: the base does not fit and nothing in the catalogue explains it; the
+     best partial candidates are listed.
+   ``undecided`` only when the budget (or ``confirm=0``) stopped the diagnosis before any
+   confirmation; the diagnosis is then marked incomplete, never a traceback.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 from scipy.optimize import lsq_linear
 
 from yadecal.calibration.calibrate import BudgetExhausted, Calibrator
+from yadecal.calibration.measurements import Measurements
+from yadecal.calibration.project import Project
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
 from yadecal.lab.laboratory import Laboratory
-from yadecal.calibration.measurements import Measurements
-from yadecal.calibration.project import Project
+from yadecal.lab.specimen import bond_coordination_number
+
+CONFIRM_BY = ("refit", "screened_optimum", "recalibration")
+VERDICTS = ("base_fits", "effect_missing", "unexplained", "undecided")
+EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
+LEVELS = (1 / 3, 2 / 3, 1.0)
+STEP = 0.1              # finite-difference step, fraction of each parameter's range
+TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
+
+
+def penalised(error: float, k: int, n: int) -> float:
+    """The one score: n ln(e^2) + k ln n (BIC with unknown common variance)."""
+    return n * math.log(max(error, 1e-12) ** 2) + k * math.log(max(n, 2))
+
+
+def required_error(reference_error: float, extra_parameters: int, n: int) -> float:
+    """The error below which ``extra_parameters`` more parameters earn their penalty."""
+    return reference_error * max(n, 2) ** (-extra_parameters / (2 * max(n, 2)))
+
+
+def bic(chi2: float, k: int, n: int) -> float:       # kept for callers of the old score
+    return chi2 + k * math.log(max(n, 2))
 
 
 @dataclass
 class Candidate:
-    effect: str
+    effects: tuple
     parameters: list
     screened_error: float | None = None
-    screened_chi2: float | None = None
     confirmed_error: float | None = None
-    confirmed_chi2: float | None = None
-    score: float | None = None
-    evidence: str = ""
+    score: float | None = None           # penalised(confirmed or else projected error)
+    evidence: list = field(default_factory=list)
     applicable: bool = True
-    calibration: object = None          # the confirming Calibration
+    pointed_at: bool = False             # compare's symptoms point at it
+    calibration: object = None           # the confirming Calibration (recalibration only)
     comparison: Comparison | None = None
-    screened_point: dict | None = None  # the screen's optimum: base factors re-tuned + effect value
+    screened_point: dict | None = None   # the screen's optimum: re-fitted base + effect values
+    confirmed_point: dict | None = None
+    earns_penalty: bool | None = None
+    explains: bool | None = None
+    response: dict | None = None         # screen: levels and responses (for pairs)
+
+    @property
+    def effect(self) -> str:
+        return " + ".join(self.effects)
+
+    @property
+    def is_pair(self) -> bool:
+        return len(self.effects) > 1
 
     def to_json(self) -> dict:
-        return {"effect": self.effect, "screened_error": self.screened_error,
-                "confirmed_error": self.confirmed_error, "parameters": self.parameters,
-                "evidence": self.evidence, "score": self.score, "applicable": self.applicable,
-                "screened_point": self.screened_point,
-                "confirmed_parameters": (self.calibration.parameters if self.calibration is not None
-                                         else self.screened_point if self.confirmed_error is not None else None)}
+        return {"effect": self.effect, "effects": list(self.effects), "parameters": self.parameters,
+                "screened_error": self.screened_error, "confirmed_error": self.confirmed_error,
+                "score": self.score, "earns_penalty": self.earns_penalty, "explains": self.explains,
+                "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
+                "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
+                "evidence": "; ".join(self.evidence),
+                "specimens": self.comparison.specimens if self.comparison is not None else []}
 
 
 @dataclass
 class Diagnosis:
-    baseline_error: float
-    baseline_chi2: float
-    baseline_score: float
+    verdict: str
+    baseline: Comparison | None
+    reference: Comparison | None          # the best base version (as given or re-fitted)
+    reference_name: str
     missing_effect: str | None
     ranking: list
     dem_runs: int
+    budget: int
+    complete: bool = True
+    stopped: str | None = None
     explanation: list = field(default_factory=list)
-    baseline: Comparison | None = None
+    best_partial: list = field(default_factory=list)
+    n_quantities: int = 0
+    k_base: int = 0
+    base_refit_point: dict | None = None
+
+    @property
+    def baseline_error(self) -> float | None:
+        return self.baseline.error if self.baseline else None
+
+    @property
+    def reference_error(self) -> float | None:
+        return self.reference.error if self.reference else None
+
+    @property
+    def baseline_score(self) -> float | None:
+        return penalised(self.reference.error, self.k_base, self.n_quantities) if self.reference else None
 
     def to_json(self) -> dict:
-        return {"baseline_error": self.baseline_error, "baseline_chi2": self.baseline_chi2,
-                "baseline_score": self.baseline_score, "missing_effect": self.missing_effect,
+        return {"verdict": self.verdict, "complete": self.complete, "stopped": self.stopped,
+                "measure": "rms relative error; penalised score n ln(e^2) + k ln n",
+                "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
+                "baseline_error": self.baseline_error, "reference": self.reference_name,
+                "reference_error": self.reference_error, "baseline_score": self.baseline_score,
+                "base_refit_point": self.base_refit_point,
                 "ranking": [c.to_json() for c in self.ranking], "dem_runs": self.dem_runs,
-                "explanation": self.explanation,
-                "baseline_findings": self.baseline.findings if self.baseline else []}
-
-
-CONFIRM_BY = ("recalibration", "screened_optimum")
-
-
-def bic(chi2: float, k: int, n: int) -> float:
-    return chi2 + k * math.log(max(n, 2))
+                "budget": self.budget, "explanation": self.explanation,
+                "baseline_findings": self.baseline.findings if self.baseline else [],
+                "baseline_candidates": self.baseline.candidates if self.baseline else [],
+                "baseline_specimens": self.baseline.specimens if self.baseline else []}
 
 
 class Diagnoser:
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
-                 effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "recalibration",
-                 progress: bool = True, log=print):
+                 effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
+                 pairs: bool = True, progress: bool = True, log=print):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
         self.effects = list(effects or EFFECTS)
-        self.confirm_by = confirm_by
-        self.budget, self.confirm, self.progress, self.log = budget, confirm, progress, log
+        for name in self.effects:
+            get(name)                                    # an unknown name: one sentence, no run
+        self.confirm_by, self.pairs = confirm_by, pairs
+        self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
         self.dem_runs = 0
+        self.keys = [m.key for m in measurements]
+        self.meas = np.array([m.value for m in measurements])
+        self.seed = project.specimen.seed
 
+    # -- DEM evaluation, always within the budget ---------------------------------------------
     def _calibrator(self, project: Project) -> Calibrator:
         return Calibrator(self.lab, project, self.measurements, progress=self.progress, log=lambda s: None)
 
-    def _evaluate(self, project: Project, points, desc):
+    def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
+        """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
         cal = self._calibrator(project)
-        out, _ = cal.evaluate(points, desc, self.budget - self.dem_runs)
-        self.dem_runs += cal.dem_runs
-        return out
+        try:
+            out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+        return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
 
     def model_comparison(self, project: Project, factors: dict, desc: str) -> Comparison:
         cal = self._calibrator(project)
-        mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
-        self.dem_runs += cal.dem_runs
-        return compare(self.measurements, mean, std)
+        try:
+            mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+        comp = compare(self.measurements, mean, std)
+        comp.specimens = _specimens(cal.points)
+        return comp
 
-    # -- the screen ---------------------------------------------------------------------
+    # -- coordinates: each free parameter's range mapped to [0, 1] ----------------------------
+    @staticmethod
+    def _box(project: Project, names) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.array([float(project.free[n][0]) for n in names])
+        hi = np.array([float(project.free[n][1]) for n in names])
+        return lo, hi
+
+    def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
+        """d(relative residual) / d(normalised parameter), forward differences into the box."""
+        lo, hi = self._box(project, names)
+        pts, signs = [], []
+        for n, a, b in zip(names, lo, hi):
+            h = STEP * (b - a)
+            sign = 1.0 if point[n] + h <= b else -1.0
+            pts.append({**point, n: point[n] + sign * h})
+            signs.append(sign)
+        rs = self._rel(project, pts, desc)
+        J = np.column_stack([(r - r0) / (s * STEP) for r, s in zip(rs, signs)]) if rs else np.zeros((len(r0), 0))
+        return np.nan_to_num(J, nan=0.0)      # a failed step run: that parameter is not moved
+
+    @staticmethod
+    def _step(r0, J, u0, trust=TRUST):
+        """Bounded least-squares step du: min |r0 + J du|, u0 + du in [0, 1], |du| <= trust."""
+        ok = np.isfinite(r0)
+        if not J.size:
+            return np.zeros(len(u0))
+        lb = np.maximum(-u0, -trust)
+        ub = np.minimum(1 - u0, trust)
+        lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+        ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
+        return lsq_linear(J[ok], -r0[ok], bounds=(lb, ub)).x
+
+    def _u(self, project, point, names):
+        lo, hi = self._box(project, names)
+        return np.clip((np.array([point[n] for n in names]) - lo) / (hi - lo), 0.0, 1.0)
+
+    def _at(self, project, point, names, u):
+        lo, hi = self._box(project, names)
+        return {**point, **{n: float(a + v * (b - a)) for n, a, b, v in zip(names, lo, hi, u)}}
+
+    def gauss_newton(self, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
+                     desc: str) -> tuple[dict, np.ndarray]:
+        """One bounded Gauss-Newton step (halved once if it does not help); the better point."""
+        u0 = self._u(project, point, names)
+        best, rbest = point, r0
+        for trust in (TRUST, TRUST / 2):
+            du = self._step(r0, J, u0, trust)
+            if np.max(np.abs(du), initial=0.0) < 1e-3:
+                break
+            new = self._at(project, point, names, u0 + du)
+            r = self._rel(project, [new], desc)[0]
+            if _rms(r) < _rms(rbest):
+                return new, r
+        return best, rbest
+
+    # -- the screen -----------------------------------------------------------------------------
     def applicable(self, name: str) -> tuple[bool, str]:
         e = get(name)
         if e.needs_joint_dip and not any(m.joint_dip is not None for m in self.measurements):
@@ -122,198 +264,304 @@ class Diagnoser:
             return False, "its parameter is already calibrated"
         return True, ""
 
-    def screen(self, base: Comparison) -> list[Candidate]:
-        keys = [r["key"] for r in base.rows]
-        meas = np.array([m.value for m in self.measurements])
-        seed = self.project.specimen.seed
-        # base point and base-parameter steps (+10 %) on one packing
-        steps = {n: 0.1 * abs(v) if v else 0.1 for n, v in self.factors.items()}
-        points = [(self.factors, seed)] + [({**self.factors, n: v + steps[n]}, seed) for n, v in self.factors.items()]
-        cands, effect_points = [], {}
+    def screen(self, base_point: dict, r_base: np.ndarray, J: np.ndarray, pointed: set) -> list[Candidate]:
+        names = list(self.project.free)
+        u0 = self._u(self.project, base_point, names)
+        cands = []
         for name in self.effects:
-            ok, why = self.applicable(name)
             e = get(name)
-            c = Candidate(name, list(e.free), applicable=ok, evidence="" if ok else f"not applicable: {why}")
+            ok, why = self.applicable(name)
+            c = Candidate((name,), list(e.free), applicable=ok, pointed_at=name in pointed)
+            if name in pointed:
+                c.evidence.append("compare's symptoms point at it")
             cands.append(c)
             if not ok:
+                c.evidence.append(f"not applicable: {why}")
                 continue
-            (pname, (lo, hi)), = e.free.items()
             proj = e.apply(self.project)
-            lv = [lo + 0.5 * (hi - lo), hi]
-            effect_points[name] = (proj, [({**self.factors, pname: v}, seed) for v in lv], lv)
-        base_resp = self._evaluate(self.project, points, "screen: base and its Jacobian")
-        r0 = np.array([base_resp[0][k] for k in keys])
-        J = np.column_stack([(np.array([resp[k] for k in keys]) - r0) / steps[n]
-                             for resp, n in zip(base_resp[1:], self.factors)]) / meas[:, None]
-        J = np.nan_to_num(J, nan=0.0)         # a failed step run: that parameter is not re-tuned there
-        rel0 = (r0 - meas) / np.abs(meas)
-        scale = np.array([max(abs(v), 1e-30) for v in self.factors.values()])
-        base_proj = self._project(rel0, J, scale, None)
-        self.base_screened = base_proj
-        for c in cands:
-            if c.effect not in effect_points:
+            pts = [{**base_point, **e.value_at(t)} for t in LEVELS]
+            rs = self._rel(proj, pts, f"screen: {name}")
+            fin = np.isfinite(r_base)
+            ran = [bool(np.all(np.isfinite(r[fin]))) for r in rs]
+            levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
+            if len(levels) == 1:
+                c.evidence.append(f"not screened: its runs at {_fmt(e.value_at(LEVELS[0]))} failed")
                 continue
-            proj, pts, levels = effect_points[c.effect]
-            resp = self._evaluate(proj, pts, f"screen: {c.effect}")
-            g = [(np.array([r[k] for k in keys]) - r0) / np.abs(meas) for r in resp]
-            # a level whose runs failed (e.g. a specimen that fell apart) is not used: the
-            # effect is then screened only up to the last level that ran
-            ran = [bool(np.all(np.isfinite(gi[np.isfinite(rel0)]))) for gi in g]
-            usable = g if all(ran) else g[:1] if ran[0] else []
-            failed = [v for v, r in zip(levels, ran) if not r]
-            if not usable:
-                c.evidence = (f"not screened: the screen runs with {', '.join(c.parameters)} = "
-                              f"{levels[0]:.3g} failed")
-                continue
-            best = self._project(rel0, J, scale, usable)
-            (pname, (lo, hi)), = get(c.effect).free.items()
-            c.screened_point = {**{n: v * (1 + dx) for (n, v), dx in zip(self.factors.items(), best["db"])},
-                                pname: lo + best["theta"] * (hi - lo)}
+            g = np.array([np.zeros_like(r_base)] + [r - r_base for r, k in zip(rs, ran) if k])
+            c.response = {"levels": levels, "shift": g}
+            best = self.project_residual(r_base, J, u0, [(levels, g)])
             c.screened_error = best["error"]
-            c.screened_chi2 = float(np.nansum((best["residual"] / self._u(base)) ** 2))
-            top = levels[len(usable) - 1]
-            shown = usable[-1]
-            moved = sorted([(k, v) for k, v in zip(keys, shown) if np.isfinite(v)], key=lambda t: -abs(t[1]))[:3]
-            c.evidence = (f"screen: {', '.join(c.parameters)} = {top:.3g} moves "
-                          + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
-                          + f"; with the base re-tuned the projected rms error is {100 * best['error']:.1f} % "
-                            f"(base re-tuned alone: {100 * base_proj['error']:.1f} %, as calibrated "
-                            f"{100 * base.error:.1f} %)")
+            c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
+                                **e.value_at(best["theta"][0])}
+            top = np.nan_to_num(g[-1])
+            moved = sorted(zip(self.keys, top), key=lambda t: -abs(t[1]))[:3]
+            c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
+                              + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
+                              + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %")
+            failed = [t for t, k in zip(LEVELS, ran) if not k]
             if failed:
-                c.evidence += (f"; the runs at {', '.join(f'{v:.3g}' for v in failed)} failed, so the "
-                               f"effect was screened only up to {top:.3g}")
+                c.evidence.append("the runs at " + ", ".join(_fmt(e.value_at(t)) for t in failed)
+                                  + f" failed, so it was screened only up to {_fmt(e.value_at(levels[-1]))}")
         return cands
 
-    def _u(self, base: Comparison) -> np.ndarray:
-        """Uncertainty per quantity in relative terms (as in the normalised residual)."""
+    def pair_candidates(self, singles: list[Candidate], base_point, r_base, J) -> list[Candidate]:
+        names = list(self.project.free)
+        u0 = self._u(self.project, base_point, names)
+        pool = [c for c in singles if c.response is not None]
         out = []
-        for r in base.rows:
-            u = math.sqrt((r["measured_std"] or 0) ** 2 + (r["simulated_std"] or 0) ** 2)
-            out.append(max(u / abs(r["measured"]), 0.02))
-        return np.array(out)
+        for a, b in itertools.combinations(pool, 2):
+            ea, eb = get(a.effects[0]), get(b.effects[0])
+            if ea.model and eb.model and ea.model != eb.model:
+                continue
+            best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
+                                                         (b.response["levels"], b.response["shift"])])
+            c = Candidate((ea.name, eb.name), a.parameters + b.parameters,
+                          pointed_at=a.pointed_at and b.pointed_at)
+            c.screened_error = best["error"]
+            c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
+                                **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
+            c.evidence.append(f"pair projected from the two single screens (responses added, no new run): "
+                              f"rms error {100 * best['error']:.1f} %")
+            out.append(c)
+        return out
 
     @staticmethod
-    def _project(rel0, J, scale, g) -> dict:
-        """min over db (relative change of each base value, bounded to +-50 %) and theta in [0, 1] of
-        |rel0 + J db + g(theta)|.  ``g`` holds the effect's shift at theta = 0.5 and 1 (then
-        g is the quadratic through 0, g(0.5), g(1)), or at 0.5 only (then g is linear and theta
-        stops at 0.5), or is None (the base re-tuned alone).  Quantities the base could not
-        simulate (NaN) are left out."""
-        ok = np.isfinite(rel0)
-        rel0, J = rel0[ok], J[ok]
-        if g is None:
-            thetas, shift_at = [0.0], (lambda th: 0.0)
-        elif len(g) == 1:
-            g1 = g[0][ok]
-            thetas, shift_at = np.linspace(0, 0.5, 11), (lambda th: 2 * th * g1)
-        else:
-            g1, g2 = g[0][ok], g[1][ok]                 # values at theta = 0.5 and 1
-            b = 4 * g1 - g2
-            a = g2 - b
-            thetas, shift_at = np.linspace(0, 1, 21), (lambda th: a * th ** 2 + b * th)
+    def project_residual(r0, J, u0, effects) -> dict:
+        """min over theta (one per effect, in [0, top level that ran]) and the base change du of
+        |r0 + J du + sum g_i(theta_i)|, each g_i the PCHIP through its screen levels.  Quantities
+        the base could not simulate (NaN) are left out."""
+        ok = np.isfinite(r0)
+        curves, grids = [], []
+        for levels, shift in effects:
+            shift = np.nan_to_num(np.asarray(shift)[:, ok])
+            if len(levels) == 2:
+                f = (lambda s0, s1, t1: lambda th: s0 + (s1 - s0) * th / t1)(shift[0], shift[1], levels[1])
+            else:
+                f = PchipInterpolator(levels, shift, axis=0)
+            curves.append(f)
+            grids.append(np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9))
         best = None
-        for th in thetas:
-            shift = shift_at(th)
-            target = -(rel0 + shift)
-            sol = lsq_linear(J * scale, target, bounds=(-0.5, 0.5)) if J.size else None
-            db = sol.x if sol is not None else np.zeros(J.shape[1])
-            res = rel0 + shift + J * scale @ db
+        for thetas in itertools.product(*grids) if grids else [()]:
+            shift = sum((f(th) for f, th in zip(curves, thetas)), np.zeros(int(ok.sum())))
+            r = r0[ok] + shift
+            du = Diagnoser._step(r, J[ok], u0, trust=1.0) if J.size else np.zeros(len(u0))
+            res = r + (J[ok] @ du if J.size else 0.0)
             err = float(np.sqrt(np.mean(res ** 2)))
             if best is None or err < best["error"]:
                 full = np.full(ok.shape, np.nan)
                 full[ok] = res
-                best = {"error": err, "theta": float(th), "residual": full, "db": db}
+                best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
         return best
 
-    # -- confirmation and ranking ---------------------------------------------------------
-    def confirm_candidate(self, c: Candidate, base_project: Project):
-        proj = replace(get(c.effect).apply(base_project), budget=max(0, self.budget - self.dem_runs))
-        cal = self._calibrator(proj)
-        cal.log = self.log
-        try:
-            result = cal.run()
-        except (BudgetExhausted, RuntimeError) as exc:
-            c.evidence += f"; not confirmed: {exc}"
+    # -- confirmation -----------------------------------------------------------------------------
+    def _project_with(self, c: Candidate) -> Project:
+        proj = self.project
+        for name in c.effects:
+            proj = get(name).apply(proj)
+        return proj
+
+    def refit(self, c: Candidate) -> dict:
+        """A Gauss-Newton step on every parameter (base and effect) from the screen's optimum."""
+        proj = self._project_with(c)
+        names = list(proj.free)
+        start = dict(c.screened_point)
+        r0 = self._rel(proj, [start], f"refit {c.effect}: start")[0]
+        J = self._jacobian(proj, start, names, r0, f"refit {c.effect}: Jacobian")
+        point, r = self.gauss_newton(proj, start, names, r0, J, f"refit {c.effect}: step")
+        c.evidence.append(f"re-fitted on one packing: rms error {100 * _rms(r0):.1f} % at the screen's "
+                          f"optimum, {100 * _rms(r):.1f} % after a Gauss-Newton step on "
+                          f"{len(names)} parameters")
+        return point
+
+    def confirm_candidate(self, c: Candidate):
+        proj = self._project_with(c)
+        if self.confirm_by == "recalibration":
+            cal = self._calibrator(replace(proj, budget=max(0, self.budget - self.dem_runs)))
+            cal.log = self.log
+            try:
+                result = cal.run()
+            except RuntimeError as exc:        # BudgetExhausted included: the calibration says why
+                self.dem_runs += cal.dem_runs
+                c.evidence.append(f"not confirmed: {exc}")
+                if isinstance(exc, BudgetExhausted):
+                    raise
+                return
             self.dem_runs += cal.dem_runs
-            return
-        self.dem_runs += cal.dem_runs
-        comp = compare(self.measurements, {r["key"]: _si(r["simulated"], m) for r, m in zip(result.comparison, self.measurements)},
-                       {r["key"]: _si(r["simulated_std"], m) for r, m in zip(result.comparison, self.measurements)})
-        c.calibration, c.comparison = result, comp
-        c.confirmed_error, c.confirmed_chi2 = result.error, comp.chi2
-        c.evidence += (f"; confirmed by recalibration with the effect: rms error {100 * result.error:.1f} % "
-                       f"(χ² {comp.chi2:.1f})")
-
-    def confirm_at_optimum(self, c: Candidate):
-        """Validation runs (every validation seed) at the screen's optimum, with the effect on."""
-        proj = get(c.effect).apply(self.project)
-        try:
-            comp = self.model_comparison(proj, c.screened_point, f"confirm {c.effect} at the screened optimum")
-        except (BudgetExhausted, RuntimeError) as exc:
-            c.evidence += f"; not confirmed: {exc}"
-            return
-        c.comparison, c.confirmed_error, c.confirmed_chi2 = comp, comp.error, comp.chi2
-        point = ", ".join(f"{k} {v:.3g}" for k, v in c.screened_point.items())
-        c.evidence += (f"; confirmed by validation runs at the screened optimum ({point}): rms error "
-                       f"{100 * comp.error:.1f} % (χ² {comp.chi2:.1f})")
-
-    def run(self, base: Comparison | None = None) -> Diagnosis:
-        n = len(self.measurements)
-        k_base = len(self.project.free)
-        base = base or self.model_comparison(self.project, self.factors, "baseline")
-        base_score = bic(base.chi2, k_base, n)
-        self.log(f"baseline: rms error {100 * base.error:.1f} %, χ² {base.chi2:.1f}, "
-                 f"{len(base.failing)} of {n} quantities fail; " + "; ".join(base.findings))
-        fits = not base.failing
-        if fits:        # nothing to explain: no screen, no candidate, no DEM run spent
-            cands = [Candidate(name, list(get(name).free), evidence="not screened: the base model fits")
-                     for name in self.effects]
+            c.calibration, point = result, {k: result.parameters[k] for k in proj.free}
+            how = "recalibrated with the effect"
+        elif self.confirm_by == "refit":
+            point, how = self.refit(c), "re-fitted"
         else:
-            cands = self.screen(base)
-        screened = sorted([c for c in cands if c.screened_error is not None], key=lambda c: c.screened_error)
-        if not fits:
-            for c in screened[: self.confirm]:
-                if c.screened_error < 0.9 * base.error:
-                    self.log(f"confirming {c.effect} (screened error {100 * c.screened_error:.1f} %) "
-                             f"by {self.confirm_by.replace('_', ' ')}")
-                    if self.confirm_by == "recalibration":
-                        self.confirm_candidate(c, self.project)
-                    else:
-                        self.confirm_at_optimum(c)
+            point, how = c.screened_point, "at the screen's optimum"
+        comp = self.model_comparison(proj, point, f"confirm {c.effect}")
+        c.comparison, c.confirmed_error, c.confirmed_point = comp, comp.error, point
+        c.evidence.append(f"confirmed {how} on {self.project.validation_seeds} validation packings "
+                          f"({_fmt(point)}): rms error {100 * comp.error:.1f} %, "
+                          f"{len(comp.failing)} of {len(comp.rows)} quantities fail")
+
+    # -- the diagnosis --------------------------------------------------------------------------
+    def run(self, base: Comparison | None = None) -> Diagnosis:
+        self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
+                       "cands": [], "base_refit": None}
+        complete, stopped = True, None
+        try:
+            self._run()
+        except BudgetExhausted as exc:
+            complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
+            self.log(f"diagnosis incomplete: {stopped}")
+        return self._verdict(complete, stopped)
+
+    def _run(self):
+        s = self._state
+        n = len(self.measurements)
+        if s["baseline"] is None:
+            s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
+        base = s["baseline"]
+        self.log(f"baseline: rms error {100 * base.error:.1f} %, {len(base.failing)} of {n} quantities fail; "
+                 + "; ".join(base.findings))
+        if not base.failing:
+            s["cands"] = [Candidate((e,), list(get(e).free), evidence=["not screened: the base model fits"])
+                          for e in self.effects]
+            return
+        pointed = {c["effect"] for c in base.candidates}
+        names = list(self.project.free)
+        point = {k: float(v) for k, v in self.factors.items()}
+        r_given = self._rel(self.project, [point], "screen: the base on one packing")[0]
+        J = self._jacobian(self.project, point, names, r_given, "screen: the base's Jacobian")
+        refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base")
+        moved = refit is not point
+        if moved:
+            s["base_refit"] = refit
+            self.log(f"base re-fitted on one packing: rms error {100 * _rms(r_given):.1f} % -> "
+                     f"{100 * _rms(r_base):.1f} % ({_fmt(refit)})")
+        s["cands"] = self.screen(refit, r_base, J, pointed)
+        singles = [c for c in s["cands"] if c.screened_error is not None]
+        pairs = self.pair_candidates(singles, refit, r_base, J) if self.pairs else []
+        s["cands"] += pairs
+        k_base = len(names)
+        for c in s["cands"]:
+            if c.screened_error is not None:
+                c.score = penalised(c.screened_error, k_base + len(c.parameters), n)
+        if moved and self.confirm > 0:
+            comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
+            self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
+            if comp.error < s["reference"].error:
+                s["reference"], s["reference_name"] = comp, "base re-fitted"
+        ref_err = s["reference"].error
+        for c in sorted(singles, key=lambda c: c.score)[: self.confirm]:
+            if c.screened_error < ref_err:
+                self.log(f"confirming {c.effect} (projected rms error {100 * c.screened_error:.1f} %)")
+                self.confirm_candidate(c)
+                self._judge(c)
+        if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
+            for c in sorted(pairs, key=lambda c: c.score)[:1]:
+                if c.screened_error < ref_err:
+                    self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
+                             f"(projected rms error {100 * c.screened_error:.1f} %)")
+                    self.confirm_candidate(c)
+                    self._judge(c)
+
+    def _judge(self, c: Candidate):
+        """Earns its penalty / explains, in the one measure, against the best base version."""
+        s = self._state
+        n, k = len(self.measurements), len(self.project.free)
+        ref = s["reference"]
+        if c.confirmed_error is None:
+            return
+        c.score = penalised(c.confirmed_error, k + len(c.parameters), n)
+        need = required_error(ref.error, len(c.parameters), n)
+        c.earns_penalty = c.confirmed_error < need
+        fits = c.comparison is not None and not c.comparison.failing
+        c.explains = bool(c.earns_penalty and (fits or c.confirmed_error <= EXPLAINS * ref.error))
+        c.evidence.append(
+            f"rms error {100 * ref.error:.1f} % ({s['reference_name']}) -> {100 * c.confirmed_error:.1f} %; "
+            f"{len(c.parameters)} more parameter(s) needed it below {100 * need:.1f} %: "
+            + ("earns its penalty" if c.earns_penalty else "does not earn its penalty")
+            + ("" if not c.earns_penalty else
+               (", and explains the misfit" + (" (every |z| ≤ 2)" if fits else " (error at least halved)"))
+               if c.explains else ", but explains only part of the misfit (error not halved, quantities still fail)"))
+
+    def _verdict(self, complete: bool, stopped: str | None) -> Diagnosis:
+        s = self._state
+        n, k = len(self.measurements), len(self.project.free)
+        cands = s["cands"]
         for c in cands:
-            if c.confirmed_chi2 is not None:
-                c.score = bic(c.confirmed_chi2, k_base + len(c.parameters), n)
-            elif c.screened_chi2 is not None:
-                c.score = bic(c.screened_chi2, k_base + len(c.parameters), n)
-        ranking = sorted(cands, key=lambda c: (c.score is None, c.confirmed_error is None,
+            if c.confirmed_error is not None and c.earns_penalty is None:
+                self._judge(c)
+        ranking = sorted(cands, key=lambda c: (c.confirmed_error is None, c.score is None,
                                                c.score if c.score is not None else 0.0))
         confirmed = [c for c in ranking if c.confirmed_error is not None]
-        missing, words = None, []
-        if fits:
-            words.append("the base model already matches every measurement within its uncertainty "
-                         "(|z| ≤ 2): no effect is needed")
-        elif confirmed and confirmed[0].score < base_score and confirmed[0].confirmed_error < base.error:
-            best = confirmed[0]
+        base, ref = s["baseline"], s["reference"]
+        missing, partial, words = None, [], []
+        if base is None:
+            verdict = "undecided"
+            words.append("no verdict: the budget stopped the diagnosis before the baseline was run")
+        elif not base.failing:
+            verdict = "base_fits"
+            words.append("the base fits: every measurement is matched within its uncertainty (|z| ≤ 2); "
+                         "no effect is needed")
+        elif any(c.explains for c in confirmed):
+            verdict = "effect_missing"
+            best = min((c for c in confirmed if c.explains), key=lambda c: c.score)
             missing = best.effect
-            words.append(f"{best.effect} is judged missing: with it the validated rms error falls from "
-                         f"{100 * base.error:.1f} % to {100 * best.confirmed_error:.1f} %, and its BIC "
-                         f"{best.score:.1f} beats the base model's {base_score:.1f} after the penalty of "
-                         f"{len(best.parameters) * math.log(max(n, 2)):.1f} for "
-                         f"{len(best.parameters)} extra parameter(s)")
-        elif not confirmed and screened:
-            best = min(screened, key=lambda c: c.score)
-            words.append(f"nothing is judged missing because no candidate was confirmed by DEM runs "
-                         f"(screen only); the screen's best is {best.effect} (projected rms error "
-                         f"{100 * best.screened_error:.1f} % against {100 * base.error:.1f} %): confirm it with "
-                         f"`yadecal calibrate --with {best.effect}` or `yadecal diagnose --confirm 1`")
+            words.append(f"missing: {best.effect}. Confirmed on the validation packings, the rms error falls "
+                         f"from {100 * ref.error:.1f} % ({s['reference_name']}) to {100 * best.confirmed_error:.1f} %, "
+                         f"below the {100 * required_error(ref.error, len(best.parameters), n):.1f} % that its "
+                         f"{len(best.parameters)} extra parameter(s) require"
+                         + (", and every quantity is matched within its uncertainty"
+                            if not best.comparison.failing else
+                            f"; {len(best.comparison.failing)} quantities still fail"))
+        elif confirmed:
+            verdict = "unexplained"
+            partial = [c.effect for c in sorted(confirmed, key=lambda c: c.confirmed_error)]
+            words.append(f"the base does not fit ({100 * ref.error:.1f} %, {len(ref.failing)} of {n} quantities "
+                         "fail) and nothing in the catalogue explains it. Best partial candidates: "
+                         + "; ".join(f"{c.effect} {100 * c.confirmed_error:.1f} % "
+                                     f"({'earns' if c.earns_penalty else 'does not earn'} its penalty: needs "
+                                     f"< {100 * required_error(ref.error, len(c.parameters), n):.1f} %)"
+                                     for c in sorted(confirmed, key=lambda c: c.confirmed_error)))
         else:
-            words.append("no candidate beats the base model after the penalty for its extra parameters")
+            verdict = "undecided" if (not complete or self.confirm == 0) else "unexplained"
+            screened = sorted([c for c in cands if c.screened_error is not None], key=lambda c: c.score)
+            if verdict == "unexplained":
+                words.append("the base does not fit and no candidate projects below the base's error: nothing in "
+                             "the catalogue explains it")
+            else:
+                words.append("no verdict: no candidate was confirmed by DEM runs"
+                             + (f" ({stopped})" if stopped else " (screen only)"))
+            if screened:
+                partial = [c.effect for c in screened[:3]]
+                words.append("the screen's best: " + ", ".join(
+                    f"{c.effect} ({100 * c.screened_error:.1f} % projected)" for c in screened[:3]))
+        if not complete:
+            words.append(f"incomplete: {stopped}")
         for c in ranking:
-            words.append(f"{c.effect}: {c.evidence}")
-        return Diagnosis(base.error, base.chi2, base_score, missing, ranking, self.dem_runs, words, base)
+            words.append(f"{c.effect}: " + "; ".join(c.evidence))
+        return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
+                         complete, stopped, words, partial, n, k, s["base_refit"])
 
 
-def _si(display_value, m):
-    if display_value is None:
-        return None
-    return display_value * (m.value / m.to_display(m.value)) if m.value else display_value
+def _rms(r) -> float:
+    r = np.asarray(r, dtype=float)
+    r = r[np.isfinite(r)]
+    return float(np.sqrt(np.mean(r ** 2))) if len(r) else float("inf")
+
+
+def _fmt(point: dict) -> str:
+    return ", ".join(f"{k} {v:.3g}" for k, v in point.items())
+
+
+def _specimens(points: list) -> list[dict]:
+    """Every specimen a comparison ran on: test, seed, spheres, porosity, bond coordination number."""
+    out, seen = [], set()
+    for p in points:
+        for cond, run in p["runs"].items():
+            if run is None or not getattr(run, "ok", False) or run.key in seen:
+                continue
+            seen.add(run.key)
+            pr = run.properties
+            out.append({"test": cond[0], "confining_pressure_MPa": cond[1] / 1e6, "seed": p["seed"],
+                        "spheres": pr.get("n_particles"), "porosity": pr.get("porosity"),
+                        "bond_coordination_number": bond_coordination_number(pr.get("n_bonds"),
+                                                                             pr.get("n_particles"))})
+    return out

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from yadecal.lab.laboratory import Laboratory
 from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES
 from yadecal.calibration.project import Project
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.parameters import NUMERICS
 
 # (test, confining pressure Pa, joint dip, property)
 DEFAULT_QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "youngs_modulus"),
@@ -20,11 +21,18 @@ DEFAULT_QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "you
 
 
 def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantities=None,
-              noise: float = 0.02, seeds=(101, 102, 103), rng_seed: int = 0, progress: bool = False) -> Path:
-    """Run the model at ``parameters`` (full micro-parameter set incl. any effect) on ``seeds``
-    (packings not used by the calibration), average, add ``noise`` (relative, normal) and
-    write a measurements CSV whose std column holds noise and seed scatter combined."""
+              noise: float = 0.02, seeds=(101, 102, 103), rng_seed: int = 0, progress: bool = False,
+              specimen=None, numerics: dict | None = None) -> Path:
+    """Run the model at ``parameters`` (full micro-parameter set incl. any effect; numerical
+    settings such as bond_detection_factor go to the scene's numerics) on ``seeds`` (packings
+    not used by the calibration), average, add ``noise`` (relative, normal) and write a
+    measurements CSV whose std column holds noise and seed scatter combined.  ``specimen``
+    and ``numerics`` let the twin differ from the model that will diagnose it (another
+    shape, thicker glued platens)."""
     quantities = quantities or DEFAULT_QUANTITIES
+    numerics = {**(numerics or {}), **{k: v for k, v in parameters.items() if k in NUMERICS}}
+    parameters = {k: v for k, v in parameters.items() if k not in NUMERICS}
+    specimen = specimen or project.specimen
     rng = np.random.default_rng(rng_seed)
     reqs = {}
     for test, cp, dip, _ in quantities:
@@ -35,7 +43,8 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
             cond["joint_dip"] = dip
         for s in seeds:
             reqs[(test, cp, dip, s)] = lab.request(test, model=project.model, material=parameters,
-                                                   conditions=cond, specimen=project.specimen.with_seed(s))
+                                                   conditions=cond, specimen=specimen.with_seed(s),
+                                                   numerics=numerics)
     results = dict(zip(reqs, lab.run_many(list(reqs.values()), workers=project.workers, progress=progress,
                                           desc="twin measurements")))
     rows = []
@@ -64,7 +73,8 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
 # A small synthetic rock for twin diagnoses: base micro-parameters, the hidden effect's value.
 TWIN_BASE = {"bond_tensile_strength": 20e6, "bond_shear_strength": 20e6, "contact_modulus": 20e9,
              "stiffness_ratio": 2.0, "friction_angle": 30.0}
-HIDDEN = {"rolling_resistance": {"rolling_stiffness": 1.0, "rolling_strength": 0.3},
+HIDDEN = {"interaction_range": {"bond_detection_factor": 1.3},
+          "rolling_resistance": {"rolling_stiffness": 1.0, "rolling_strength": 0.3},
           "unbonded_contacts": {"unbonded_fraction": 0.1},
           "strength_heterogeneity": {"strength_cv": 0.5},
           "porosity": {"compaction_friction_deg": 10.0},
@@ -84,16 +94,25 @@ def base_project(particles: int = 150, **kw) -> Project:
                 fixed={"stiffness_ratio": 2.0, "friction_angle": 30.0},
                 tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
                 specimen=Specimen(n_particles=particles), design="central_composite",
-                max_iterations=1, ranges_from="twin experiment")
+                max_iterations=1, ranges_from="twin experiment", workers=1)
     opts.update(kw)
     return Project(**opts)
 
 
+# How a twin differs from the model that diagnoses it: the "lab" tests cylinders, not prisms,
+# glues thicker end layers in direct tension, and uses its own packings (seeds 101-103).
+TWIN_SHAPE = "cylinder"
+TWIN_NUMERICS = {"clamp_thickness_radii": 4.0}
+
+
 def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int = 150, noise: float = 0.02,
                    effects=None, confirm: int = 1, budget: int = 600, progress: bool = False, log=print,
-                   quantities=None, calibrate_base: bool = True, confirm_by: str = "recalibration"):
-    """Measurements made with ``hidden`` switched on (None: the base model itself) -> base
-    calibration -> diagnosis.  Returns (diagnosis, base calibration, measurements path).
+                   quantities=None, calibrate_base: bool = True, confirm_by: str = "refit",
+                   unlike: bool = True, pairs: bool = True):
+    """Measurements made with ``hidden`` switched on (None: the base model itself; "a+b": two
+    effects at once) -> base calibration -> diagnosis.  Returns (diagnosis, base calibration,
+    measurements path).  ``unlike``: the twin is made on cylinders with thicker glued platens
+    (TWIN_SHAPE, TWIN_NUMERICS), the diagnosis runs on prisms.
 
     ``calibrate_base=False`` starts the diagnosis from the twin's own base parameters
     (TWIN_BASE) instead of calibrating them first (base calibration is then None): the
@@ -112,17 +131,21 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
     truth_project = project
     quantities = quantities or TWIN_QUANTITIES
     spec_overrides = {}
-    if hidden:
-        values = HIDDEN[hidden]
-        if hidden == "joint_set":
+    for name in (hidden.split("+") if hidden else []):
+        values = HIDDEN[name]
+        if name == "joint_set":
             truth_project = _replace(project, model="jcfpm")
             quantities = JOINT_QUANTITIES
-        spec_overrides = {k: v for k, v in values.items() if k in ("compaction_friction_deg",)}
-        truth.update({k: v for k, v in values.items() if k not in spec_overrides})
+        over = {k: v for k, v in values.items() if k in ("compaction_friction_deg",)}
+        spec_overrides.update(over)
+        truth.update({k: v for k, v in values.items() if k not in over})
+    spec = truth_project.specimen
+    if unlike:
+        spec = spec.like(TWIN_SHAPE, spec.width, spec.height)
     if spec_overrides:
-        truth_project = _replace(truth_project, specimen=_replace(truth_project.specimen, **spec_overrides))
+        spec = _replace(spec, **spec_overrides)
     path = make_twin(lab, truth_project, truth, out / "measurements.csv", quantities=quantities, noise=noise,
-                     progress=progress)
+                     progress=progress, specimen=spec, numerics=TWIN_NUMERICS if unlike else None)
     meas = load_measurements(path)
     if calibrate_base:
         base = Calibrator(lab, project, meas, progress=progress, log=log).run()
@@ -131,7 +154,6 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
     else:
         base, factors = None, {k: TWIN_BASE[k] for k in project.free}
     diag = Diagnoser(lab, meas, project, factors, effects=effects, budget=budget, confirm=confirm,
-                     confirm_by=confirm_by,
-                     progress=progress, log=log).run()
+                     confirm_by=confirm_by, pairs=pairs, progress=progress, log=log).run()
     write_diagnosis(diag, meas, out)
     return diag, base, path

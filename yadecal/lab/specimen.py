@@ -184,8 +184,19 @@ class Specimen:
         n = max(20, int(round(self.n_particles * other.volume / self.volume)))
         return replace(other, n_particles=n)
 
-    def brazilian_disc(self) -> "Specimen":
-        return self.like("disc", self.width, 0.5 * self.width)
+    def brazilian_disc(self, min_spheres_across: float | None = None) -> "Specimen":
+        """The Brazilian disc of this material (diameter = width, thickness = width / 2).  With
+        ``min_spheres_across``, a disc with fewer spheres across its diameter is enlarged (same
+        sphere size) until it has that many: see ``disc_resolution``."""
+        disc = self.like("disc", self.width, 0.5 * self.width)
+        if min_spheres_across and disc.spheres_across() < min_spheres_across:
+            k = min_spheres_across / disc.spheres_across()
+            disc = self.like("disc", k * self.width, 0.5 * k * self.width)
+        return disc
+
+    def spheres_across(self) -> float:
+        """Mean sphere diameters across the specimen's width (a disc's diameter)."""
+        return self.width / (2 * self.mean_radius_estimate())
 
     def with_seed(self, seed: int) -> "Specimen":
         return replace(self, seed=int(seed))
@@ -202,6 +213,38 @@ class Specimen:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+# A Brazilian disc resolves its own test only with enough spheres across its diameter: the
+# tensile strength's seed-to-seed scatter against spheres across, measured by
+# workflows/disc_resolution.py (docs/diagnosis.md), falls to ~15 % at this many.
+DISC_SPHERES_ACROSS_FOR_CALIBRATION = 10.0
+
+
+def disc_resolution(spec: Specimen, enlarge: bool = True) -> tuple[Specimen, str]:
+    """The Brazilian disc to calibrate on, and a warning ("" if none).  A disc with fewer than
+    DISC_SPHERES_ACROSS_FOR_CALIBRATION spheres across is enlarged (``enlarge``) or refused
+    (ParameterError), before any DEM run."""
+    disc = spec if spec.shape == "disc" else spec.brazilian_disc()
+    across = disc.spheres_across()
+    need = DISC_SPHERES_ACROSS_FOR_CALIBRATION
+    if across >= need:
+        return disc, ""
+    words = (f"the Brazilian disc of this specimen has {across:.1f} spheres across its diameter "
+             f"({disc.n_particles} spheres); its tensile strength scatters too much below {need:g}")
+    if not enlarge:
+        raise ParameterError(words + f": use a specimen of at least "
+                                     f"{math.ceil(spec.n_particles * (need / across) ** 3)} spheres")
+    big = spec.brazilian_disc(need) if spec.shape != "disc" else spec.like("disc", need / across * spec.width,
+                                                                            need / across * spec.height)
+    return big, words + f": enlarged to a {1000 * big.width:.0f} mm disc of {big.n_particles} spheres"
+
+
+def bond_coordination_number(n_bonds: int | None, n_particles: int | None) -> float | None:
+    """Bonds per sphere, 2 x bonds / spheres (each bond has two ends): what sets UCS/T."""
+    if not n_bonds or not n_particles:
+        return None
+    return 2.0 * n_bonds / n_particles
 
 
 def _file_hash(path: Path) -> str:

@@ -1,0 +1,119 @@
+"""The diagnosis logic on an analytic stand-in for the DEM (no engine, a second): the three
+verdicts, pairs ranked when no single effect explains the data, the budget stopping the
+diagnosis gracefully, and compare's symptoms pointing at candidates before any run.
+
+The stand-in "rock": UCS, E, nu and direct tension as smooth functions of the bond strength,
+the contact modulus and two effects (interaction_range raises UCS/T and E and lowers nu;
+rolling_resistance raises UCS only), with seed scatter.  Twins of it hide one effect, two,
+or something the catalogue cannot supply."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from yadecal.calibration.calibrate import BudgetExhausted
+from yadecal.calibration.measurements import load_measurements
+from yadecal.diagnosis.compare import compare
+from yadecal.diagnosis.diagnose import Diagnoser
+from yadecal.diagnosis.report import write_diagnosis
+from yadecal.diagnosis.twin import base_project
+
+BASE = {"bond_tensile_strength": 20e6, "contact_modulus": 20e9}
+
+
+def rock(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
+    s, ec = p["bond_tensile_strength"], p["contact_modulus"]
+    f = p.get("bond_detection_factor", 1.0) if "interaction_range" in effects else 1.0
+    eta = p.get("rolling_strength", 0.0) if "rolling_resistance" in effects else 0.0
+    noise = 1 + 0.01 * math.sin(7.3 * seed)
+    return {"ucs_p0_peak_stress": 3 * s * (1 + 3 * (f - 1)) * (1 + 0.8 * eta) * noise,
+            "ucs_p0_youngs_modulus": 0.6 * ec * (1 + 0.8 * (f - 1)) / noise,
+            "ucs_p0_poissons_ratio": (0.25 - 0.15 * (f - 1)) * (1 + nu_extra) * noise,
+            "direct_tension_p0_tensile_strength": 0.5 * s * noise}
+
+
+class StandIn(Diagnoser):
+    """The Diagnoser with its two DEM entry points replaced by the analytic rock."""
+
+    def _count(self, n, desc):
+        if n > self.budget - self.dem_runs:
+            raise BudgetExhausted(f"{desc} needs {n} new DEM runs, {self.budget - self.dem_runs} left in the budget")
+        self.dem_runs += n
+
+    def _rel(self, project, points, desc):
+        self._count(4 * len(points), desc)
+        return [(np.array([rock(p, project.effects, self.seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
+                for p in points]
+
+    def model_comparison(self, project, factors, desc):
+        seeds = [self.seed + j for j in range(project.validation_seeds)]
+        self._count(4 * len(seeds), desc)
+        vals = [rock(factors, project.effects, s) for s in seeds]
+        return compare(self.measurements, {k: float(np.mean([v[k] for v in vals])) for k in self.keys},
+                       {k: float(np.std([v[k] for v in vals], ddof=1)) for k in self.keys})
+
+
+def twin(tmp_path, truth: dict, effects, nu_extra=0.0):
+    vals = [rock(truth, effects, s, nu_extra) for s in (101, 102, 103)]
+    rows = []
+    units = {"ucs_p0_peak_stress": ("ucs", "peak_stress", "MPa", 1e6),
+             "ucs_p0_youngs_modulus": ("ucs", "youngs_modulus", "GPa", 1e9),
+             "ucs_p0_poissons_ratio": ("ucs", "poissons_ratio", "-", 1.0),
+             "direct_tension_p0_tensile_strength": ("direct_tension", "tensile_strength", "MPa", 1e6)}
+    for k, (test, prop, unit, f) in units.items():
+        m = np.mean([v[k] for v in vals])
+        rows.append(f"{test},0,{prop},{m / f:.6g},{unit},{0.02 * m / f:.3g}")
+    p = tmp_path / "m.csv"
+    p.write_text("test,confining_pressure_MPa,property,value,unit,std\n" + "\n".join(rows) + "\n")
+    return load_measurements(p)
+
+
+def diagnose(meas, budget=2000, confirm=2, effects=("interaction_range", "rolling_resistance",
+                                                     "strength_heterogeneity")):
+    return StandIn(None, meas, base_project(150), BASE, effects=list(effects), budget=budget,
+                   confirm=confirm, log=lambda s: None).run()
+
+
+def test_hidden_interaction_range_is_missing_with_proof(tmp_path):
+    diag = diagnose(twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",)))
+    assert diag.verdict == "effect_missing" and diag.missing_effect == "interaction_range", diag.explanation
+    top = diag.ranking[0]
+    assert top.earns_penalty and top.explains and top.confirmed_error < 0.5 * diag.reference_error
+    # one measure: the sentence that names it quotes the errors it was judged by
+    assert f"{100 * top.confirmed_error:.1f} %" in diag.explanation[0]
+    # compare pointed at it before any run (UCS/T too low)
+    assert "interaction_range" in {c["effect"] for c in diag.baseline.candidates}
+
+
+def test_base_that_fits_says_so_and_spends_nothing(tmp_path):
+    diag = diagnose(twin(tmp_path, BASE, ()))
+    assert diag.verdict == "base_fits" and diag.missing_effect is None
+    assert diag.dem_runs == 3 * 4          # the baseline only
+
+
+def test_pair_is_ranked_when_no_single_effect_explains(tmp_path):
+    truth = {**BASE, "bond_detection_factor": 1.3, "rolling_strength": 0.4, "rolling_stiffness": 1.0}
+    diag = diagnose(twin(tmp_path, truth, ("interaction_range", "rolling_resistance")))
+    assert diag.verdict == "effect_missing", diag.explanation
+    assert set(diag.missing_effect.split(" + ")) == {"interaction_range", "rolling_resistance"}
+
+
+def test_nothing_in_the_catalogue_explains_a_poisson_ratio_far_off(tmp_path):
+    diag = diagnose(twin(tmp_path, BASE, (), nu_extra=1.0), effects=("rolling_resistance",))
+    assert diag.verdict == "unexplained", diag.explanation
+    assert diag.missing_effect is None
+    assert "nothing in the catalogue explains it" in diag.explanation[0]
+
+
+def test_the_budget_stops_gracefully_and_marks_the_diagnosis_incomplete(tmp_path):
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    diag = diagnose(meas, budget=40)
+    assert not diag.complete and diag.verdict == "undecided" and diag.dem_runs <= 40
+    assert "budget" in diag.stopped
+    write_diagnosis(diag, meas, tmp_path / "out")
+    data = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert data["complete"] is False and data["verdict"] == "undecided" and data["budget"] == 40
+    assert "Incomplete" in (tmp_path / "out" / "report.md").read_text()
+    # not even the baseline fits in the budget: still a verdict object, no traceback
+    assert diagnose(meas, budget=5).verdict == "undecided"
