@@ -1,44 +1,49 @@
-"""Twin experiments with a hidden effect, on real YADE, small enough for CI (150 spheres,
-2 % noise, std column filled): the hidden effect must be ranked first and adding it must
-lower the error substantially; data made by the base model itself must not report a missing
-effect.
+"""Twin diagnoses on real YADE, small enough for CI (150-sphere prisms, unconfined tests:
+UCS peak, E, nu and direct tension).  The twins differ from the model that diagnoses them
+(yadecal.diagnosis.twin): they are measured on cylinders, not prisms, with thicker glued
+platens in direct tension, on their own packings (seeds 101-103), with 2 % noise and the std
+column filled.  Each starts from the twin's own base parameters (``calibrate_base=False``;
+the calibration itself is tested in test_calibrate.py); the diagnosis re-fits them.
 
-Every twin here starts from the twin's own base parameters (``calibrate_base=False``; the
-calibration step itself is tested in test_calibrate.py), so all of them share one screen:
-its runs are made once and then served by the store.  The best candidate is confirmed by
-validation runs at the screen's optimum (``confirm_by="screened_optimum"``: 9 runs instead
-of a recalibration design; the recalibrating confirmation is the workflow's default).  The other
-effects need larger specimens (at 150 spheres an unconfined specimen with unbonded contacts
-sheds spheres and its Poisson's ratio exceeds 0.5): ``workflows/twin_diagnosis.py``, with
-their figures in docs/diagnosis.md."""
+- a hidden interaction range (bond_detection_factor 1.3) must be found, confirmed by a
+  re-fit, and at least halve the error;
+- the negative control (the base model itself, measured unlike the model) must not report
+  a missing effect.
+
+The rest (rolling resistance, heterogeneity, unbonded contacts, porosity, joints, the pair
+interaction_range + rolling_resistance, bigger specimens) run as
+``workflows/twin_diagnosis.py``, with their figures in docs/diagnosis.md; the verdict logic
+itself (three verdicts, pairs, the budget) is tested without an engine in
+test_effects_verdicts.py."""
 import json
 
-from yadecal.diagnosis.twin import twin_diagnosis
+from yadecal.diagnosis.twin import UNCONFINED_QUANTITIES, twin_diagnosis
 
-SMALL = dict(particles=150, calibrate_base=False, confirm=1, confirm_by="screened_optimum", log=print)
+SMALL = dict(particles=150, calibrate_base=False, confirm=1, log=print, quantities=UNCONFINED_QUANTITIES,
+             effects=["interaction_range", "rolling_resistance", "porosity"])
 
 
-def test_hidden_rolling_resistance_is_found_and_confirmed(lab, tmp_path):
-    diag, _, _ = twin_diagnosis(lab, "rolling_resistance", tmp_path, **SMALL)
+def test_hidden_interaction_range_is_found_confirmed_and_halves_the_error(lab, tmp_path):
+    diag, _, _ = twin_diagnosis(lab, "interaction_range", tmp_path, **SMALL)
+    assert diag.complete
     assert diag.baseline_error > 0.10                 # the base model cannot fit it
-    assert diag.missing_effect == "rolling_resistance", diag.explanation
+    assert diag.verdict == "effect_missing", diag.explanation
+    assert diag.missing_effect == "interaction_range", diag.explanation
     top = diag.ranking[0]
-    assert top.effect == "rolling_resistance"
-    assert top.confirmed_error < 0.5 * diag.baseline_error
+    assert top.effect == "interaction_range" and top.earns_penalty
+    assert top.confirmed_error <= 0.5 * diag.baseline_error
     data = json.loads((tmp_path / "diagnosis.json").read_text())
-    assert data["missing_effect"] == "rolling_resistance" and data["dem_runs"] > 0
-    assert {"effect", "screened_error", "confirmed_error", "parameters", "evidence"} <= set(data["ranking"][0])
+    assert data["verdict"] == "effect_missing" and data["complete"] is True and data["dem_runs"] > 0
+    # the bond coordination number of every specimen, next to its porosity
+    spec = data["ranking"][0]["specimens"]
+    assert spec and all(s["porosity"] and s["bond_coordination_number"] for s in spec)
+    base_z = [s["bond_coordination_number"] for s in data["baseline_specimens"]]
+    assert min(s["bond_coordination_number"] for s in spec) > max(base_z)   # bonds across gaps
     assert "data:image/png;base64" in (tmp_path / "report.html").read_text()
-
-
-def test_hidden_porosity_is_found_and_confirmed(lab, tmp_path):
-    diag, _, _ = twin_diagnosis(lab, "porosity", tmp_path, **SMALL)
-    assert diag.baseline_error > 0.10
-    assert diag.missing_effect == "porosity", diag.explanation
-    assert diag.ranking[0].confirmed_error < 0.5 * diag.baseline_error
 
 
 def test_negative_control_reports_no_missing_effect(lab, tmp_path):
     diag, _, _ = twin_diagnosis(lab, None, tmp_path, **SMALL)
     assert diag.missing_effect is None, diag.explanation
+    assert diag.verdict in ("base_fits", "unexplained"), diag.explanation
     assert json.loads((tmp_path / "diagnosis.json").read_text())["missing_effect"] is None

@@ -1,35 +1,52 @@
 """A real rock the base model is known not to fit: the Shuichang granite (UCS/T ~ 19,
-friction angle 41.5 deg).  Calibrate the fully bonded base model, compare, diagnose.
+friction angle 41.5 deg).  Diagnose the fully bonded base model at 500 spheres, starting
+from the base optimum the 300-sphere calibration reached (docs/diagnosis.md), which the
+diagnosis re-fits itself before screening; candidates default to the two remedies of the
+literature for low UCS/T and friction (interaction_range, rolling_resistance) and their pair.
 
-    python workflows/diagnose_granite.py [--out out/granite] [--budget 600] [--confirm 1] [--confirm-by recalibration] [--store DIR]
+    python workflows/diagnose_granite.py [--out out/granite500] [--budget 120] [--confirm 1]
+        [--confirm-by refit] [--effects interaction_range,rolling_resistance] [--store DIR]
+
+The budget bounds the new DEM runs: when it runs out, diagnosis.json is written marked
+incomplete with what was reached.  With ``--calibrate`` the base is first calibrated with
+``workflows/granite/project.yaml`` (300 spheres, 145 runs), as in the previous session.
 """
 import argparse
 from pathlib import Path
 
-from yadecal.cli.main import main as cli
+from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.project import load_project
+from yadecal.diagnosis.diagnose import Diagnoser
+from yadecal.diagnosis.report import write_diagnosis
+from yadecal.lab.laboratory import Laboratory
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parent.parent / "shared" / "reference" / "lab_measurements.csv"
+# The 300-sphere base optimum (docs/diagnosis.md, "Base calibration: where it fails").
+START = {"bond_tensile_strength": 62e6, "bond_shear_strength": 500e6, "contact_modulus": 268e9,
+         "friction_angle": 15.0}
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", default="out/granite")
-    ap.add_argument("--budget", type=int, default=600)
-    ap.add_argument("--confirm", type=int, default=1, help="candidates confirmed with real DEM runs")
-    ap.add_argument("--confirm-by", choices=["recalibration", "screened_optimum"], default="recalibration")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="out/granite500")
+    ap.add_argument("--budget", type=int, default=120)
+    ap.add_argument("--confirm", type=int, default=1)
+    ap.add_argument("--confirm-by", choices=["refit", "screened_optimum", "recalibration"], default="refit")
+    ap.add_argument("--effects", default="interaction_range,rolling_resistance")
+    ap.add_argument("--project", default=str(HERE / "granite" / "project_500.yaml"))
     ap.add_argument("--measurements", default=str(DATA))
     ap.add_argument("--store", default=None)
     a = ap.parse_args()
-    store = ["--store", a.store] if a.store else []
-    common = ["--measurements", a.measurements, "--rock", "shuichang_granite"] + store
-    cli(["calibrate", *common, "--project", str(HERE / "granite" / "project.yaml"),
-         "--out", f"{a.out}/base", "--quiet"], standalone_mode=False)
-    cli(["compare", *common, "--calibration", f"{a.out}/base/calibration.json", "--out", f"{a.out}/compare",
-         "--quiet"], standalone_mode=False)
-    cli(["diagnose", *common, "--calibration", f"{a.out}/base/calibration.json", "--budget", str(a.budget),
-         "--confirm", str(a.confirm), "--confirm-by", a.confirm_by,
-         "--out", f"{a.out}/diagnosis", "--quiet"], standalone_mode=False)
+    meas = load_measurements(a.measurements, rock="shuichang_granite")
+    project = load_project(a.project)
+    lab = Laboratory(a.store)
+    diag = Diagnoser(lab, meas, project, START, effects=a.effects.split(","), budget=a.budget,
+                     confirm=a.confirm, confirm_by=a.confirm_by, progress=False, log=print).run()
+    write_diagnosis(diag, meas, a.out)
+    print("\n".join(diag.explanation))
+    print(f"verdict: {diag.verdict}{'' if diag.complete else ' (incomplete)'}; missing: {diag.missing_effect}; "
+          f"{diag.dem_runs} new DEM runs; wrote {a.out}/diagnosis.json")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,11 @@ filled), a base calibration that cannot know it, then `diagnose`: is the hidden 
 first, and does adding it lower the error?  `--effect none` is the negative control.
 
     python workflows/twin_diagnosis.py --effect rolling_resistance [--particles 150] [--out out/twin] [--json OUT]
+    python workflows/twin_diagnosis.py --effect interaction_range+rolling_resistance   # a pair hidden at once
     python workflows/twin_diagnosis.py --effect all      # every effect and the control, one table
+
+The twin is measured on cylinders with thicker glued platens (yadecal.diagnosis.twin.TWIN_SHAPE,
+TWIN_NUMERICS) unless --like-model.
 """
 import argparse
 import json
@@ -20,7 +24,10 @@ def main():
     ap.add_argument("--particles", type=int, default=150)
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--confirm", type=int, default=1)
-    ap.add_argument("--confirm-by", choices=["recalibration", "screened_optimum"], default="recalibration")
+    ap.add_argument("--confirm-by", choices=["refit", "screened_optimum", "recalibration"], default="refit")
+    ap.add_argument("--effects", default=None, help="candidate effects, comma-separated (default: all)")
+    ap.add_argument("--budget", type=int, default=600)
+    ap.add_argument("--like-model", action="store_true", help="measure the twin on the model's own prisms and platens")
     ap.add_argument("--known-base", action="store_true",
                     help="start from the twin's base parameters instead of calibrating them first")
     ap.add_argument("--quantities", choices=["default", "unconfined"], default="default",
@@ -36,12 +43,15 @@ def main():
         t0 = time.perf_counter()
         hidden = None if name == "none" else name
         diag, base, _ = twin_diagnosis(lab, hidden, Path(a.out) / name, particles=a.particles, noise=a.noise,
-                                       confirm=a.confirm, progress=True,
+                                       confirm=a.confirm, progress=False, budget=a.budget,
+                                       effects=a.effects.split(",") if a.effects else None,
+                                       unlike=not a.like_model,
                                        calibrate_base=not a.known_base, confirm_by=a.confirm_by,
                                        quantities=UNCONFINED_QUANTITIES if a.quantities == "unconfined" else None)
         first = diag.ranking[0] if diag.ranking else None
         confirmed = next((c for c in diag.ranking if c.confirmed_error is not None), None)
-        rows.append({"hidden": name, "missing_effect": diag.missing_effect,
+        rows.append({"hidden": name, "missing_effect": diag.missing_effect, "verdict": diag.verdict,
+                     "complete": diag.complete, "reference_error": diag.reference_error,
                      "ranked_first": first.effect if first else None,
                      "baseline_error": diag.baseline_error,
                      "confirmed_effect": confirmed.effect if confirmed else None,

@@ -29,6 +29,7 @@ from yadecal.calibration.measurements import Measurement, Measurements
 from yadecal.lab.parameters import MATERIAL
 from yadecal.stats.problem import Problem
 from yadecal.calibration.project import Project
+from yadecal.lab.specimen import disc_resolution
 from yadecal.stats.rsm import ResponseSurface, model_terms
 from yadecal.stats.strength import mohr_coulomb_shear, mohr_coulomb_triaxial
 
@@ -176,6 +177,10 @@ class Calibrator:
             self.granular = GranularLab(lab.store, LiggghtsEngine(timeout=project.timeout))
         self.client, self.progress, self.log = client, progress, log
         self.conditions = measurements.conditions()
+        if any(c[0] == "brazilian" for c in self.conditions):
+            warning = disc_resolution(project.specimen)[1]
+            if warning:
+                log(f"warning: {warning}")
         self.dem_runs = self.cached_runs = 0
         self.points: list[dict] = []     # every evaluated point: factors, seed, responses
 
@@ -200,9 +205,9 @@ class Calibrator:
                 out[cond] = self.granular.request(test, material=pr.granular_material(factors),
                                                   conditions=pr.granular_conditions(conditions),
                                                   specimen=pr.granular_specimen_for(factors, seed))
-            else:
-                out[cond] = self.lab.request(test, model=pr.model, material=material,
-                                             conditions=conditions, specimen=spec,
+            else:                  # a Brazilian disc too coarse to resolve its test is enlarged
+                out[cond] = self.lab.request(test, model=pr.model, material=material, conditions=conditions,
+                                             specimen=disc_resolution(spec)[0] if test == "brazilian" else spec,
                                              numerics=pr.numerics_for(factors))
         return out
 

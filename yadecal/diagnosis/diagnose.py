@@ -54,7 +54,7 @@ from yadecal.calibration.project import Project
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
 from yadecal.lab.laboratory import Laboratory
-from yadecal.lab.specimen import bond_coordination_number
+from yadecal.lab.specimen import bond_coordination_number, disc_resolution
 
 CONFIRM_BY = ("refit", "screened_optimum", "recalibration")
 VERDICTS = ("base_fits", "effect_missing", "unexplained", "undecided")
@@ -131,6 +131,7 @@ class Diagnosis:
     n_quantities: int = 0
     k_base: int = 0
     base_refit_point: dict | None = None
+    warnings: list = field(default_factory=list)
 
     @property
     def baseline_error(self) -> float | None:
@@ -152,7 +153,7 @@ class Diagnosis:
                 "reference_error": self.reference_error, "baseline_score": self.baseline_score,
                 "base_refit_point": self.base_refit_point,
                 "ranking": [c.to_json() for c in self.ranking], "dem_runs": self.dem_runs,
-                "budget": self.budget, "explanation": self.explanation,
+                "budget": self.budget, "explanation": self.explanation, "warnings": self.warnings,
                 "baseline_findings": self.baseline.findings if self.baseline else [],
                 "baseline_candidates": self.baseline.candidates if self.baseline else [],
                 "baseline_specimens": self.baseline.specimens if self.baseline else []}
@@ -174,6 +175,12 @@ class Diagnoser:
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
+        self.warnings = []
+        if any(c[0] == "brazilian" for c in measurements.conditions()):
+            warning = disc_resolution(project.specimen)[1]
+            if warning:
+                self.warnings.append(warning)
+                log(f"warning: {warning}")
 
     # -- DEM evaluation, always within the budget ---------------------------------------------
     def _calibrator(self, project: Project) -> Calibrator:
@@ -538,7 +545,7 @@ class Diagnoser:
         for c in ranking:
             words.append(f"{c.effect}: " + "; ".join(c.evidence))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
-                         complete, stopped, words, partial, n, k, s["base_refit"])
+                         complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
 
 
 def _rms(r) -> float:
