@@ -12,6 +12,7 @@ incomplete with what was reached.  With ``--calibrate`` the base is first calibr
 ``workflows/granite/project.yaml`` (300 spheres, 145 runs), as in the previous session.
 """
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 from yadecal.calibration.measurements import load_measurements
@@ -36,10 +37,13 @@ def main():
     ap.add_argument("--effects", default="interaction_range,rolling_resistance")
     ap.add_argument("--project", default=str(HERE / "granite" / "project_500.yaml"))
     ap.add_argument("--measurements", default=str(DATA))
+    ap.add_argument("--validation-seeds", type=int, default=None, help="override the project's")
     ap.add_argument("--store", default=None)
     a = ap.parse_args()
     meas = load_measurements(a.measurements, rock="shuichang_granite")
     project = load_project(a.project)
+    if a.validation_seeds:
+        project = replace(project, validation_seeds=a.validation_seeds)
     lab = Laboratory(a.store)
     diag = Diagnoser(lab, meas, project, START, effects=a.effects.split(","), budget=a.budget,
                      confirm=a.confirm, confirm_by=a.confirm_by, progress=False, log=print).run()
