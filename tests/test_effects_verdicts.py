@@ -111,6 +111,7 @@ def test_the_budget_stops_gracefully_and_marks_the_diagnosis_incomplete(tmp_path
     diag = diagnose(meas, budget=40)
     assert not diag.complete and diag.verdict == "undecided" and diag.dem_runs <= 40
     assert "budget" in diag.stopped
+    assert any(c.screened_error is not None for c in diag.ranking)    # what was screened is kept
     write_diagnosis(diag, meas, tmp_path / "out")
     data = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
     assert data["complete"] is False and data["verdict"] == "undecided" and data["budget"] == 40

@@ -274,8 +274,9 @@ class Diagnoser:
     def screen(self, base_point: dict, r_base: np.ndarray, J: np.ndarray, pointed: set) -> list[Candidate]:
         names = list(self.project.free)
         u0 = self._u(self.project, base_point, names)
-        cands = []
-        for name in self.effects:
+        cands = self._state["cands"]          # filled as it goes: a budget stop keeps what ran
+        n, k_base = len(self.measurements), len(names)
+        for name in sorted(self.effects, key=lambda e: e not in pointed):    # compare's candidates first
             e = get(name)
             ok, why = self.applicable(name)
             c = Candidate((name,), list(e.free), applicable=ok, pointed_at=name in pointed)
@@ -298,6 +299,7 @@ class Diagnoser:
             c.response = {"levels": levels, "shift": g}
             best = self.project_residual(r_base, J, u0, [(levels, g)])
             c.screened_error = best["error"]
+            c.score = penalised(best["error"], k_base + len(c.parameters), n)
             c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
                                 **e.value_at(best["theta"][0])}
             top = np.nan_to_num(g[-1])
@@ -441,7 +443,7 @@ class Diagnoser:
             s["base_refit"] = refit
             self.log(f"base re-fitted on one packing: rms error {100 * _rms(r_given):.1f} % -> "
                      f"{100 * _rms(r_base):.1f} % ({_fmt(refit)})")
-        s["cands"] = self.screen(refit, r_base, J, pointed)
+        self.screen(refit, r_base, J, pointed)
         singles = [c for c in s["cands"] if c.screened_error is not None]
         pairs = self.pair_candidates(singles, refit, r_base, J) if self.pairs else []
         s["cands"] += pairs
