@@ -418,7 +418,9 @@ class Diagnoser:
         except BudgetExhausted as exc:
             complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
             self.log(f"diagnosis incomplete: {stopped}")
-        return self._verdict(complete, stopped)
+        diag = self._verdict(complete, stopped)
+        self.log(f"verdict: {diag.verdict}; {diag.explanation[0]} ({diag.dem_runs} new DEM runs)")
+        return diag
 
     def _run(self):
         s = self._state
