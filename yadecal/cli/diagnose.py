@@ -33,7 +33,7 @@ def effects_cmd():
         params = ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in e.free.items())
         sig = ", ".join(f"{'raises' if v > 0 else 'lowers'} {k}" for k, v in e.signature.items())
         click.echo(f"{e.name}: {params}\n    {e.explanation}\n    cures: {'; '.join(e.symptoms())}\n"
-                   f"    signature: {sig}\n")
+                   f"    signature: {sig}" + (f"\n    source: {e.source}" if e.source else "") + "\n")
 
 
 @click.command("compare")
