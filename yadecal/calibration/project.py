@@ -41,7 +41,7 @@ from typing import Any
 from yadecal.lab import granular
 from yadecal.calibration.measurements import TESTS as MEASURED_TESTS
 from yadecal.calibration.settings import SETTINGS, check_setting, default_specimen
-from yadecal.lab.parameters import MATERIAL, MODELS, ParameterError, validate_material, without_effect
+from yadecal.lab.parameters import MATERIAL, MODELS, NUMERICS, ParameterError, validate_material, without_effect
 from yadecal.stats.problem import Factor, Problem
 from yadecal.lab.specimen import Specimen
 
@@ -100,10 +100,11 @@ class Project:
                 if not low <= lo < hi <= high:
                     raise ProjectError(where, f"range [{lo}, {hi}] outside [{low}, {high}]")
                 continue
-            if name not in MATERIAL:
+            param = MATERIAL.get(name) or NUMERICS.get(name)
+            if param is None:
                 raise ProjectError(where, f"unknown micro-parameter {name!r} (see `yadecal params`)")
             try:
-                MATERIAL[name].check(lo), MATERIAL[name].check(hi)
+                param.check(lo), param.check(hi)
             except ParameterError as exc:
                 raise ProjectError(where, str(exc)) from None
             if not hi > lo:
@@ -114,7 +115,7 @@ class Project:
             if name in self.free:
                 raise ProjectError(("tied", name), f"{name} is both free and tied")
         try:
-            validate_material(self.model, {**self.fixed})
+            validate_material(self.model, {k: v for k, v in self.fixed.items() if k not in NUMERICS})
         except ParameterError as exc:
             raise ProjectError(("fixed",), str(exc)) from None
         if self.design not in DESIGNS:
@@ -225,7 +226,8 @@ class Project:
     @property
     def problem(self) -> Problem:
         return Problem(tuple(Factor(n, float(lo), float(hi),
-                                    SPECIMEN_FACTORS[n][0] if n in SPECIMEN_FACTORS else MATERIAL[n].unit)
+                                    SPECIMEN_FACTORS[n][0] if n in SPECIMEN_FACTORS else
+                                    (MATERIAL.get(n) or NUMERICS[n]).unit)
                              for n, (lo, hi) in self.free.items()))
 
     def material(self, free_values: dict) -> dict:
@@ -233,7 +235,12 @@ class Project:
         values = {**self.fixed, **{k: v for k, v in free_values.items() if k not in SPECIMEN_FACTORS}}
         for name, (other, factor) in self.tied.items():
             values[name] = factor * values.get(other, MATERIAL[other].default)
-        return validate_material(self.model, values)
+        return validate_material(self.model, {k: v for k, v in values.items() if k not in NUMERICS})
+
+    def numerics_for(self, free_values: dict) -> dict:
+        """Numerical settings set by the project (fixed or free, e.g. bond_detection_factor as the
+        interaction_range effect); the rest keep their defaults."""
+        return {k: float(v) for k, v in {**self.fixed, **free_values}.items() if k in NUMERICS}
 
     def specimen_for(self, free_values: dict, seed: int) -> Specimen:
         """The specimen at one point of the free space (packing factors applied) and seed."""

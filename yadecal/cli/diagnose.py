@@ -37,7 +37,8 @@ def effects_cmd():
     for e in EFFECTS.values():
         params = ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in e.free.items())
         sig = ", ".join(f"{'raises' if v > 0 else 'lowers'} {k}" for k, v in e.signature.items())
-        click.echo(f"{e.name}: {params}\n    {e.explanation}\n    signature: {sig}\n")
+        click.echo(f"{e.name}: {params}\n    {e.explanation}\n    cures: {'; '.join(e.symptoms())}\n"
+                   f"    signature: {sig}" + (f"\n    source: {e.source}" if e.source else "") + "\n")
 
 
 @click.command("compare")
@@ -82,9 +83,9 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @setting_option("budget", type=int, default=400, show_default=True, help="New DEM runs at most.")
 @click.option("--confirm", type=click.IntRange(min=0), default=2, show_default=True,
               help="Candidates to confirm with real DEM runs.")
-@click.option("--confirm-by", type=click.Choice(["recalibration", "screened_optimum"]), default="recalibration",
-              show_default=True, help="Recalibrate with the effect, or only run the validation seeds at the "
-                                      "screen's optimum (a few runs instead of a design).")
+@click.option("--confirm-by", type=click.Choice(["refit", "screened_optimum", "recalibration"]), default="refit",
+              show_default=True, help="Re-fit every parameter by a Gauss-Newton step from the screen's optimum, "
+                                      "only run the validation seeds there, or recalibrate with the effect.")
 @particles_option(default=None, help="Sphere count when the base model is calibrated here.")
 @store_option
 @out_dir_option(help="Output folder: diagnosis.json, report.md, report.html.")
@@ -147,4 +148,5 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
                                    f"{out / 'base_calibration.json'}") from None
     write_diagnosis(diag, meas, out)
     click.echo("\n".join(diag.explanation))
-    click.echo(f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")
+    click.echo(f"verdict: {diag.verdict}{'' if diag.complete else ' (incomplete)'}; "
+               f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")
