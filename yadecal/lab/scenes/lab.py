@@ -377,6 +377,9 @@ class CrackCounter:
 
 cracks = CrackCounter()
 ROWS = []
+sys.path.insert(0, __import__("os").path.dirname(__import__("os").path.abspath(sys.argv[0])))
+import vtk_output  # noqa: E402  (beside this scene: 3-D snapshots for ParaView, if run.json asks)
+VTK = vtk_output.snapshots(RUN.get("vtk"), MODEL, sphere_ids, bonds)
 
 
 def finish(status, properties, message=""):
@@ -385,6 +388,11 @@ def finish(status, properties, message=""):
     except Exception as exc:      # the bookkeeping must never cost the run its result file
         status, message = "failed", message or "crack bookkeeping failed: %s" % exc
     cracks.write(OUT + "/cracks.csv")
+    if VTK:
+        try:
+            VTK.finish(ROWS[-1] if ROWS else None)
+        except Exception as exc:   # the snapshots must never cost the run its result
+            print("VTK snapshots not finished: %s" % exc)
     properties.update({"broken_bonds_tensile": cracks.tensile, "broken_bonds_shear": cracks.shear,
                        "porosity": SPEC.get("porosity")})
     cols = list(ROWS[0].keys()) if ROWS else []
@@ -405,6 +413,8 @@ def finish(status, properties, message=""):
 def record(**row):
     row["broken_bonds_tensile"], row["broken_bonds_shear"] = cracks.tensile, cracks.shear
     ROWS.append(row)
+    if VTK:
+        VTK.observe(row)
     for v in row.values():
         if not math.isfinite(v):
             raise FloatingPointError("non-finite value in the recorded curve")
