@@ -5,7 +5,8 @@
 #   bash setup.sh test   # install what is missing, then run the test suite (real YADE and LIGGGHTS runs)
 #   bash setup.sh install
 #
-# Installs, only when missing: Debian's python3 + venv, yade (2023.02a) and liggghts (3.8.0);
+# Installs, only when missing: Debian's python3 + venv, yade (2023.02a), liggghts (3.8.0) and
+# chromium (the report is checked in a headless browser);
 # then a virtual environment .venv with yadecal and its Python dependencies from PyPI.
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -18,6 +19,7 @@ apt_missing=()
 { [ -x /usr/bin/python3 ] && /usr/bin/python3 -c 'import venv, ensurepip' 2>/dev/null; } || apt_missing+=(python3-venv python3-pip)
 command -v yade >/dev/null 2>&1 || apt_missing+=(yade)
 command -v liggghts >/dev/null 2>&1 || apt_missing+=(liggghts)
+command -v chromium >/dev/null 2>&1 || apt_missing+=(chromium)   # headless browser: tests/test_report.py
 if [ ${#apt_missing[@]} -gt 0 ]; then
     log "installing Debian packages: ${apt_missing[*]}"
     export DEBIAN_FRONTEND=noninteractive

@@ -170,3 +170,27 @@ def test_plots_are_written(fits, tmp_path):
              desirability_contour({"y1": fits["y1"]}, {"y1": Goal.target_is_best(102.61)}, tmp_path / "d.png",
                                   ("bond_strength_MPa", "contact_modulus_GPa"))]
     assert all(p.exists() and p.stat().st_size > 1000 for p in paths)
+
+
+def test_plots_are_drawn_in_field_units(tmp_path):
+    """A surface over factors in Pa is drawn in MPa and GPa (no 1e10 offsets), its response
+    in MPa; the figures belong to no pyplot window manager."""
+    import numpy as np
+    from matplotlib import pyplot
+    from yadecal.stats.problem import Factor, Problem
+    from yadecal.stats.rsm import ResponseSurface
+    from yadecal.stats.rsm_plots import _factor_axis, _response_axis, field_unit, response_contour
+    assert field_unit("Pa", [3e10]) == ("GPa", 1e9)
+    assert field_unit("Pa", [2e7, 4e7]) == ("MPa", 1e6)
+    assert field_unit("deg", [30]) == ("deg", 1.0)
+    problem = Problem((Factor("bond_tensile_strength", 10e6, 40e6, "Pa"), Factor("contact_modulus", 10e9, 40e9, "Pa")))
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(10e6, 40e6, 12), rng.uniform(10e9, 40e9, 12)])
+    y = 0.8 * X[:, 0] + 1e-4 * X[:, 1] + rng.normal(0, 1e5, 12)            # a UCS in Pa
+    s = ResponseSurface("linear").fit(X, y, problem, response="ucs")
+    assert _factor_axis(problem, 0) == ("bond_tensile_strength [MPa]", 1e6)
+    assert _factor_axis(problem, 1) == ("contact_modulus [GPa]", 1e9)
+    assert _response_axis(s, "Pa") == ("ucs [MPa]", 1e6)
+    before = len(pyplot.get_fignums())
+    path = response_contour(s, tmp_path / "c.png", ("bond_tensile_strength", "contact_modulus"), unit="Pa")
+    assert path.stat().st_size > 1000 and len(pyplot.get_fignums()) == before

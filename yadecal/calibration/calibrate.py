@@ -44,6 +44,8 @@ class BudgetExhausted(RuntimeError):
 # ------------------------------------------------------------------------------------------
 def simulated_value(m: Measurement, runs: dict[Condition, RunResult]) -> float:
     """The model's value of one measured quantity from the runs of one parameter point."""
+    if hasattr(m, "simulated"):                 # a curve feature (yadecal.calibration.curves)
+        return m.simulated(runs.get(m.condition))
     if not m.is_envelope:
         r = runs.get(m.condition)
         if r is None or not r.ok:
@@ -103,6 +105,7 @@ class Calibration:
     stop_reason: str = ""
     validation_curves: dict = field(default_factory=dict)   # measurement condition label -> curve path
     points: list = field(default_factory=list)               # every evaluated (factors, seed, responses)
+    validation_seed_curves: dict = field(default_factory=dict)   # condition label -> curve paths, by seed
 
     @property
     def converged(self) -> bool:
@@ -167,7 +170,10 @@ def save_calibration(cal: Calibration, path) -> None:
 class Calibrator:
     def __init__(self, lab: Laboratory, project: Project, measurements: Measurements,
                  client=None, progress: bool = True, log: Callable[[str], None] = print,
-                 granular_lab=None):
+                 granular_lab=None, curve_targets: bool = False):
+        if curve_targets:               # measured curves' shape, strain at peak, post-peak drop
+            from yadecal.calibration.curves import with_curve_targets
+            measurements = with_curve_targets(measurements)
         self.lab, self.project, self.measurements = lab, project, measurements
         self.granular = granular_lab          # the LIGGGHTS laboratory, if a test runs there
         if self.granular is None and project.uses_liggghts:
@@ -343,19 +349,29 @@ class Calibrator:
         if best is None:
             raise RuntimeError(f"calibration produced no validated optimum: {stop}")
         err, factors, rows = best
-        curves = {}
+        curves, seed_curves = {}, {}
         seed = pr.specimen.seed
+        seeds = [seed + j for j in range(pr.validation_seeds)]
         for p in self.points:
             if p["factors"] == factors and p["seed"] == seed:
-                curves = {f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else ""): r.curve
-                          for c, r in p["runs"].items() if r.curve}
+                curves = {condition_label(c): r.curve for c, r in p["runs"].items() if r.curve}
+            if p["factors"] == factors and p["seed"] in seeds:
+                for c, r in p["runs"].items():
+                    if r.curve:
+                        seed_curves.setdefault(condition_label(c), {})[p["seed"]] = r.curve
         material = pr.material(factors)
         if all(pr.engine_of(c[0]) == "liggghts" for c in self.conditions):   # no YADE test: the
             material = {k: v for k, v in pr.granular_material(factors).items() if k in MATERIAL}  # shared names
         parameters = {**material, **{k: v for k, v in factors.items() if k not in material}}   # + packing factors
         return Calibration(pr, self.measurements, parameters, rows, err, self.dem_runs,
                            self.cached_runs, iterations, stop, curves,
-                           [{k: v for k, v in p.items() if k != "runs"} for p in self.points])
+                           [{k: v for k, v in p.items() if k != "runs"} for p in self.points],
+                           {k: [v[s] for s in sorted(v)] for k, v in seed_curves.items()})
+
+
+def condition_label(c: Condition) -> str:
+    """'ucs 0 MPa', 'triaxial_compression 5 MPa dip 30': how a run's condition is named."""
+    return f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else "")
 
 
 def fmt(factors: dict) -> str:

@@ -1,26 +1,34 @@
-"""Calibration report: Markdown plus a self-contained HTML page (images embedded).
+"""Calibration report: report.md and one self-contained report.html (images embedded).
 
-Measured vs simulated with relative errors, stress-strain curves of the validation runs
-over the measured curves, response-surface contours, ANOVA tables, desirability plots,
-the error of each iteration, the micro-parameters found and the run-log summary.
+The first screen says in a few lines what was calibrated, how well (with the seed-to-seed
+scatter of the model), what failed and what to do next.  Below it: measured against
+simulated, the stress–strain curves of the validation runs over the measured ones with the
+band of the packing seeds and the misfit per curve segment, the failed specimen (cracks by
+mode, two views), the error of each iteration.  The details — micro-parameters, iterations,
+response surfaces with their ANOVA, desirability, run log — are collapsed (``<details>``).
+Values are in the field's units (MPa, GPa, ‰).  Markdown becomes HTML through markdown-it-py.
 """
 from __future__ import annotations
 
 import base64
 import csv
-import html
 import itertools
+import json
+import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from markdown_it import MarkdownIt
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from yadecal.calibration.curves import Curve, curve_misfit, seed_band
+from yadecal.calibration.project import SPECIMEN_FACTORS
+from yadecal.lab.parameters import MATERIAL
+from yadecal.stats import rsm_plots
+from yadecal.stats.rsm_plots import field_unit, new_figure, save_figure
 
-from yadecal.stats import rsm_plots  # noqa: E402
-from yadecal.calibration.measurements import load_curve  # noqa: E402
-from yadecal.lab.parameters import MATERIAL  # noqa: E402
-from yadecal.calibration.project import SPECIMEN_FACTORS  # noqa: E402
+EDGE = 0.02          # an optimum within 2 % of the range width from a bound sits on the edge
+Z_FAIL = 2.0         # |z| above this: a real miss (the threshold of yadecal.diagnosis.compare; tested equal)
 
 
 def read_curve(path) -> dict:
@@ -34,8 +42,22 @@ def _fig_path(out: Path, name: str) -> Path:
     return out / "figures" / name
 
 
+def parameter_unit(name: str) -> str:
+    return MATERIAL[name].unit if name in MATERIAL else SPECIMEN_FACTORS[name][0]
+
+
+def show(value: float, unit: str) -> str:
+    """A value in SI ``unit`` written in the field's unit: 2.1e10 Pa -> '21 GPa'."""
+    u, sc = field_unit(unit, [value])
+    return f"{value / sc:.4g} {u}".rstrip() if u not in ("", "-") else f"{value:.4g}"
+
+
+# ------------------------------------------------------------------------------------------
+# Figures
+# ------------------------------------------------------------------------------------------
 def plot_error_history(errors: list[tuple[str, float]], path: Path, tolerance: float | None = None) -> Path:
-    fig, ax = plt.subplots(figsize=(5, 3.2))
+    fig = new_figure((5, 3.2))
+    ax = fig.add_subplot()
     ax.plot(range(1, len(errors) + 1), [100 * e for _, e in errors], "o-")
     ax.set_xticks(range(1, len(errors) + 1), [n for n, _ in errors], rotation=20)
     if tolerance:
@@ -44,46 +66,133 @@ def plot_error_history(errors: list[tuple[str, float]], path: Path, tolerance: f
     ax.set_ylabel("rms relative error, %")
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
-    return rsm_plots._save(fig, path)
+    return save_figure(fig, path)
+
+
+def measured_curves(cal) -> dict:
+    """condition label -> measured Curve, for the measurement rows that carry a curve."""
+    from yadecal.calibration.calibrate import condition_label
+    base = Path(cal.measurements.path).parent
+    return {condition_label(m.condition): Curve.measured(base / m.curve) for m in cal.measurements if m.curve}
+
+
+def seed_curves(cal) -> dict:
+    """condition label -> simulated Curves of the validation seeds (those with an axial curve)."""
+    paths = cal.validation_seed_curves or {k: [v] for k, v in cal.validation_curves.items()}
+    out = {}
+    for label, ps in paths.items():
+        curves = []
+        for p in ps:
+            try:
+                curves.append(Curve.simulated(p))
+            except (OSError, ValueError, KeyError):
+                continue
+        if curves:
+            out[label] = curves
+    return out
 
 
 def plot_curves(cal, path: Path) -> Path | None:
-    """Validation stress-strain curves over the measured ones."""
-    if not cal.validation_curves:
+    """Per test: the validation runs' stress-strain curves (mean and min-max band over the
+    packing seeds, first seed's lateral strain dotted) over the measured curve."""
+    sims, meas = seed_curves(cal), measured_curves(cal)
+    labels = list(dict.fromkeys(list(meas) + list(sims)))
+    labels = [k for k in labels if k in sims or k in meas]
+    if not labels:
         return None
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    fig = new_figure((4.6 * len(labels), 3.8))
+    axes = fig.subplots(1, len(labels), squeeze=False)[0]
+    for ax, label in zip(axes, labels):
+        if label in sims:
+            band = seed_band(sims[label])
+            n = len(sims[label])
+            ax.fill_between(1e3 * band["strain"], band["low"] / 1e6, band["high"] / 1e6, color="tab:blue",
+                            alpha=0.25, lw=0, label=f"DEM, {n} seed{'s' if n > 1 else ''} (min–max)")
+            ax.plot(1e3 * band["strain"], band["mean"] / 1e6, color="tab:blue", label="DEM mean")
+            for c in sims[label]:                  # each seed to its own end, thin
+                ax.plot(1e3 * c.strain, c.stress / 1e6, color="tab:blue", lw=0.6, alpha=0.5)
+            first = read_curve(cal.validation_curves[label]) if label in cal.validation_curves else {}
+            if "lateral_strain" in first:
+                ax.plot([1e3 * e for e in first["lateral_strain"]], [s / 1e6 for s in first["axial_stress"]],
+                        ":", color="tab:blue", label="DEM lateral (first seed)")
+        if label in meas:
+            m = meas[label]
+            ax.plot(1e3 * m.strain, m.stress / 1e6, "k--", label="measured")
+        ax.set_xlabel("axial strain, ‰ (lateral: negative)")
+        ax.set_ylabel("axial stress, MPa")
+        ax.set_title(label, fontsize=9)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def curve_misfits(cal) -> list[dict]:
+    """Per measured curve: misfit of each validation seed per segment (mean ± sd)."""
+    sims, meas = seed_curves(cal), measured_curves(cal)
+    rows = []
+    for label, m in meas.items():
+        if label not in sims:
+            continue
+        per = [curve_misfit(c, m) for c in sims[label]]
+        row = {"condition": label, "seeds": len(per)}
+        for seg in ("pre_peak", "post_peak", "whole"):
+            v = [p[seg] for p in per if math.isfinite(p[seg])]
+            row[seg] = (float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else 0.0) if v else None
+        row["common_strain_max"] = min(p["common_strain_max"] for p in per)
+        rows.append(row)
+    return rows
+
+
+def failed_specimen_figure(cal, path: Path) -> tuple[str, Path] | None:
+    """The cracks of the first validation run that has any (first seed), two views."""
+    from yadecal.rockmass.crack_plots import failed_specimen
     for label, curve in cal.validation_curves.items():
-        c = read_curve(curve)
-        if "axial_strain" in c and "axial_stress" in c:
-            ax.plot([100 * e for e in c["axial_strain"]], [s / 1e6 for s in c["axial_stress"]], label=f"DEM {label}")
-            if "lateral_strain" in c:
-                ax.plot([100 * e for e in c["lateral_strain"]], [s / 1e6 for s in c["axial_stress"]], ":",
-                        c=ax.lines[-1].get_color())
-    for m in cal.measurements:
-        if m.curve:
-            mc = load_curve(Path(cal.measurements.path).parent / m.curve)
-            ax.plot([100 * e for e in mc["axial_strain"]], mc["axial_stress_MPa"], "k--", label=f"lab {m.test}")
-    ax.set_xlabel("strain, % (dotted: lateral)")
-    ax.set_ylabel("axial stress, MPa")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    return rsm_plots._save(fig, path)
+        run_dir = Path(curve).parent
+        cracks_csv = run_dir / "cracks.csv"
+        if not cracks_csv.exists():
+            continue
+        cracks = pd.read_csv(cracks_csv)
+        if not len(cracks):
+            continue
+        spheres = []
+        try:
+            spec = json.loads((run_dir / "run.json").read_text())["specimen"]
+            spheres = json.loads(Path(spec).read_text())["spheres"]
+        except (OSError, KeyError, ValueError):
+            pass
+        counts = cracks["mode"].value_counts().to_dict()
+        title = (f"{label}, first seed, at the end of the test: {counts.get('tensile', 0)} tensile, "
+                 f"{counts.get('shear', 0)} shear cracks")
+        return title, failed_specimen(cracks, spheres, path, title=title)
+    return None
 
 
-def comparison_table(rows) -> list[str]:
-    out = ["| measured quantity | measured | simulated (mean ± sd over seeds) | relative error |",
-           "|---|---:|---:|---:|"]
+# ------------------------------------------------------------------------------------------
+# Tables
+# ------------------------------------------------------------------------------------------
+def comparison_table(rows, tolerance: float | None = None) -> list[str]:
+    out = ["| measured quantity | measured | simulated (mean ± sd over seeds) | relative error |" +
+           (" within tolerance |" if tolerance else ""),
+           "|---|---:|---:|---:|" + ("---|" if tolerance else "")]
     for r in rows:
         sim = "-" if r["simulated"] is None else f"{r['simulated']:.4g} ± {r['simulated_std'] or 0:.2g}"
         err = "-" if r["relative_error"] is None else f"{100 * r['relative_error']:+.2f} %"
         meas = f"{r['measured']:.4g}" + (f" ± {r['measured_std']:.2g}" if r.get("measured_std") else "")
-        out.append(f"| {r['label']} [{r['unit']}] | {meas} | {sim} | {err} |")
+        line = f"| {r['label']} [{r['unit']}] | {meas} | {sim} | {err} |"
+        if tolerance:
+            ok = r["relative_error"] is not None and abs(r["relative_error"]) <= tolerance
+            line += " yes |" if ok else " **no** |"
+        out.append(line)
     return out
 
 
-def anova_markdown(surface) -> list[str]:
-    df = surface.anova(typ=3)
-    cols = [c for c in df.columns]
+def anova_markdown(surface, scale: float = 1.0) -> list[str]:
+    """Type III ANOVA; sums of squares in (display unit)² when ``scale`` is SI per display unit."""
+    df = surface.anova(typ=3).copy()
+    for c in df.columns:
+        if c in ("ss", "ms"):             # sums of squares and mean squares
+            df[c] = df[c] / scale ** 2
+    cols = list(df.columns)
     out = ["| source | " + " | ".join(cols) + " |", "|---|" + "---:|" * len(cols)]
     for idx, row in df.iterrows():
         cells = []
@@ -95,118 +204,256 @@ def anova_markdown(surface) -> list[str]:
     return out
 
 
+# ------------------------------------------------------------------------------------------
+# The first screen
+# ------------------------------------------------------------------------------------------
+def at_edge(cal) -> list[tuple[str, str]]:
+    """(parameter, 'lower'|'upper') for free parameters whose value sits on its range's edge."""
+    out = []
+    for k, (lo, hi) in cal.project.free.items():
+        v = cal.parameters.get(k)
+        if v is None or not hi > lo:
+            continue
+        if v - lo <= EDGE * (hi - lo):
+            out.append((k, "lower"))
+        elif hi - v <= EDGE * (hi - lo):
+            out.append((k, "upper"))
+    return out
+
+
+def z_score(r) -> float | None:
+    """(simulated - measured) / combined sd of the measurement and of the seeds, if known."""
+    if r["simulated"] is None:
+        return None
+    sd = math.hypot(r.get("measured_std") or 0.0, r.get("simulated_std") or 0.0)
+    return (r["simulated"] - r["measured"]) / sd if sd > 0 else None
+
+
+def _short(r) -> str:
+    if r["simulated"] is None:
+        return f"{r['label']}: no result"
+    z = z_score(r)
+    return (f"{r['label']} {100 * r['relative_error']:+.0f} % ({r['simulated']:.4g} ± {r['simulated_std'] or 0:.2g} "
+            f"vs {r['measured']:.4g} {r['unit'] if r['unit'] != '-' else ''}".rstrip()
+            + (f", z {z:+.1f})" if z is not None else ")"))
+
+
+def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") -> list[str]:
+    """What was calibrated, how well, what failed, what to do next: a few lines."""
+    pr = cal.project
+    tol = pr.tolerance
+    rows = cal.comparison
+    tests = ", ".join(dict.fromkeys(r["test"] for r in rows))
+    free = ", ".join(f"{k} = {show(cal.parameters[k], parameter_unit(k))}" for k in pr.free if k in cal.parameters)
+    ok = [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) <= tol]
+    bad = [r for r in rows if r not in ok]
+    hard = [r for r in bad if z_score(r) is None or abs(z_score(r)) > Z_FAIL]      # beyond the scatter too
+    soft = [r for r in bad if r not in hard]
+    scatter = [(r, abs(r["simulated_std"] / r["simulated"])) for r in rows
+               if r["simulated_std"] and r["simulated"]]
+    widest = max(scatter, key=lambda t: t[1]) if scatter else None
+    failed_runs = [f for it in cal.iterations for f in it.failed_runs]
+    lines = [f"**Calibrated:** the {pr.model} bonded-sphere model ({pr.specimen.shape}, "
+             f"{pr.specimen.n_particles} spheres) against {len(rows)} measured quantities ({tests}); "
+             f"found {free}.", ""]
+    how = (f"**How well:** rms relative error **{100 * cal.error:.1f} %** over {pr.validation_seeds} "
+           f"packing seeds; {len(ok)} of {len(rows)} quantities within the {100 * tol:g} % tolerance, "
+           f"{len(ok) + len(soft)} within the scatter of measurement and seeds (|z| ≤ {Z_FAIL:g}).")
+    if widest:
+        r, s = widest
+        how += (f" Seed-to-seed scatter of the model: median ±{100 * float(np.median([t[1] for t in scatter])):.0f} %, "
+                f"up to ±{100 * s:.0f} % ({r['label']}).")
+    lines += [how, ""]
+    parts = []
+    if hard:
+        parts.append("; ".join(_short(r) for r in hard))
+    if soft:
+        parts.append("Outside the tolerance but within the scatter: " + "; ".join(_short(r) for r in soft))
+    if not bad:
+        parts.append("No quantity is outside the tolerance")
+    if failed_runs:
+        parts.append(f"{len(failed_runs)} DEM run(s) failed (run log below)")
+    edges = at_edge(cal)
+    if edges:
+        parts.append("On the edge of its range: " + ", ".join(f"{k} ({side} bound)" for k, side in edges))
+    for m in misfits:
+        if m["pre_peak"] and m["pre_peak"][0] > tol:
+            parts.append(f"The {m['condition']} curve misses the measured one by {100 * m['pre_peak'][0]:.0f} % "
+                         "of its peak before the peak")
+    lines += [f"**What failed:** {'. '.join(parts)}.", ""]
+    lines += [f"**Next:** {' '.join(next_steps(cal, hard or bad, edges, failed_runs, calibration_file))}", ""]
+    return lines
+
+
+def next_steps(cal, bad, edges, failed_runs, calibration_file: str = "calibration.json") -> list[str]:
+    meas = cal.measurements.path
+    steps = []
+    if edges:
+        steps.append("Widen the range of " + ", ".join(k for k, _ in edges) +
+                     " in the project file and calibrate again: the optimum sits on its bound.")
+    if bad:
+        noisy = [r for r in bad if r["simulated_std"] and r["simulated"] and r["relative_error"] is not None
+                 and abs(r["simulated_std"] / r["simulated"]) >= abs(r["relative_error"])]
+        if noisy:
+            steps.append("For " + ", ".join(r["label"] for r in noisy) + " the seed scatter is as large as the "
+                         "error: use more spheres (--particles) before more iterations.")
+        steps.append(f"Find which physical effect is missing: `yadecal compare --measurements {meas} "
+                     f"--calibration {calibration_file} --out compare`, then `yadecal diagnose` with the same "
+                     "arguments; calibrate again `--with` the effect it names.")
+    else:
+        steps.append("Use these micro-parameters; the seed scatter above is the model's own uncertainty at "
+                     "this specimen size. Check quantities that were not fitted with `yadecal compare`.")
+    if failed_runs:
+        steps.append("Look at the failed runs in the run log (`yadecal store`) before trusting the surfaces.")
+    return steps
+
+
+# ------------------------------------------------------------------------------------------
+# The report
+# ------------------------------------------------------------------------------------------
+def _image(caption: str, path) -> list[str]:
+    return [f"![{caption}](figures/{Path(path).name})", "", f"*{caption}*", ""]
+
+
+def _details(summary: str, lines: list[str]) -> list[str]:
+    return ["<details>", f"<summary>{summary}</summary>", ""] + lines + ["", "</details>", ""]
+
+
 def write_report(cal, out_dir, title: str = "yadecal calibration", extra_sections=()) -> tuple[Path, Path]:
     """Write report.md and report.html into ``out_dir``; returns their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    md: list[str] = [f"# {title}", ""]
-    md += [f"Measurements: `{cal.measurements.path}`. Model: **{cal.project.model}**; specimen "
-           f"{cal.project.specimen.shape} {cal.project.specimen.n_particles} spheres; free "
-           f"micro-parameters: {', '.join(cal.project.free)} (ranges from {cal.project.ranges_from}).", "",
-           f"**Result:** rms relative error {100 * cal.error:.2f} % over {cal.project.validation_seeds} "
-           f"packing seeds; {cal.stop_reason}. {cal.dem_runs} new DEM runs, {cal.cached_runs} served "
-           "from the run store.", "", "## Measured vs simulated (validation runs at the optimum)", ""]
-    md += comparison_table(cal.comparison)
-    md += ["", "## Micro-parameters found", "", "| parameter | value | unit | free range |", "|---|---:|---|---|"]
-    for k, v in cal.parameters.items():
-        rng = cal.project.free.get(k)
-        md.append(f"| {k} | {v:.6g} | {MATERIAL[k].unit if k in MATERIAL else SPECIMEN_FACTORS[k][0]} | "
-                  f"{'' if rng is None else f'[{rng[0]:.4g}, {rng[1]:.4g}]'} |")
-    figures = []
+    pr = cal.project
+    misfits = curve_misfits(cal)
+    md: list[str] = [f"# {title}", ""] + first_screen(cal, misfits, str(out / "calibration.json"))
+    md += ["## Measured and simulated", "",
+           f"Validation runs at the optimum, {pr.validation_seeds} packing seeds; {cal.stop_reason}.", ""]
+    md += comparison_table(cal.comparison, pr.tolerance)
+    curves = plot_curves(cal, _fig_path(out, "curves.png"))
+    if curves or misfits:
+        md += ["", "## Stress–strain curves", ""]
+    if curves:
+        md += _image("Validation runs over the measured curves: mean and min–max band of the packing seeds", curves)
+    if misfits:
+        md += ["Misfit on the common strain axis (rms stress difference / measured peak; split at the "
+               "measured peak; mean ± sd over seeds):", "",
+               "| curve | seeds | pre-peak | post-peak | whole | common strain up to |", "|---|---:|---:|---:|---:|---:|"]
+        for m in misfits:
+            cell = (lambda v: "-" if v is None else f"{100 * v[0]:.1f} ± {100 * v[1]:.1f} %")
+            md.append(f"| {m['condition']} | {m['seeds']} | {cell(m['pre_peak'])} | {cell(m['post_peak'])} | "
+                      f"{cell(m['whole'])} | {1e3 * m['common_strain_max']:.2f} ‰ |")
+        md.append("")
+    specimen = failed_specimen_figure(cal, _fig_path(out, "failed_specimen.png"))
+    if specimen:
+        md += ["", "## The failed specimen", ""] + _image(specimen[0], specimen[1])
     errors = [(f"it. {it.number}", it.error) for it in cal.iterations]
     if errors:
-        figures.append(("Error of each iteration", plot_error_history(errors, _fig_path(out, "error_history.png"),
-                                                                      cal.project.tolerance)))
-    curves = plot_curves(cal, _fig_path(out, "curves.png"))
-    if curves:
-        figures.append(("Stress-strain curves of the validation runs (first seed)", curves))
-    md += ["", "## Iterations", "", "| iteration | design points | new DEM runs | optimum | D | rms error |",
-           "|---:|---:|---:|---|---:|---:|"]
-    for it in cal.iterations:
-        opt = ", ".join(f"{k}={v:.4g}" for k, v in it.optimum["factors"].items())
-        md.append(f"| {it.number} | {it.design_points} | {it.dem_runs} | {opt} | "
-                  f"{it.optimum['desirability']:.3f} | {100 * it.error:.2f} % |")
+        md += ["## Error of each iteration", ""]
+        md += _image("rms relative error of the validation runs, per iteration",
+                     plot_error_history(errors, _fig_path(out, "error_history.png"), pr.tolerance))
+    md += ["## Details", ""]
+    md += _details("Micro-parameters found", parameter_table(cal))
+    md += _details("Iterations", iteration_table(cal))
     if cal.iterations:
-        last = cal.iterations[-1]
-        md += ["", f"## Response surfaces of the last iteration ({last.number})", ""]
-        for key, s in last.surfaces.items():
-            md += [f"### {key}", "", f"{s.order} model: R² {s.r2:.4f}, adjusted R² {s.adj_r2:.4f}, predicted R² "
-                   f"{s.pred_r2:.4f}, adequate precision {s.adequate_precision:.2f}, CV {s.cv_percent:.2f} %", "",
-                   "Type III ANOVA:", ""]
-            md += anova_markdown(s)
-            md += ["", f"Equation in actual units: `{s.equation('actual')}`", ""]
-            pairs = list(itertools.combinations(s.problem.names, 2))[:3]
-            for a, b in pairs:
-                figures.append((f"{key} over {a} × {b} (others at the optimum)",
-                                rsm_plots.response_contour(s, _fig_path(out, f"rsm_{key}_{a}_{b}.png"), (a, b),
-                                                           hold=last.optimum["factors"])))
-        if len(last.problem.names) >= 2:
-            for a, b in list(itertools.combinations(last.problem.names, 2))[:3]:
-                figures.append((f"Overall desirability over {a} × {b}",
-                                rsm_plots.desirability_contour(last.surfaces, last.goals,
-                                                               _fig_path(out, f"desirability_{a}_{b}.png"),
-                                                               (a, b), problem=last.problem,
-                                                               hold=last.optimum["factors"])))
+        md += _details(f"Response surfaces and ANOVA (iteration {cal.iterations[-1].number})",
+                       surface_sections(cal, out))
     for title_, lines, figs in extra_sections:
-        md += ["", f"## {title_}", ""] + list(lines)
-        figures += list(figs)
-    failed = [f for it in cal.iterations for f in it.failed_runs]
-    md += ["", "## Run log", "", f"- new DEM runs: {cal.dem_runs}; from the store: {cal.cached_runs}; "
-           f"failed: {len(failed)}"]
-    for key, test, msg in failed[:20]:
-        md.append(f"  - `{key}` {test}: {msg}")
-    md += ["", "## Figures", ""]
-    for caption, path in figures:
-        md += [f"![{caption}](figures/{Path(path).name})", "", f"*{caption}*", ""]
+        body = list(lines)
+        for caption, path in figs:
+            body += _image(caption, path)
+        md += _details(title_, body)
+    md += _details("Run log", run_log(cal))
     md_path = out / "report.md"
     md_path.write_text("\n".join(md))
     html_path = out / "report.html"
-    html_path.write_text(markdown_to_html("\n".join(md), out))
+    html_path.write_text(markdown_to_html("\n".join(md), out, title=title))
     return md_path, html_path
 
 
-def markdown_to_html(md: str, base: Path) -> str:
-    """The small Markdown subset this report uses -> one self-contained HTML page."""
-    body, in_table = [], False
-    for line in md.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if all(set(c) <= set("-:") for c in cells):
-                continue
-            if not in_table:
-                body.append("<table>")
-                in_table = True
-                body.append("<tr>" + "".join(f"<th>{_inline(c)}</th>" for c in cells) + "</tr>")
-            else:
-                body.append("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in cells) + "</tr>")
-            continue
-        if in_table:
-            body.append("</table>")
-            in_table = False
-        if line.startswith("!["):
-            cap, src = line[2:].split("](", 1)
-            data = base64.b64encode((base / src.rstrip(")")).read_bytes()).decode()
-            body.append(f'<img alt="{html.escape(cap)}" src="data:image/png;base64,{data}">')
-        elif line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
-        elif line.startswith("- ") or line.startswith("  - "):
-            body.append(f"<li>{_inline(line.strip()[2:])}</li>")
-        elif line.strip():
-            body.append(f"<p>{_inline(line)}</p>")
-    if in_table:
-        body.append("</table>")
-    style = ("body{font-family:sans-serif;max-width:1000px;margin:auto;padding:1em}"
-             "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:2px 6px;"
-             "font-size:90%}img{max-width:100%;display:block;margin:1em 0}")
-    return f"<!doctype html><html><head><meta charset='utf-8'><style>{style}</style></head><body>" \
-           + "\n".join(body) + "</body></html>"
+def parameter_table(cal) -> list[str]:
+    out = ["| parameter | value | free range |", "|---|---:|---|"]
+    for k, v in cal.parameters.items():
+        unit = parameter_unit(k)
+        rng = cal.project.free.get(k)
+        out.append(f"| {k} | {show(v, unit)} | "
+                   f"{'' if rng is None else f'{show(rng[0], unit)} – {show(rng[1], unit)}'} |")
+    return out + ["", f"Ranges from: {cal.project.ranges_from}."]
 
 
-def _inline(text: str) -> str:
-    t = html.escape(text)
-    import re
-    t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
-    t = re.sub(r"`(.+?)`", r"<code>\1</code>", t)
-    t = re.sub(r"\*(.+?)\*", r"<i>\1</i>", t)
-    return t
+def iteration_table(cal) -> list[str]:
+    out = ["| iteration | design points | new DEM runs | optimum | D | rms error |",
+           "|---:|---:|---:|---|---:|---:|"]
+    for it in cal.iterations:
+        opt = ", ".join(f"{k} = {show(v, parameter_unit(k))}" for k, v in it.optimum["factors"].items())
+        out.append(f"| {it.number} | {it.design_points} | {it.dem_runs} | {opt} | "
+                   f"{it.optimum['desirability']:.3f} | {100 * it.error:.2f} % |")
+    return out
+
+
+def response_unit(cal, key: str) -> str:
+    """SI unit of a response (a measured quantity's key) for the plots: Pa, or as measured."""
+    from yadecal.calibration.measurements import STRESS_UNITS
+    for m in cal.measurements:
+        if m.key == key:
+            return "Pa" if m.unit in STRESS_UNITS else ""
+    return ""
+
+
+def surface_sections(cal, out: Path) -> list[str]:
+    last = cal.iterations[-1]
+    md: list[str] = []
+    for key, s in last.surfaces.items():
+        unit = response_unit(cal, key)
+        shown, scale = field_unit(unit, s.y)
+        md += [f"### {key}", "", f"{s.order} model: R² {s.r2:.4f}, adjusted R² {s.adj_r2:.4f}, predicted R² "
+               f"{s.pred_r2:.4f}, adequate precision {s.adequate_precision:.2f}, CV {s.cv_percent:.2f} %", "",
+               f"Type III ANOVA (sums of squares in {shown}²):" if shown not in ("", "-") else "Type III ANOVA:", ""]
+        md += anova_markdown(s, scale)
+        md += ["", f"Equation in actual units (SI): `{s.equation('actual')}`", ""]
+        for a, b in list(itertools.combinations(s.problem.names, 2))[:3]:
+            md += _image(f"{key} over {a} × {b} (others at the optimum)",
+                         rsm_plots.response_contour(s, _fig_path(out, f"rsm_{key}_{a}_{b}.png"), (a, b),
+                                                    hold=last.optimum["factors"], unit=unit))
+    if len(last.problem.names) >= 2:
+        for a, b in list(itertools.combinations(last.problem.names, 2))[:3]:
+            md += _image(f"Overall desirability over {a} × {b}",
+                         rsm_plots.desirability_contour(last.surfaces, last.goals,
+                                                        _fig_path(out, f"desirability_{a}_{b}.png"),
+                                                        (a, b), problem=last.problem,
+                                                        hold=last.optimum["factors"]))
+    return md
+
+
+def run_log(cal) -> list[str]:
+    failed = [f for it in cal.iterations for f in it.failed_runs]
+    md = [f"- new DEM runs: {cal.dem_runs}; from the store: {cal.cached_runs}; failed: {len(failed)}"]
+    for key, test, msg in failed[:20]:
+        md.append(f"  - `{key}` {test}: {msg.splitlines()[0] if msg else ''}")
+    return md
+
+
+# ------------------------------------------------------------------------------------------
+# Markdown -> one self-contained HTML page
+# ------------------------------------------------------------------------------------------
+STYLE = ("body{font-family:system-ui,sans-serif;max-width:1000px;margin:auto;padding:1em;line-height:1.4}"
+         "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:2px 6px;"
+         "font-size:90%}img{max-width:100%;display:block;margin:1em 0}"
+         "details{margin:0.4em 0;padding:0.3em 0.6em;border:1px solid #ddd;border-radius:4px}"
+         "summary{cursor:pointer;font-weight:600}code{font-size:85%}")
+
+
+def markdown_to_html(md: str, base: Path, title: str = "yadecal report") -> str:
+    """CommonMark with tables and raw HTML (the <details> blocks) -> one HTML page whose
+    images are embedded as data URIs (paths relative to ``base``)."""
+    parser = MarkdownIt("commonmark", {"html": True}).enable("table")
+    tokens = parser.parse(md)
+    for tok in tokens:
+        for child in tok.children or []:
+            if child.type == "image":
+                src = Path(base) / str(child.attrGet("src"))
+                if src.exists():
+                    child.attrSet("src", "data:image/png;base64," + base64.b64encode(src.read_bytes()).decode())
+    body = parser.renderer.render(tokens, parser.options, {})
+    from html import escape
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{escape(title)}</title>"
+            f"<style>{STYLE}</style></head><body>\n{body}</body></html>")

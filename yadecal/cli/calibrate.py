@@ -62,8 +62,12 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output folder: calibration.json, report.html, report.md, figures/.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
+@click.option("--fit-curves", is_flag=True,
+              help="Measured curves (curve column) become targets: pre-peak shape, strain at peak, post-peak drop.")
+@click.option("--vtk", "vtk_dir", type=click.Path(file_okay=False), default=None,
+              help="Write the validation runs (first seed) at start, peak and end for ParaView into this folder.")
 def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, particles, workers,
-                  scheduler, cluster, store, out_dir, quiet):
+                  scheduler, cluster, store, out_dir, quiet, fit_curves, vtk_dir):
     """Calibrate micro-parameters so that the virtual lab matches the measurements.
 
     Design (Box-Behnken, centre replicates on different packing seeds) -> batch of YADE runs
@@ -83,10 +87,19 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
                             cluster, tolerance, progress=not quiet)
     lab.engine.timeout = project.timeout
     client = client_for(project.scheduler, project.cluster, project.workers)
-    cal = Calibrator(lab, project, meas, client=client, progress=not quiet, log=click.echo).run()
+    calibrator = Calibrator(lab, project, meas, client=client, progress=not quiet, log=click.echo,
+                            curve_targets=fit_curves)
+    cal = calibrator.run()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_calibration(cal, out / "calibration.json")
     md, html_path = write_report(cal, out)
     click.echo(cal.summary())
+    if vtk_dir:
+        from yadecal.calibration.calibrate import condition_label
+        from yadecal.cli.lab import report_snapshots
+        from yadecal.lab.snapshots import record_many
+        reqs = calibrator.requests({k: cal.parameters[k] for k in project.free}, project.specimen.seed)
+        report_snapshots(record_many(lab, {condition_label(c): q for c, q in reqs.items()
+                                           if calibrator.lab_for(c[0]) is lab}, vtk_dir))
     click.echo(f"wrote {out / 'calibration.json'}, {html_path} and {md}")

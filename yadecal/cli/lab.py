@@ -57,8 +57,11 @@ def parse_assignments(items) -> tuple[dict, dict, dict]:
 @store_option
 @click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
               help="Write {properties, curve, run_id, wall_time_s, dem_time_s, cached} here.")
+@click.option("--vtk", "vtk_dir", type=click.Path(file_okay=False), default=None,
+              help="Write the specimen at start, peak and end for ParaView into this folder "
+                   "(spheres, bonds, cracks by mode; one extra YADE run, see yadecal/lab/snapshots.py).")
 def run_cmd(test, model, assignments, particles, shape, width, height, size_ratio, seed, engine,
-            timeout, store, json_out):
+            timeout, store, json_out, vtk_dir):
     """Run one virtual lab TEST and print its properties.
 
     Tests: ucs (uniaxial compression between platens), triaxial_compression (servo-held
@@ -70,6 +73,8 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
     strain_at_peak, tensile_strength (Pa), porosity, broken_bonds_tensile/_shear.
     A repeated run is served from the run store.
     """
+    if engine == "liggghts" and vtk_dir:
+        raise click.UsageError("--vtk writes YADE snapshots: it needs --engine yade")
     if engine == "liggghts":     # the granular laboratory (yadecal.lab.granular, docs/liggghts.md)
         from yadecal.lab.engines.liggghts import LiggghtsEngine
         from yadecal.lab.granular import CHOICES_LG, CONDITIONS_LG, MATERIAL_LG, NUMERICS_LG, GranularLab, GranularSpecimen
@@ -114,8 +119,27 @@ def run_cmd(test, model, assignments, particles, shape, width, height, size_rati
                           specimen=spec, numerics=numerics)
     except ParameterError as exc:
         raise click.UsageError(str(exc)) from None
-    report_run(lab.run(req), f"{test} ({model}, {req.specimen.shape}, {req.specimen.n_particles} spheres, "
-                             f"seed {seed})", json_out)
+    res = lab.run(req)
+    if vtk_dir:
+        report_snapshots({test: _snapshots(lab, req, vtk_dir)})
+    report_run(res, f"{test} ({model}, {req.specimen.shape}, {req.specimen.n_particles} spheres, "
+                    f"seed {seed})", json_out)
+
+
+def _snapshots(lab, req, vtk_dir):
+    from yadecal.lab.snapshots import record_snapshots
+    return record_snapshots(lab, req, vtk_dir)
+
+
+def report_snapshots(snaps: dict) -> None:
+    """One line per run whose VTK snapshots were written (or why not)."""
+    for label, s in snaps.items():
+        if not s.stages:
+            click.echo(f"VTK {label}: {s.message}", err=True)
+            continue
+        stages = ", ".join(f"{k} (iteration {v['iteration']}, {v.get('cracks', 0)} cracks)" for k, v in s.stages.items())
+        click.echo(f"VTK {label}: {s.directory} — {stages}; open specimen-spheres-*.vtk, specimen-intrs-*.vtk, "
+                   f"cracks-*.vtu in ParaView" + ("" if s.reproduced else f" ({s.message})"))
 
 
 def report_run(res, header: str, json_out) -> None:

@@ -129,3 +129,14 @@ def record_snapshots(lab, request, out_dir, timeout: float | None = None) -> Sna
                      "" if reproduced else "the snapshot run did not reproduce the stored run's properties")
     (out / "snapshots.json").write_text(json.dumps({**manifest, **snap.to_json()}, indent=1))
     return snap
+
+
+def folder_name(label: str) -> str:
+    """'triaxial_compression 5 MPa' -> 'triaxial_compression_5MPa' (a folder per run)."""
+    return "_".join(label.replace(" MPa", "MPa").split())
+
+
+def record_many(lab, requests: dict, out_dir, timeout: float | None = None) -> dict:
+    """Snapshots of several runs, label -> request, each in its own folder of ``out_dir``."""
+    return {label: record_snapshots(lab, req, Path(out_dir) / folder_name(label), timeout)
+            for label, req in requests.items()}

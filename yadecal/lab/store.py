@@ -42,7 +42,7 @@ def content_key(payload: dict) -> str:
 
 class RunStore:
     def __init__(self, root: Path | str | None = None):
-        self.root = Path(root) if root else default_root()
+        self.root = (Path(root) if root else default_root()).resolve()   # YADE runs in other folders
         self.root.mkdir(parents=True, exist_ok=True)
         self.db_path = self.root / "runs.sqlite"
         with self._connect() as db:

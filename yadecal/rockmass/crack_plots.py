@@ -1,24 +1,23 @@
-"""Crack maps and crack counts over strain (matplotlib, Agg; no engine here).
+"""Crack maps and crack counts over strain (matplotlib's ``Figure``; no engine here).
 
 ``crack_map``: one panel per chosen strain, the x-y face with the specimen's spheres in light
 grey, the opening outline, the cracks up to that strain (tensile red dots, shear blue
 crosses) and the zones of the grouping rule (``yadecal.rockmass.cracks``) as thin lines.
 ``counts_plot``: cumulative tensile and shear cracks against axial strain, with the
 stress-strain curves, one colour per specimen.
+``failed_specimen``: the cracks of one run seen from the front (x-y) and the side (z-y),
+coloured by mode, over the specimen's spheres: a picture of how it failed.
 """
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from yadecal.rockmass.cracks import Frame, counts_over_strain  # noqa: E402
+from yadecal.rockmass.cracks import Frame, counts_over_strain
 
 
 def opening_outline(frame: Frame, n: int = 181) -> tuple[np.ndarray, np.ndarray] | None:
@@ -59,8 +58,8 @@ def crack_map(cracks: pd.DataFrame, frame: Frame, strains, path: str | Path,
     """Write a crack map with one panel per strain in ``strains`` (cracks with
     ``axial_strain <= strain``)."""
     strains = list(strains)
-    fig, axes = plt.subplots(1, len(strains), figsize=(2.6 * len(strains) + 0.4, 4.2),
-                             squeeze=False)
+    fig = Figure(figsize=(2.6 * len(strains) + 0.4, 4.2))
+    axes = fig.subplots(1, len(strains), squeeze=False)
     outline = opening_outline(frame)
     for ax, e in zip(axes[0], strains):
         if spheres is not None and len(spheres):
@@ -86,13 +85,13 @@ def crack_map(cracks: pd.DataFrame, frame: Frame, strains, path: str | Path,
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=130)
-    plt.close(fig)
     return path
 
 
 def counts_plot(runs: dict, path: str | Path) -> Path:
     """``runs``: name -> (cracks DataFrame, curve DataFrame with axial_strain, axial_stress)."""
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = Figure(figsize=(10, 4))
+    ax1, ax2 = fig.subplots(1, 2)
     for k, (name, (cracks, curve)) in enumerate(runs.items()):
         col = f"C{k}"
         if curve is not None and len(curve):
@@ -112,5 +111,44 @@ def counts_plot(runs: dict, path: str | Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return path
+
+
+MODE_STYLE = {"tensile": dict(color="tab:red", marker="o", s=9), "shear": dict(color="tab:blue", marker="x", s=14)}
+
+
+def failed_specimen(cracks: pd.DataFrame, spheres, path: str | Path, title: str = "") -> Path:
+    """Two views of a failed specimen: front (x-y) and side (z-y), load axis y up.  The
+    spheres before loading (array of x, y, z, r) as grey discs, the cracks coloured by mode
+    with their counts."""
+    from matplotlib.collections import EllipseCollection
+    s = np.asarray(spheres, float).reshape(-1, 4)
+    fig = Figure(figsize=(6.0, 5.4))
+    axes = fig.subplots(1, 2, sharey=True)
+    handles = []
+    for ax, (h, name) in zip(axes, ((0, "front, x–y"), (2, "side, z–y"))):
+        if len(s):
+            d = 2e3 * s[:, 3]
+            ax.add_collection(EllipseCollection(d, d, np.zeros(len(s)), units="xy",
+                                                offsets=np.column_stack([1e3 * s[:, h], 1e3 * s[:, 1]]),
+                                                offset_transform=ax.transData, facecolors="0.6",
+                                                edgecolors="none", alpha=0.12))
+            ax.set_xlim(1e3 * (s[:, h] - s[:, 3]).min(), 1e3 * (s[:, h] + s[:, 3]).max())
+            ax.set_ylim(1e3 * (s[:, 1] - s[:, 3]).min(), 1e3 * (s[:, 1] + s[:, 3]).max())
+        handles = []
+        for mode, style in MODE_STYLE.items():
+            sel = cracks[cracks["mode"] == mode] if len(cracks) else cracks
+            xs = "x" if h == 0 else "z"
+            handles.append(ax.scatter(1e3 * sel[xs], 1e3 * sel["y"], label=f"{mode} cracks ({len(sel)})",
+                                      linewidths=0.8, zorder=3, **style))
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"{'x' if h == 0 else 'z'} (mm)")
+        ax.set_title(name, fontsize=9)
+    axes[0].set_ylabel("y, load axis (mm)")
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    path = Path(path)
+    fig.savefig(path, dpi=120)
     return path

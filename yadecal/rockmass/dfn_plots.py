@@ -9,16 +9,11 @@ from typing import Sequence
 
 import numpy as np
 
+from matplotlib.figure import Figure
+
 from yadecal.rockmass.dfn import DFN, JointSet, section_traces
 
 COLOURS = {"A": "tab:red", "B": "tab:blue", "C": "tab:green", "D": "tab:orange"}
-
-
-def _mpl():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def equal_area(trend_deg, plunge_deg):
@@ -35,10 +30,9 @@ def pole(dip, dip_direction):
 
 
 def stereonet(dfn: DFN, sets: Sequence[JointSet], path: str | Path) -> Path:
-    plt = _mpl()
+    fig = Figure(figsize=(6, 6))
     try:
         import mplstereonet  # noqa: F401
-        fig = plt.figure(figsize=(6, 6))
         ax = fig.add_subplot(111, projection="stereonet")
         for s in sets:
             ds = [d for d in dfn.discs if d.set == s.name]
@@ -49,7 +43,7 @@ def stereonet(dfn: DFN, sets: Sequence[JointSet], path: str | Path) -> Path:
         ax.grid(True)
         how = "mplstereonet"
     except ImportError:
-        fig, ax = plt.subplots(figsize=(6, 6))
+        ax = fig.add_subplot(111)
         th = np.linspace(0, 2 * np.pi, 361)
         ax.plot(np.cos(th), np.sin(th), "k-", lw=1)
         for s in sets:
@@ -67,13 +61,11 @@ def stereonet(dfn: DFN, sets: Sequence[JointSet], path: str | Path) -> Path:
     ax.set_title(f"Poles of {len(dfn.discs)} DFN discs ({how}); * = set means", fontsize=9)
     path = Path(path)
     fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
     return path
 
 
 def rose(dfn: DFN, path: str | Path, bin_deg: float = 10.0) -> Path:
-    plt = _mpl()
-    fig = plt.figure(figsize=(6, 6))
+    fig = Figure(figsize=(6, 6))
     ax = fig.add_subplot(111, projection="polar")
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)
@@ -89,7 +81,6 @@ def rose(dfn: DFN, path: str | Path, bin_deg: float = 10.0) -> Path:
     ax.set_title("Rose diagram of dip directions (DFN discs)", fontsize=9)
     path = Path(path)
     fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
     return path
 
 
@@ -97,11 +88,11 @@ def trace_map(dfn: DFN, sets: Sequence[JointSet], path: str | Path, axis: int = 
     """Traces on the mid section normal to ``axis`` (default y = North: a vertical E-W
     section) and, per set, the mean trace length in the window next to the input mean
     (2 x half trace length)."""
-    plt = _mpl()
     traces = section_traces(dfn, axis=axis)
     uv = [k for k in range(3) if k != axis]
     names = "ENU"
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 5))
+    fig = Figure(figsize=(11, 5))
+    ax, ax2 = fig.subplots(1, 2)
     for t in traces:
         ax.plot([t["p0"][0], t["p1"][0]], [t["p0"][1], t["p1"][1]], "-", color=COLOURS.get(t["set"]), lw=1)
     ax.set_xlim(dfn.box_min[uv[0]], dfn.box_max[uv[0]])
@@ -124,7 +115,6 @@ def trace_map(dfn: DFN, sets: Sequence[JointSet], path: str | Path, axis: int = 
     ax2.set_title("Trace length: DFN section vs field statistics", fontsize=9)
     path = Path(path)
     fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
     return path, rows
 
 

@@ -1,0 +1,217 @@
+"""What a user looks at: curve targets, VTK snapshots of a run, and the calibration report
+rendered by a real headless browser (Debian's chromium, installed by setup.sh).
+
+The engine part is one small calibration on real YADE (150 spheres, UCS only, two free
+parameters, a central composite design) against the tutorial's twin data: made by YADE with
+rolling resistance switched on, which this model lacks, on packings 101-103 that the
+calibration never uses, with 2 % noise.  Its report must render: the browser's DOM holds the
+first screen, the details are collapsed, the images are decoded, and the screenshot is not
+blank."""
+import csv
+import json
+import re
+import shutil
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+from yadecal.calibration.curves import (Curve, FEATURES, curve_misfit, curve_targets, features, seed_band,
+                                        with_curve_targets)
+from yadecal.calibration.measurements import MeasurementError, load_measurements
+from yadecal.calibration.report import markdown_to_html
+
+ROOT = Path(__file__).resolve().parents[1]
+TUTORIAL = ROOT / "docs" / "tutorial"
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+# ------------------------------------------------------------------------------------------
+# Curves (no engine)
+# ------------------------------------------------------------------------------------------
+def triangle(peak_strain=0.004, peak=100e6, drop_strain=0.0002, power=1.0):
+    """Rises as (e/ep)^power to the peak, then falls linearly by 20 % over drop_strain x 2."""
+    e1 = np.linspace(0, peak_strain, 101)
+    e2 = peak_strain + np.linspace(0, 2 * drop_strain, 21)[1:]
+    s = np.concatenate([peak * (e1 / peak_strain) ** power, peak * (1 - 0.1 * (e2 - peak_strain) / drop_strain)])
+    return Curve(np.concatenate([e1, e2]), s)
+
+
+def test_curve_features_known_values():
+    f = features(triangle())
+    assert f["strain_at_peak"] == pytest.approx(0.004)
+    assert f["prepeak_shape"] == pytest.approx(0.5, abs=1e-3)          # a straight line to the peak
+    assert f["postpeak_drop"] == pytest.approx(0.0002 / 0.004, rel=1e-6)  # 10 % lost over 0.2 permille
+    assert features(triangle(power=0.5))["prepeak_shape"] == pytest.approx(2 / 3, abs=2e-3)   # bends over
+    assert features(triangle(power=2.0))["prepeak_shape"] == pytest.approx(1 / 3, abs=2e-3)   # stiffens
+    rising = Curve(np.linspace(0, 0.01, 50), np.linspace(0, 1e8, 50))
+    assert np.isnan(features(rising)["postpeak_drop"])                  # never falls: undefined
+
+
+def test_curve_misfit_per_segment_on_a_common_strain_axis():
+    a = triangle()
+    assert curve_misfit(a, a) == {"common_strain_max": pytest.approx(a.strain.max()), "pre_peak": 0.0,
+                                  "post_peak": 0.0, "whole": 0.0}
+    scaled = Curve(a.strain, 1.1 * a.stress)                  # 10 % too strong everywhere
+    m = curve_misfit(scaled, a)
+    assert 0.02 < m["pre_peak"] < 0.1 and 0.09 < m["post_peak"] < 0.1
+    short = Curve(a.strain[:60], a.stress[:60])               # stops before the peak
+    m = curve_misfit(short, a)
+    assert m["common_strain_max"] == pytest.approx(a.strain[59]) and np.isnan(m["post_peak"])
+    band = seed_band([a, scaled, short])
+    assert band["strain"].max() == pytest.approx(a.strain[59])
+    assert np.all(band["low"] <= band["mean"]) and np.all(band["mean"] <= band["high"])
+
+
+def test_measured_curve_becomes_targets_and_a_bad_curve_is_named(tmp_path):
+    meas = load_measurements(TUTORIAL / "measurements.csv")
+    targets = curve_targets(meas)
+    assert {t.property for t in targets} == set(FEATURES)
+    assert all(t.condition == ("ucs", 0.0, None) for t in targets)
+    both = with_curve_targets(meas)
+    assert len(both) == len(meas) + 3 and len({m.key for m in both}) == len(both)
+    peak = next(t for t in targets if t.property == "strain_at_peak")
+    assert peak.to_display(peak.value) == pytest.approx(1e3 * peak.value)    # shown in permille
+    (tmp_path / "rising.csv").write_text("axial_strain,axial_stress_MPa\n0,0\n0.001,10\n0.002,20\n0.003,30\n")
+    (tmp_path / "m.csv").write_text("test,confining_pressure_MPa,property,value,unit,curve\n"
+                                    "ucs,0,peak_stress,30,MPa,rising.csv\n")
+    with pytest.raises(MeasurementError, match="rising.csv: curve postpeak_drop undefined"):
+        curve_targets(load_measurements(tmp_path / "m.csv"))
+
+
+def test_markdown_becomes_html_with_lists_tables_and_details(tmp_path):
+    page = markdown_to_html("# T\n\n- a\n- b\n\n| x | y |\n|---|---:|\n| 1 | 2 |\n\n<details>\n<summary>more"
+                            "</summary>\n\n**bold**\n\n</details>\n", tmp_path)
+    assert "<ul>\n<li>a</li>\n<li>b</li>\n</ul>" in page
+    assert "<table>" in page and "<td style=\"text-align:right\">2</td>" in page
+    assert "<details>" in page and "<strong>bold</strong>" in page
+
+
+def test_importing_the_plots_leaves_the_backend_alone():
+    code = ("import matplotlib; matplotlib.use('pdf'); import yadecal.calibration.report, "
+            "yadecal.rockmass.dfn_plots, yadecal.rockmass.crack_plots, yadecal.stats.rsm_plots; "
+            "print(matplotlib.get_backend())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "pdf"
+
+
+# ------------------------------------------------------------------------------------------
+# VTK snapshots (real YADE)
+# ------------------------------------------------------------------------------------------
+def test_vtk_snapshots_of_a_ucs_run_through_the_cli(lab, tmp_path):
+    import meshio
+    from yadecal.cli.main import main
+    out = tmp_path / "vtk"
+    res = CliRunner().invoke(main, ["run", "ucs", "--particles", "150", "--store", str(lab.store.root),
+                                    "--vtk", str(out), "--json", str(tmp_path / "r.json")])
+    assert res.exit_code == 0, res.output
+    assert "VTK ucs:" in res.output and "peak (iteration" in res.output
+    snap = json.loads((out / "snapshots.json").read_text())
+    assert snap["reproduced"] is True                          # the snapshot run retraced the stored one
+    stored = json.loads((tmp_path / "r.json").read_text())["properties"]
+    stages = snap["stages"]
+    assert stages["peak"]["load"]["value"] == pytest.approx(stored["deviatoric_peak"], rel=1e-12)
+    assert stages["start"]["iteration"] < stages["peak"]["iteration"] < stages["end"]["iteration"]
+    spheres = meshio.read(out / "specimen-spheres-00000003.vtk")
+    assert len(spheres.points) == stored["n_particles"]
+    disp = spheres.point_data["displacement"]
+    assert np.abs(disp).max() > 0 and "stress" in spheres.point_data
+    bonds = meshio.read(out / "specimen-intrs-00000003.vtk")
+    intact = np.concatenate([np.ravel(v) for v in bonds.cell_data["bond_intact"]])
+    assert set(np.unique(intact)) <= {0.0, 1.0} and intact.sum() == stages["end"]["bonds_intact"]
+    with open(out / "cracks.csv", newline="") as fh:
+        cracks = list(csv.DictReader(fh))
+    assert len(cracks) == stored["broken_bonds_tensile"] + stored["broken_bonds_shear"] > 0
+    end = meshio.read(out / "cracks-00000003.vtu")
+    assert len(end.points) == len(cracks)
+    assert set(np.unique(end.point_data["mode"])) <= {0.0, 1.0}
+    start = meshio.read(out / "cracks-00000001.vtu")
+    assert len(start.points) == 0                              # nothing broken before loading
+
+
+# ------------------------------------------------------------------------------------------
+# The report of a real calibration, in a real browser
+# ------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def calibration(lab, tmp_path_factory):
+    from yadecal.calibration.calibrate import Calibrator
+    from yadecal.calibration.project import Project
+    from yadecal.calibration.report import write_report
+    from yadecal.lab.specimen import Specimen
+    meas = load_measurements(TUTORIAL / "measurements.csv")
+    meas = meas.select([m.key for m in meas if m.test == "ucs" and m.property in ("peak_stress", "youngs_modulus")])
+    project = Project(free={"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9)},
+                      fixed={"stiffness_ratio": 2.0, "friction_angle": 30.0},
+                      tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
+                      specimen=Specimen(n_particles=150), design="central_composite", centre_points=1,
+                      max_iterations=1, workers=1, tolerance=0.05)
+    cal = Calibrator(lab, project, meas, progress=False, log=print, curve_targets=True).run()
+    out = tmp_path_factory.mktemp("report")
+    md, html = write_report(cal, out)
+    return cal, md, html
+
+
+def browser(*args, tmp):
+    exe = shutil.which("chromium")
+    assert exe, "chromium is not installed: run `bash setup.sh install`, which installs it"
+    cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={tmp / 'profile'}", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+def test_report_first_screen_and_units(calibration):
+    cal, md, _ = calibration
+    text = md.read_text()
+    head = text.split("## Measured and simulated")[0]
+    for part in ("**Calibrated:**", "**How well:**", "**What failed:**", "**Next:**", "seed"):
+        assert part in head
+    assert "GPa" in head and "MPa" in head and "e+10" not in text and "e+07" not in text
+    assert len(head.splitlines()) <= 12                               # a few lines
+    keys = {r["key"] for r in cal.comparison}
+    assert {"ucs_p0_prepeak_shape", "ucs_p0_strain_at_peak", "ucs_p0_postpeak_drop"} <= keys
+    assert "| ucs: strain_at_peak [‰] |" in text and "pre-peak" in text
+    assert text.count("<details>") == text.count("</details>") >= 4
+    assert text.index("<details>") > text.index("## Stress–strain curves")
+    assert len(cal.validation_seed_curves["ucs 0 MPa"]) == cal.project.validation_seeds
+
+
+def test_report_renders_in_a_headless_browser(calibration, tmp_path):
+    cal, md, html = calibration
+    probe = tmp_path / "probe.html"        # the report plus a script that writes what the browser laid out
+    probe.write_text(html.read_text().replace(
+        "</body>", "<script>const b=document.body; b.dataset.height=Math.round(b.getBoundingClientRect().height);"
+                   "b.dataset.images=[...document.images].filter(i=>i.complete&&i.naturalWidth>100).length;"
+                   "b.dataset.openDetails=[...document.querySelectorAll('details')].filter(d=>d.open).length;"
+                   "b.dataset.details=document.querySelectorAll('details').length;</script></body>"))
+    dom = browser("--dump-dom", "--virtual-time-budget=5000", probe.as_uri(), tmp=tmp_path)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    body_tag = re.search(r"<body[^>]*>", dom.stdout).group(0)
+    attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body_tag))
+    n_img_visible = md.read_text().split("<details>")[0].count("![")
+    assert int(attrs["images"]) >= n_img_visible >= 3             # curves, specimen, error history decoded
+    assert int(attrs["details"]) >= 4 and int(attrs["open-details"]) == 0
+    assert int(attrs["height"]) > 1500                             # a laid-out page, not an empty one
+    assert "How well:" in dom.stdout and "<ul>" in dom.stdout
+    shot = tmp_path / "report.png"
+    res = browser(f"--screenshot={shot}", "--window-size=1100,1400", "--hide-scrollbars", html.as_uri(), tmp=tmp_path)
+    assert shot.exists(), res.stderr[-2000:]
+    img = np.asarray(Image.open(shot).convert("L"), dtype=float)
+    assert img.shape == (1400, 1100)
+    dark = (img < 128).mean()
+    assert 0.005 < dark < 0.5                                      # text and figures on a white page
+    rows_with_ink = (img < 200).any(axis=1).mean()
+    assert rows_with_ink > 0.3                                     # ink all down the first screen
+    keep = ROOT / "out" / "test_report"                             # kept for a human to look at
+    keep.mkdir(parents=True, exist_ok=True)
+    shutil.copy(shot, keep / "report_screenshot.png")
+
+
+def test_report_and_compare_call_a_miss_alike():
+    from yadecal.calibration import report
+    from yadecal.diagnosis import compare
+    assert report.Z_FAIL == compare.Z_FAIL
