@@ -104,8 +104,30 @@ def test_importing_the_plots_leaves_the_backend_alone():
 # ------------------------------------------------------------------------------------------
 # VTK snapshots (real YADE)
 # ------------------------------------------------------------------------------------------
+def read_vtk(path):
+    """A snapshot file read by VTK itself (the library ParaView is built on): (points, arrays)."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkIOLegacy import vtkPolyDataReader
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+    if str(path).endswith(".vtk"):
+        reader = vtkPolyDataReader()
+        reader.ReadAllScalarsOn()
+        reader.ReadAllVectorsOn()
+        reader.ReadAllTensorsOn()
+    else:
+        reader = vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    data = reader.GetOutput()
+    arrays = {}
+    for fields in (data.GetPointData(), data.GetCellData()):
+        for i in range(fields.GetNumberOfArrays()):
+            arrays[fields.GetArrayName(i)] = vtk_to_numpy(fields.GetArray(i))
+    pts = data.GetPoints()
+    return (vtk_to_numpy(pts.GetData()) if pts is not None else np.zeros((0, 3))), arrays
+
+
 def test_vtk_snapshots_of_a_ucs_run_through_the_cli(lab, tmp_path):
-    import meshio
     from yadecal.cli.main import main
     out = tmp_path / "vtk"
     res = CliRunner().invoke(main, ["run", "ucs", "--particles", "150", "--store", str(lab.store.root),
@@ -118,21 +140,25 @@ def test_vtk_snapshots_of_a_ucs_run_through_the_cli(lab, tmp_path):
     stages = snap["stages"]
     assert stages["peak"]["load"]["value"] == pytest.approx(stored["deviatoric_peak"], rel=1e-12)
     assert stages["start"]["iteration"] < stages["peak"]["iteration"] < stages["end"]["iteration"]
-    spheres = meshio.read(out / "specimen-spheres-00000003.vtk")
-    assert len(spheres.points) == stored["n_particles"]
-    disp = spheres.point_data["displacement"]
-    assert np.abs(disp).max() > 0 and "stress" in spheres.point_data
-    bonds = meshio.read(out / "specimen-intrs-00000003.vtk")
-    intact = np.concatenate([np.ravel(v) for v in bonds.cell_data["bond_intact"]])
+    points, arrays = read_vtk(out / "specimen-spheres-00000003.vtk")
+    assert len(points) == stored["n_particles"]
+    assert arrays["displacement"].shape == (len(points), 3) and np.abs(arrays["displacement"]).max() > 0
+    assert arrays["stress"].shape == (len(points), 9)
+    _, start = read_vtk(out / "specimen-spheres-00000001.vtk")
+    assert np.abs(start["displacement"]).max() == 0            # displacements count from the start
+    _, bonds = read_vtk(out / "specimen-intrs-00000003.vtk")
+    intact = bonds["bond_intact"]
     assert set(np.unique(intact)) <= {0.0, 1.0} and intact.sum() == stages["end"]["bonds_intact"]
+    _, bonds0 = read_vtk(out / "specimen-intrs-00000001.vtk")
+    assert len(bonds0["bond_intact"]) == stages["start"]["bonds_initial"] and bonds0["bond_intact"].all()
     with open(out / "cracks.csv", newline="") as fh:
         cracks = list(csv.DictReader(fh))
     assert len(cracks) == stored["broken_bonds_tensile"] + stored["broken_bonds_shear"] > 0
-    end = meshio.read(out / "cracks-00000003.vtu")
-    assert len(end.points) == len(cracks)
-    assert set(np.unique(end.point_data["mode"])) <= {0.0, 1.0}
-    start = meshio.read(out / "cracks-00000001.vtu")
-    assert len(start.points) == 0                              # nothing broken before loading
+    points, end = read_vtk(out / "cracks-00000003.vtu")
+    assert len(points) == len(cracks)
+    assert (end["mode"] == 1).sum() == stored["broken_bonds_tensile"]
+    points, _ = read_vtk(out / "cracks-00000001.vtu")
+    assert len(points) == 0                                    # nothing broken before loading
 
 
 # ------------------------------------------------------------------------------------------
@@ -193,7 +219,7 @@ def test_report_renders_in_a_headless_browser(calibration, tmp_path):
     body_tag = re.search(r"<body[^>]*>", dom.stdout).group(0)
     attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body_tag))
     n_img_visible = md.read_text().split("<details>")[0].count("![")
-    assert int(attrs["images"]) >= n_img_visible >= 3             # curves, specimen, error history decoded
+    assert int(attrs["images"]) >= n_img_visible >= 2             # curves and the failed specimen decoded
     assert int(attrs["details"]) >= 4 and int(attrs["open-details"]) == 0
     assert int(attrs["height"]) > 1500                             # a laid-out page, not an empty one
     assert "How well:" in dom.stdout and "<ul>" in dom.stdout

@@ -182,7 +182,7 @@ def test_plots_are_drawn_in_field_units(tmp_path):
     from yadecal.stats.rsm_plots import _factor_axis, _response_axis, field_unit, response_contour
     assert field_unit("Pa", [3e10]) == ("GPa", 1e9)
     assert field_unit("Pa", [2e7, 4e7]) == ("MPa", 1e6)
-    assert field_unit("deg", [30]) == ("deg", 1.0)
+    assert field_unit("deg", [30]) == ("deg", 1.0) and field_unit("strain", [0.004]) == ("‰", 1e-3)
     problem = Problem((Factor("bond_tensile_strength", 10e6, 40e6, "Pa"), Factor("contact_modulus", 10e9, 40e9, "Pa")))
     rng = np.random.default_rng(0)
     X = np.column_stack([rng.uniform(10e6, 40e6, 12), rng.uniform(10e9, 40e9, 12)])

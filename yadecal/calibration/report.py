@@ -144,27 +144,28 @@ def curve_misfits(cal) -> list[dict]:
 
 
 def failed_specimen_figure(cal, path: Path) -> tuple[str, Path] | None:
-    """The cracks of the first validation run that has any (first seed), two views."""
+    """The cracks of the validation run (first seed) that broke the most bonds, two views."""
     from yadecal.rockmass.crack_plots import failed_specimen
+    best = None
     for label, curve in cal.validation_curves.items():
-        run_dir = Path(curve).parent
-        cracks_csv = run_dir / "cracks.csv"
-        if not cracks_csv.exists():
-            continue
-        cracks = pd.read_csv(cracks_csv)
-        if not len(cracks):
-            continue
-        spheres = []
-        try:
-            spec = json.loads((run_dir / "run.json").read_text())["specimen"]
-            spheres = json.loads(Path(spec).read_text())["spheres"]
-        except (OSError, KeyError, ValueError):
-            pass
-        counts = cracks["mode"].value_counts().to_dict()
-        title = (f"{label}, first seed, at the end of the test: {counts.get('tensile', 0)} tensile, "
-                 f"{counts.get('shear', 0)} shear cracks")
-        return title, failed_specimen(cracks, spheres, path, title=title)
-    return None
+        cracks_csv = Path(curve).parent / "cracks.csv"
+        if cracks_csv.exists():
+            cracks = pd.read_csv(cracks_csv)
+            if len(cracks) and (best is None or len(cracks) > len(best[2])):
+                best = (label, Path(curve).parent, cracks)
+    if best is None:
+        return None
+    label, run_dir, cracks = best
+    spheres = []
+    try:
+        spec = json.loads((run_dir / "run.json").read_text())["specimen"]
+        spheres = json.loads(Path(spec).read_text())["spheres"]
+    except (OSError, KeyError, ValueError):
+        pass
+    counts = cracks["mode"].value_counts().to_dict()
+    caption = (f"{label}, first seed, at the end of the test: {counts.get('tensile', 0)} tensile and "
+               f"{counts.get('shear', 0)} shear cracks over the spheres before loading")
+    return caption, failed_specimen(cracks, spheres, path)
 
 
 # ------------------------------------------------------------------------------------------
@@ -347,7 +348,7 @@ def write_report(cal, out_dir, title: str = "yadecal calibration", extra_section
     if specimen:
         md += ["", "## The failed specimen", ""] + _image(specimen[0], specimen[1])
     errors = [(f"it. {it.number}", it.error) for it in cal.iterations]
-    if errors:
+    if len(errors) > 1:
         md += ["## Error of each iteration", ""]
         md += _image("rms relative error of the validation runs, per iteration",
                      plot_error_history(errors, _fig_path(out, "error_history.png"), pr.tolerance))
@@ -395,7 +396,7 @@ def response_unit(cal, key: str) -> str:
     from yadecal.calibration.measurements import STRESS_UNITS
     for m in cal.measurements:
         if m.key == key:
-            return "Pa" if m.unit in STRESS_UNITS else ""
+            return "Pa" if m.unit in STRESS_UNITS else "strain" if m.property == "strain_at_peak" else ""
     return ""
 
 

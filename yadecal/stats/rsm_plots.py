@@ -22,7 +22,9 @@ from yadecal.stats.rsm import RSMResult
 
 def field_unit(unit: str, values) -> tuple[str, float]:
     """(display unit, SI per display unit) for values given in ``unit``: Pa becomes GPa from
-    1 GPa up, else MPa from 10 kPa up; anything else stays as it is."""
+    1 GPa up, else MPa from 10 kPa up; a strain is shown in ‰; anything else stays as it is."""
+    if unit == "strain":
+        return "‰", 1e-3
     if unit != "Pa":
         return unit, 1.0
     top = float(np.nanmax(np.abs(np.asarray(values, float)))) if np.size(values) else 0.0
