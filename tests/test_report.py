@@ -164,23 +164,60 @@ def test_vtk_snapshots_of_a_ucs_run_through_the_cli(lab, tmp_path):
 # ------------------------------------------------------------------------------------------
 # The report of a real calibration, in a real browser
 # ------------------------------------------------------------------------------------------
+PROJECT = """model: cohfrict
+free: {bond_tensile_strength: [10.0e6, 40.0e6], contact_modulus: [10.0e9, 40.0e9]}
+fixed: {stiffness_ratio: 2.0, friction_angle: 30.0}
+tied: {bond_shear_strength: {to: bond_tensile_strength, factor: 1.0}}
+specimen: {n_particles: 150}
+design: {kind: central_composite, centre_points: 1}
+max_iterations: 1
+engine: {workers: 1}
+"""
+
+
 @pytest.fixture(scope="module")
 def calibration(lab, tmp_path_factory):
-    from yadecal.calibration.calibrate import Calibrator
-    from yadecal.calibration.project import Project
-    from yadecal.calibration.report import write_report
-    from yadecal.lab.specimen import Specimen
-    meas = load_measurements(TUTORIAL / "measurements.csv")
-    meas = meas.select([m.key for m in meas if m.test == "ucs" and m.property in ("peak_stress", "youngs_modulus")])
-    project = Project(free={"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9)},
-                      fixed={"stiffness_ratio": 2.0, "friction_angle": 30.0},
-                      tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
-                      specimen=Specimen(n_particles=150), design="central_composite", centre_points=1,
-                      max_iterations=1, workers=1, tolerance=0.05)
-    cal = Calibrator(lab, project, meas, progress=False, log=print, curve_targets=True).run()
-    out = tmp_path_factory.mktemp("report")
-    md, html = write_report(cal, out)
-    return cal, md, html
+    """``yadecal calibrate --fit-curves --vtk`` on the tutorial's UCS peak (with its curve) and E."""
+    from yadecal.cli.main import main
+    work = tmp_path_factory.mktemp("calibration")
+    with open(TUTORIAL / "measurements.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["test"] == "ucs" and r["property"] in ("peak_stress", "youngs_modulus")]
+    with open(work / "measurements.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    shutil.copy(TUTORIAL / "ucs_curve.csv", work / "ucs_curve.csv")
+    (work / "project.yaml").write_text(PROJECT)
+    out = work / "out"
+    res = CliRunner().invoke(main, ["calibrate", "--measurements", str(work / "measurements.csv"),
+                                    "--project", str(work / "project.yaml"), "--fit-curves",
+                                    "--vtk", str(work / "vtk"), "--store", str(lab.store.root),
+                                    "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    return json.loads((out / "calibration.json").read_text()), out / "report.md", out / "report.html", work, res.output
+
+
+def test_calibrate_with_curve_targets_and_vtk(calibration):
+    cal, md, _, work, output = calibration
+    keys = {r["key"] for r in cal["comparison"]}
+    assert {"ucs_p0_prepeak_shape", "ucs_p0_strain_at_peak", "ucs_p0_postpeak_drop"} <= keys
+    assert "VTK ucs 0 MPa:" in output
+    snap = json.loads((work / "vtk" / "ucs_0MPa" / "snapshots.json").read_text())
+    assert snap["reproduced"] is True and set(snap["stages"]) == {"start", "peak", "end"}
+    assert "3-D snapshots for ParaView" in md.read_text()
+
+
+def test_a_curve_that_cannot_be_a_target_stops_before_any_run(tmp_path):
+    from yadecal.cli.main import main
+    (tmp_path / "rising.csv").write_text("axial_strain,axial_stress_MPa\n0,0\n0.001,10\n0.002,20\n0.003,30\n")
+    (tmp_path / "m.csv").write_text("test,confining_pressure_MPa,property,value,unit,curve\n"
+                                    "ucs,0,peak_stress,30,MPa,rising.csv\n")
+    (tmp_path / "p.yaml").write_text(PROJECT)
+    res = CliRunner().invoke(main, ["calibrate", "--measurements", str(tmp_path / "m.csv"), "--project",
+                                    str(tmp_path / "p.yaml"), "--fit-curves", "--store", str(tmp_path / "store"),
+                                    "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and "rising.csv: curve postpeak_drop undefined" in res.output
+    assert not (tmp_path / "store" / "runs").exists() or not any((tmp_path / "store" / "runs").iterdir())
 
 
 def browser(*args, tmp):
@@ -191,23 +228,23 @@ def browser(*args, tmp):
 
 
 def test_report_first_screen_and_units(calibration):
-    cal, md, _ = calibration
+    cal, md, _, _, _ = calibration
     text = md.read_text()
     head = text.split("## Measured and simulated")[0]
     for part in ("**Calibrated:**", "**How well:**", "**What failed:**", "**Next:**", "seed"):
         assert part in head
-    assert "GPa" in head and "MPa" in head and "e+10" not in text and "e+07" not in text
-    assert len(head.splitlines()) <= 12                               # a few lines
-    keys = {r["key"] for r in cal.comparison}
-    assert {"ucs_p0_prepeak_shape", "ucs_p0_strain_at_peak", "ucs_p0_postpeak_drop"} <= keys
+    assert "GPa" in head and "MPa" in head
+    shown = text.split("<details>")[0] + text.split("Micro-parameters found")[1].split("</details>")[0]
+    assert "e+" not in shown and "e-0" not in shown           # field units, not Pa with exponents
+    assert len([line for line in head.splitlines() if line.strip()]) <= 6     # a title and four lines
     assert "| ucs: strain_at_peak [‰] |" in text and "pre-peak" in text
+    assert f"| ucs 0 MPa | {cal['project']['validation_seeds']} |" in text     # misfit over every seed
     assert text.count("<details>") == text.count("</details>") >= 4
     assert text.index("<details>") > text.index("## Stress–strain curves")
-    assert len(cal.validation_seed_curves["ucs 0 MPa"]) == cal.project.validation_seeds
 
 
 def test_report_renders_in_a_headless_browser(calibration, tmp_path):
-    cal, md, html = calibration
+    cal, md, html, _, _ = calibration
     probe = tmp_path / "probe.html"        # the report plus a script that writes what the browser laid out
     probe.write_text(html.read_text().replace(
         "</body>", "<script>const b=document.body; b.dataset.height=Math.round(b.getBoundingClientRect().height);"

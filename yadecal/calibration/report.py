@@ -371,6 +371,21 @@ def write_report(cal, out_dir, title: str = "yadecal calibration", extra_section
     return md_path, html_path
 
 
+def snapshots_section(snaps: dict) -> tuple[str, list[str], list]:
+    """An extra report section listing the VTK snapshots (yadecal.lab.snapshots) per run."""
+    lines = ["Open the files in ParaView (File → Open; each group is a time series start, peak, end): "
+             "`specimen-spheres-*.vtk` (radius, displacement, stress; glyph them as spheres by radius), "
+             "`specimen-intrs-*.vtk` (bonds: bond_intact, normal_force, shear_force), "
+             "`cracks-*.vtu` (mode 1 tensile, 0 shear).", "",
+             "| run | folder | start | peak | end | reproduces the stored run |", "|---|---|---:|---:|---:|---|"]
+    for label, s in snaps.items():
+        st = s.stages
+        cell = (lambda k: f"iteration {st[k]['iteration']}, {st[k].get('cracks', 0)} cracks" if k in st else "-")
+        lines.append(f"| {label} | `{s.directory}` | {cell('start')} | {cell('peak')} | {cell('end')} | "
+                     f"{'yes' if s.reproduced else 'no: ' + s.message} |")
+    return "3-D snapshots for ParaView", lines, []
+
+
 def parameter_table(cal) -> list[str]:
     out = ["| parameter | value | free range |", "|---|---:|---|"]
     for k, v in cal.parameters.items():

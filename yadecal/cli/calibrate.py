@@ -82,6 +82,12 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     from yadecal.lab.engines.yade import YadeEngine
     from yadecal.calibration.report import write_report
     meas = load_inputs(measurements, rock)
+    if fit_curves:                       # a curve that cannot be a target: said before any DEM run
+        from yadecal.calibration.curves import curve_targets
+        try:
+            curve_targets(meas)
+        except MeasurementError as exc:
+            raise click.UsageError(str(exc)) from None
     lab = Laboratory(store, YadeEngine())
     project = build_project(meas, lab, project_file, particles, budget, workers, effects, scheduler,
                             cluster, tolerance, progress=not quiet)
@@ -93,13 +99,17 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_calibration(cal, out / "calibration.json")
-    md, html_path = write_report(cal, out)
-    click.echo(cal.summary())
-    if vtk_dir:
+    extra = []
+    if vtk_dir:                          # the validation runs (first seed) in 3-D, for ParaView
         from yadecal.calibration.calibrate import condition_label
+        from yadecal.calibration.report import snapshots_section
         from yadecal.cli.lab import report_snapshots
         from yadecal.lab.snapshots import record_many
         reqs = calibrator.requests({k: cal.parameters[k] for k in project.free}, project.specimen.seed)
-        report_snapshots(record_many(lab, {condition_label(c): q for c, q in reqs.items()
-                                           if calibrator.lab_for(c[0]) is lab}, vtk_dir))
+        snaps = record_many(lab, {condition_label(c): q for c, q in reqs.items()
+                                  if calibrator.lab_for(c[0]) is lab}, vtk_dir)
+        report_snapshots(snaps)
+        extra.append(snapshots_section(snaps))
+    md, html_path = write_report(cal, out, extra_sections=extra)
+    click.echo(cal.summary())
     click.echo(f"wrote {out / 'calibration.json'}, {html_path} and {md}")
