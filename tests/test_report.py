@@ -23,7 +23,7 @@ from PIL import Image
 
 from yadecal.calibration.curves import (Curve, FEATURES, curve_misfit, curve_targets, features, seed_band,
                                         with_curve_targets)
-from yadecal.calibration.measurements import MeasurementError, load_measurements
+from yadecal.calibration.measurements import MeasurementError, Measurements, load_measurements
 from yadecal.calibration.report import markdown_to_html
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -278,3 +278,36 @@ def test_report_and_compare_call_a_miss_alike():
     from yadecal.calibration import report
     from yadecal.diagnosis import compare
     assert report.Z_FAIL == compare.Z_FAIL
+
+
+def fake_calibration(rows, parameters, free):
+    from types import SimpleNamespace as NS
+    project = NS(model="cohfrict", specimen=NS(shape="prism", n_particles=500), tolerance=0.05,
+                 validation_seeds=3, free=free)
+    return NS(project=project, parameters=parameters, comparison=rows, error=0.2, iterations=[],
+              measurements=Measurements(rows=[], path="m.csv"))
+
+
+def row(label, measured, simulated, sd, measured_std=None, unit="MPa"):
+    return {"label": label, "test": label.split(":")[0], "unit": unit, "measured": measured,
+            "simulated": simulated, "simulated_std": sd, "measured_std": measured_std,
+            "relative_error": (simulated - measured) / measured}
+
+
+def test_first_screen_says_what_failed_and_what_to_do():
+    from yadecal.calibration.report import first_screen
+    free = {"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9)}
+    cal = fake_calibration([row("ucs: peak_stress", 100.0, 60.0, 3.0, 2.0), row("ucs: youngs_modulus", 20.0, 21.5, 2.0,
+                                                                                   unit="GPa")],
+                           {"bond_tensile_strength": 40e6, "contact_modulus": 21e9}, free)
+    text = "\n".join(first_screen(cal))
+    assert "bond_tensile_strength = 40 MPa, contact_modulus = 21 GPa" in text
+    assert "ucs: peak_stress -40 % (60 ± 3 vs 100 MPa, z -11.1)" in text            # a real miss
+    assert "within the scatter: ucs: youngs_modulus +8 %" in text                  # a miss within the scatter
+    assert "bond_tensile_strength (upper bound)" in text and "Widen the range of bond_tensile_strength" in text
+    assert "yadecal diagnose" in text
+    good = fake_calibration([row("ucs: peak_stress", 100.0, 101.0, 3.0)], {"bond_tensile_strength": 25e6,
+                                                                            "contact_modulus": 21e9}, free)
+    text = "\n".join(first_screen(good))
+    assert "No quantity is outside the tolerance" in text and "Use these micro-parameters" in text
+    assert "diagnose" not in text and "Widen" not in text

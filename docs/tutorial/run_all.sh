@@ -12,3 +12,5 @@ $yadecal diagnose --measurements docs/tutorial/measurements.csv --calibration ou
     --confirm 1 --confirm-by screened_optimum --budget 150 --out out/tutorial/diagnose --quiet
 $yadecal calibrate --measurements docs/tutorial/measurements.csv --project docs/tutorial/project.yaml \
     --with rolling_resistance --out out/tutorial/with_rolling --quiet
+$yadecal calibrate --measurements docs/tutorial/measurements.csv --project docs/tutorial/project.yaml \
+    --with rolling_resistance --fit-curves --vtk out/tutorial/vtk --out out/tutorial/with_rolling_curves --quiet

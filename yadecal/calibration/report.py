@@ -56,15 +56,26 @@ def show(value: float, unit: str) -> str:
 # Figures
 # ------------------------------------------------------------------------------------------
 def plot_error_history(errors: list[tuple[str, float]], path: Path, tolerance: float | None = None) -> Path:
+    """rms relative error per step (iterations, model versions), each point labelled; a log
+    axis only when the errors span more than a factor of ten."""
     fig = new_figure((5, 3.2))
     ax = fig.add_subplot()
-    ax.plot(range(1, len(errors) + 1), [100 * e for _, e in errors], "o-")
-    ax.set_xticks(range(1, len(errors) + 1), [n for n, _ in errors], rotation=20)
+    x = list(range(1, len(errors) + 1))
+    y = [100 * e for _, e in errors]
+    ax.plot(x, y, "o-")
+    for xi, yi in zip(x, y):
+        ax.annotate(f"{yi:.1f} %", (xi, yi), textcoords="offset points", xytext=(6, 4), fontsize=8)
+    ax.set_xticks(x, [n for n, _ in errors], rotation=20 if len(errors) > 4 else 0)
+    ax.set_xlim(0.6, len(errors) + 0.6)
     if tolerance:
         ax.axhline(100 * tolerance, ls="--", c="grey", label=f"tolerance {100 * tolerance:g} %")
-        ax.legend()
+        ax.legend(fontsize=8)
+    finite = [v for v in y if v > 0 and math.isfinite(v)]
+    if finite and max(finite) > 10 * min(finite + ([100 * tolerance] if tolerance else [])):
+        ax.set_yscale("log")
+    else:
+        ax.set_ylim(0, 1.15 * max(finite + ([100 * tolerance] if tolerance else [1.0])))
     ax.set_ylabel("rms relative error, %")
-    ax.set_yscale("log")
     ax.grid(alpha=0.3)
     return save_figure(fig, path)
 
@@ -257,7 +268,15 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
     lines = [f"**Calibrated:** the {pr.model} bonded-sphere model ({pr.specimen.shape}, "
              f"{pr.specimen.n_particles} spheres) against {len(rows)} measured quantities ({tests}); "
              f"found {free}.", ""]
-    how = (f"**How well:** rms relative error **{100 * cal.error:.1f} %** over {pr.validation_seeds} "
+    from yadecal.calibration.curves import CurveTarget
+    curve_keys = {m.key for m in cal.measurements if isinstance(m, CurveTarget)}
+    split = ""
+    if curve_keys:
+        rms = (lambda rs: 100 * math.sqrt(np.mean([r["relative_error"] ** 2 for r in rs]))
+               if rs and all(r["relative_error"] is not None for r in rs) else float("nan"))
+        split = (f" ({rms([r for r in rows if r['key'] not in curve_keys]):.1f} % over the measured quantities, "
+                 f"{rms([r for r in rows if r['key'] in curve_keys]):.1f} % over the curve features)")
+    how = (f"**How well:** rms relative error **{100 * cal.error:.1f} %**{split} over {pr.validation_seeds} "
            f"packing seeds; {len(ok)} of {len(rows)} quantities within the {100 * tol:g} % tolerance, "
            f"{len(ok) + len(soft)} within the scatter of measurement and seeds (|z| ≤ {Z_FAIL:g}).")
     if widest:
@@ -282,28 +301,34 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
             parts.append(f"The {m['condition']} curve misses the measured one by {100 * m['pre_peak'][0]:.0f} % "
                          "of its peak before the peak")
     lines += [f"**What failed:** {'. '.join(parts)}.", ""]
-    lines += [f"**Next:** {' '.join(next_steps(cal, hard or bad, edges, failed_runs, calibration_file))}", ""]
+    lines += [f"**Next:** {' '.join(next_steps(cal, hard, soft, edges, failed_runs, calibration_file))}", ""]
     return lines
 
 
-def next_steps(cal, bad, edges, failed_runs, calibration_file: str = "calibration.json") -> list[str]:
+def next_steps(cal, hard, soft, edges, failed_runs, calibration_file: str = "calibration.json") -> list[str]:
+    """What to do next, from what failed: ``hard`` misses (beyond the scatter), ``soft`` ones
+    (beyond the tolerance, within the scatter), parameters on a range edge, failed runs."""
     meas = cal.measurements.path
     steps = []
     if edges:
         steps.append("Widen the range of " + ", ".join(k for k, _ in edges) +
                      " in the project file and calibrate again: the optimum sits on its bound.")
-    if bad:
-        noisy = [r for r in bad if r["simulated_std"] and r["simulated"] and r["relative_error"] is not None
-                 and abs(r["simulated_std"] / r["simulated"]) >= abs(r["relative_error"])]
-        if noisy:
-            steps.append("For " + ", ".join(r["label"] for r in noisy) + " the seed scatter is as large as the "
-                         "error: use more spheres (--particles) before more iterations.")
+    noisy = [r for r in hard + soft if r["simulated_std"] and r["simulated"] and r["relative_error"] is not None
+             and abs(r["simulated_std"] / r["simulated"]) >= abs(r["relative_error"])]
+    if hard:
         steps.append(f"Find which physical effect is missing: `yadecal compare --measurements {meas} "
                      f"--calibration {calibration_file} --out compare`, then `yadecal diagnose` with the same "
                      "arguments; calibrate again `--with` the effect it names.")
+    elif soft:
+        steps.append("Every miss lies within the scatter of measurement and seeds, so no missing effect is "
+                     "shown. To tighten the fit: more spheres (--particles) shrink the seed scatter, more "
+                     "iterations (max_iterations in the project) refine the optimum.")
     else:
         steps.append("Use these micro-parameters; the seed scatter above is the model's own uncertainty at "
                      "this specimen size. Check quantities that were not fitted with `yadecal compare`.")
+    if noisy:
+        steps.append("For " + ", ".join(r["label"] for r in noisy) + " the seed scatter is as large as the "
+                     "error itself.")
     if failed_runs:
         steps.append("Look at the failed runs in the run log (`yadecal store`) before trusting the surfaces.")
     return steps
