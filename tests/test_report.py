@@ -230,7 +230,7 @@ def browser(*args, tmp):
 def test_report_first_screen_and_units(calibration):
     cal, md, _, _, _ = calibration
     text = md.read_text()
-    head = text.split("## Measured and simulated")[0]
+    head = text.split("## Measured vs simulated")[0]
     for part in ("**Calibrated:**", "**How well:**", "**What failed:**", "**Next:**", "seed"):
         assert part in head
     assert "GPa" in head and "MPa" in head

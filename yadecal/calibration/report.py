@@ -352,7 +352,7 @@ def write_report(cal, out_dir, title: str = "yadecal calibration", extra_section
     pr = cal.project
     misfits = curve_misfits(cal)
     md: list[str] = [f"# {title}", ""] + first_screen(cal, misfits, str(out / "calibration.json"))
-    md += ["## Measured and simulated", "",
+    md += ["## Measured vs simulated", "",
            f"Validation runs at the optimum, {pr.validation_seeds} packing seeds; {cal.stop_reason}.", ""]
     md += comparison_table(cal.comparison, pr.tolerance)
     curves = plot_curves(cal, _fig_path(out, "curves.png"))

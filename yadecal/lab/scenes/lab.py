@@ -14,6 +14,7 @@
 # Stresses and strains are reported compression-positive (rock mechanics convention).
 import json
 import math
+import os
 import random
 import sys
 import time
@@ -377,8 +378,8 @@ class CrackCounter:
 
 cracks = CrackCounter()
 ROWS = []
-sys.path.insert(0, __import__("os").path.dirname(__import__("os").path.abspath(sys.argv[0])))
-import vtk_output  # noqa: E402  (beside this scene: 3-D snapshots for ParaView, if run.json asks)
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))   # modules shipped beside this scene
+import vtk_output  # noqa: E402  (3-D snapshots for ParaView, when run.json asks for them)
 VTK = vtk_output.snapshots(RUN.get("vtk"), MODEL, sphere_ids, bonds)
 
 
