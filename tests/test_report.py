@@ -85,6 +85,12 @@ def test_measured_curve_becomes_targets_and_a_bad_curve_is_named(tmp_path):
         curve_targets(load_measurements(tmp_path / "m.csv"))
 
 
+def test_vtk_needs_yade():
+    from yadecal.cli.main import main
+    res = CliRunner().invoke(main, ["run", "triaxial_compression", "--engine", "liggghts", "--vtk", "x"])
+    assert res.exit_code == 2 and "--vtk writes YADE snapshots: it needs --engine yade" in res.output
+
+
 def test_markdown_becomes_html_with_lists_tables_and_details(tmp_path):
     page = markdown_to_html("# T\n\n- a\n- b\n\n| x | y |\n|---|---:|\n| 1 | 2 |\n\n<details>\n<summary>more"
                             "</summary>\n\n**bold**\n\n</details>\n", tmp_path)

@@ -68,8 +68,9 @@ class Curve:
         return float(self.stress[self.peak_index])
 
     def at(self, strain) -> np.ndarray:
-        """Stress at these strains (linear interpolation on the loading branch order)."""
-        return np.interp(strain, self.strain, self.stress)
+        """Stress at these strains, interpolated along the curve; a strain that steps back
+        (noise, an unloading loop) is held at its running maximum so the axis stays ordered."""
+        return np.interp(strain, np.maximum.accumulate(self.strain), self.stress)
 
 
 def features(curve: Curve) -> dict:
