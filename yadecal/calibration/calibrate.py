@@ -49,6 +49,8 @@ from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # no
 # ------------------------------------------------------------------------------------------
 def simulated_value(m: Measurement, runs: dict[Condition, RunResult]) -> float:
     """The model's value of one measured quantity from the runs of one parameter point."""
+    if hasattr(m, "simulated"):                 # a curve feature (yadecal.calibration.curves)
+        return m.simulated(runs.get(m.condition))
     if not m.is_envelope:
         r = runs.get(m.condition)
         if r is None or not r.ok:
@@ -120,6 +122,7 @@ class Calibration:
     warnings: list = field(default_factory=list)
     scaling: dict = field(default_factory=dict)              # ScaledSpace.to_json()
     validated: bool = True               # False: no validation run succeeded (parameters = a guess)
+    validation_seed_curves: dict = field(default_factory=dict)   # condition label -> curve paths, by seed
 
     @property
     def converged(self) -> bool:
@@ -211,11 +214,14 @@ def save_calibration(cal: Calibration, path) -> None:
 class Calibrator:
     def __init__(self, lab: Laboratory, project: Project, measurements: Measurements,
                  client=None, progress: bool = True, log: Callable[[str], None] = print,
-                 granular_lab=None, method: str = "auto"):
+                 granular_lab=None, method: str = "auto", curve_targets: bool = False):
         if method not in ("auto", "scaled", "full"):
             raise ValueError(f"method = {method!r}; choose auto, scaled or full")
         self.method = method      # auto: scaled where the dimensional analysis applies, else full
         self.plan = None
+        if curve_targets:               # measured curves' shape, strain at peak, post-peak drop
+            from yadecal.calibration.curves import with_curve_targets
+            measurements = with_curve_targets(measurements)
         self.lab, self.project, self.measurements = lab, project, measurements
         self.granular = granular_lab          # the LIGGGHTS laboratory, if a test runs there
         if self.granular is None and project.uses_liggghts:
@@ -742,14 +748,19 @@ class Calibrator:
                               validated=False)
             raise CalibrationStopped(sentence, cal)
         err, factors, rows, res = best
-        curves = {}
+        curves, seed_curves = {}, {}
         seed = pr.specimen.seed
+        seeds = [seed + j for j in range(pr.validation_seeds)]
         for p in self.points:
             if p["factors"] == factors and p["seed"] == seed:
-                curves = {f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else ""): r.curve
-                          for c, r in p["runs"].items() if r.curve}
+                curves = {condition_label(c): r.curve for c, r in p["runs"].items() if r.curve}
+            if p["factors"] == factors and p["seed"] in seeds:
+                for c, r in p["runs"].items():
+                    if r.curve:
+                        seed_curves.setdefault(condition_label(c), {})[p["seed"]] = r.curve
         cal = Calibration(pr, self.measurements, self._parameters(factors), rows, err, self.dem_runs,
-                          self.cached_runs, iterations, stop, curves, pts, method, complete, undone, plan, res)
+                          self.cached_runs, iterations, stop, curves, pts, method, complete, undone, plan, res,
+                          validation_seed_curves={k: [v[s] for s in sorted(v)] for k, v in seed_curves.items()})
         warning = resolution_warning(res, rows, pr.tolerance, pr.specimen.n_particles)
         if warning:
             cal.warnings.append(warning)
@@ -776,6 +787,11 @@ class Calibrator:
             return self._parameters(best)
         except Exception:       # noqa: BLE001 - a guess is only informative
             return dict(best)
+
+
+def condition_label(c: Condition) -> str:
+    """'ucs 0 MPa', 'triaxial_compression 5 MPa dip 30': how a run's condition is named."""
+    return f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else "")
 
 
 def fmt(factors: dict) -> str:

@@ -72,8 +72,12 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
 @store_option
 @out_dir_option(help="Output folder: calibration.json, report.html, report.md, figures/.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
+@click.option("--fit-curves", is_flag=True,
+              help="Measured curves (curve column) become targets: pre-peak shape, strain at peak, post-peak drop.")
+@click.option("--vtk", "vtk_dir", type=click.Path(file_okay=False), default=None,
+              help="Write the validation runs (first seed) at start, peak and end for ParaView into this folder.")
 def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, particles, workers,
-                  scheduler, cluster, store, out_dir, quiet):
+                  scheduler, cluster, store, out_dir, quiet, fit_curves, vtk_dir):
     """Calibrate micro-parameters so that the virtual lab matches the measurements.
 
     Design (Box-Behnken, centre replicates on different packing seeds) -> batch of YADE runs
@@ -87,12 +91,19 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     from yadecal.lab.engines.yade import YadeEngine
     meas = load_inputs(measurements, rock)
     out = Path(out_dir)
+    if fit_curves:                       # a curve that cannot be a target: said before any DEM run
+        from yadecal.calibration.curves import curve_targets
+        try:
+            curve_targets(meas)
+        except MeasurementError as exc:
+            raise click.UsageError(str(exc)) from None
     lab = Laboratory(store, YadeEngine())
     project, pilot_runs = plan_and_build(meas, lab, project_file, particles, budget, workers, effects, scheduler,
                                          cluster, tolerance, progress=not quiet, log=click.echo)
     lab.engine.timeout = project.timeout
     client = client_for(project.scheduler, project.cluster, project.workers)
-    run_calibration(lab, project, meas, out, client=client, progress=not quiet, pilot_runs=pilot_runs)
+    run_calibration(lab, project, meas, out, client=client, progress=not quiet, pilot_runs=pilot_runs,
+                    curve_targets=fit_curves, vtk_dir=vtk_dir)
 
 
 def plan_and_build(meas, lab, project_file, particles, budget, workers, effects, scheduler, cluster, tolerance,
@@ -127,14 +138,16 @@ def plan_and_build(meas, lab, project_file, particles, budget, workers, effects,
 
 
 def run_calibration(lab, project, meas, out: Path, client=None, progress=True, pilot_runs=0, method="auto",
-                    name="calibration.json", report=True, fail=True):
+                    name="calibration.json", report=True, fail=True, curve_targets=False, vtk_dir=None):
     """Calibrate and write ``name`` (+ the report).  Every foreseeable stop writes what was
     computed and, with ``fail``, ends the command with one sentence and a non-zero exit."""
     from yadecal.calibration.budget import CalibrationStopped
     from yadecal.calibration.calibrate import Calibrator, save_calibration
     out.mkdir(parents=True, exist_ok=True)
     try:
-        cal = Calibrator(lab, project, meas, client=client, progress=progress, log=click.echo, method=method).run()
+        calibrator = Calibrator(lab, project, meas, client=client, progress=progress, log=click.echo, method=method,
+                                curve_targets=curve_targets)
+        cal = calibrator.run()
     except CalibrationStopped as exc:
         if exc.calibration is not None:
             exc.calibration.plan = {**exc.calibration.plan, "pilot_runs": pilot_runs}
@@ -146,7 +159,18 @@ def run_calibration(lab, project, meas, out: Path, client=None, progress=True, p
     save_calibration(cal, out / name)
     if report:
         from yadecal.calibration.report import write_report
-        md, html_path = write_report(cal, out)
+        extra = []
+        if vtk_dir:                      # the validation runs (first seed) in 3-D, for ParaView
+            from yadecal.calibration.calibrate import condition_label
+            from yadecal.calibration.report import snapshots_section
+            from yadecal.cli.lab import report_snapshots
+            from yadecal.lab.snapshots import record_many
+            reqs = calibrator.requests({k: cal.parameters[k] for k in project.free}, project.specimen.seed)
+            snaps = record_many(lab, {condition_label(c): q for c, q in reqs.items()
+                                      if calibrator.lab_for(c[0]) is lab}, vtk_dir)
+            report_snapshots(snaps)
+            extra.append(snapshots_section(snaps))
+        md, html_path = write_report(cal, out, extra_sections=extra)
         click.echo(cal.summary())
         click.echo(f"wrote {out / name}, {html_path} and {md}")
     else:

@@ -162,7 +162,7 @@ def process_alive(pid: int, started: float | None) -> bool:
 class RunStore:
     def __init__(self, root: Path | str | None = None):
         given = root is not None and str(root) != ""
-        self.root = Path(root) if given else default_root()
+        self.root = (Path(root) if given else default_root()).resolve()   # YADE runs in other folders
         self.db_path = self.root / "runs.sqlite"
         self.host = socket.gethostname()
         self._open(require_parent=given)

@@ -31,6 +31,7 @@ import bonding  # noqa: E402
 import grains  # noqa: E402
 import joints  # noqa: E402
 import materials  # noqa: E402
+import vtk_output  # noqa: E402  (3-D snapshots for ParaView, when the run file asks for them)
 from compression import compression_test  # noqa: E402
 from cracks import CrackCounter  # noqa: E402
 from loop import Loop  # noqa: E402
@@ -63,6 +64,7 @@ class Scene:
         self.loop = Loop()
         self.results = Results(self)
         self.cracks = None
+        self.vtk = None              # vtk_output.Snapshots when the run file has "vtk"
 
 
 def build(ctx):
@@ -85,6 +87,8 @@ def main(path):
     # Per-run features go here, one module and one call each (e.g. an output recorder added to
     # O.engines: the tests insert their controllers before the NewtonIntegrator, and the
     # loading loop's PyRunner goes last).
+    ctx.vtk = vtk_output.snapshots(ctx.run.extras.get("vtk"), ctx.model, ctx.sphere_ids,
+                                   [i for i in O.interactions if i.isReal])
     try:
         if ctx.test not in TESTS:
             raise ValueError("unknown test %r" % ctx.test)

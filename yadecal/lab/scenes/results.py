@@ -15,6 +15,8 @@ class Results:
         """One curve point; the broken-bond counts are added.  A non-finite value fails the run."""
         row["broken_bonds_tensile"], row["broken_bonds_shear"] = self.ctx.cracks.tensile, self.ctx.cracks.shear
         self.rows.append(row)
+        if self.ctx.vtk:
+            self.ctx.vtk.observe(row)
         for v in row.values():
             if not math.isfinite(v):
                 raise FloatingPointError("non-finite value in the recorded curve")
@@ -26,6 +28,11 @@ class Results:
         except Exception as exc:      # the bookkeeping must never cost the run its result file
             status, message = "failed", message or "crack bookkeeping failed: %s" % exc
         ctx.cracks.write(ctx.out_dir + "/cracks.csv", rows)
+        if ctx.vtk:
+            try:
+                ctx.vtk.finish(rows[-1] if rows else None)
+            except Exception as exc:   # the snapshots must never cost the run its result
+                print("VTK snapshots not finished: %s" % exc)
         properties.update({"broken_bonds_tensile": ctx.cracks.tensile, "broken_bonds_shear": ctx.cracks.shear,
                            "porosity": ctx.spec.get("porosity")})
         cols = list(rows[0].keys()) if rows else []
