@@ -44,6 +44,9 @@ class StubStore:
     def get(self, key):
         return self.records.get(key)
 
+    def reusable(self, key):      # every stub record is a success (RunStore.reusable)
+        return self.records.get(key)
+
 
 class StubLab(Laboratory):
     """The YADE laboratory's requests and keys, with the analytic model instead of YADE."""
