@@ -250,6 +250,13 @@ def _short(r) -> str:
             + (f", z {z:+.1f})" if z is not None else ")"))
 
 
+def _listing(rows, most: int = 3) -> str:
+    """The worst few misses, largest relative error first; the rest counted."""
+    rows = sorted(rows, key=lambda r: -abs(r["relative_error"] or 0.0))
+    text = "; ".join(_short(r) for r in rows[:most])
+    return text + (f"; and {len(rows) - most} more (table below)" if len(rows) > most else "")
+
+
 def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") -> list[str]:
     """What was calibrated, how well, what failed, what to do next: a few lines."""
     pr = cal.project
@@ -286,9 +293,9 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
     lines += [how, ""]
     parts = []
     if hard:
-        parts.append("; ".join(_short(r) for r in hard))
+        parts.append(_listing(hard))
     if soft:
-        parts.append("Outside the tolerance but within the scatter: " + "; ".join(_short(r) for r in soft))
+        parts.append("Outside the tolerance but within the scatter: " + _listing(soft))
     if not bad:
         parts.append("No quantity is outside the tolerance")
     if failed_runs:
