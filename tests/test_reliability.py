@@ -91,6 +91,7 @@ def stub(tmp_path, monkeypatch):
     log.touch()
     monkeypatch.setenv("STUB_LOG", str(log))
     monkeypatch.setenv("YADECAL_YADE", str(exe))
+    monkeypatch.setenv("YADECAL_YADE_LAUNCHER", "1")     # started like the yade launcher
 
     class Stub:
         path, calls_log, store = exe, log, tmp_path / "store"
@@ -523,8 +524,10 @@ def test_real_yade_killed_from_outside_is_computed_again(tmp_path, yade_availabl
     box = {}
     worker = threading.Thread(target=lambda: box.setdefault("res", lab.compute(req)))
     worker.start()
-    wait_until(lambda: any(g for g in _engine_groups(store)
-                           if (Path(f"/proc/{g}/cmdline").exists() and b"lab.py" in Path(f"/proc/{g}/cmdline").read_bytes())), 180)
+    def scene_running(g):       # a fresh process runs lab.py; the persistent worker, worker.py
+        cmdline = Path(f"/proc/{g}/cmdline")
+        return cmdline.exists() and any(s in cmdline.read_bytes() for s in (b"lab.py", b"worker.py"))
+    wait_until(lambda: any(scene_running(g) for g in _engine_groups(store)), 180)
     for g in _engine_groups(store):
         os.killpg(g, signal.SIGKILL)
     worker.join(60)

@@ -100,7 +100,9 @@ class YadeEngine:
     threads: int = 1
     timeout: float = 3600.0
     stall_s: float = 300.0         # watchdog window (s); 0 switches the watchdog off
-    launcher: bool = False         # True: through the yade launcher (opens its servers)
+    # True: through the yade launcher (opens its servers); for an executable that is not
+    # Debian's launcher script, e.g. a stand-in engine in tests: YADECAL_YADE_LAUNCHER=1
+    launcher: bool = field(default_factory=lambda: os.environ.get("YADECAL_YADE_LAUNCHER") == "1")
     python: str | None = None      # YADE's interpreter (default: the launcher's #! line)
     persistent: bool = True        # run scenes with a main() in a long-lived worker (scenes/worker.py)
 
