@@ -6,7 +6,7 @@ import signal
 import threading
 import time
 
-from yadecal.lab.engines.yade import _WORKERS, YadeEngine
+from yadecal.lab.engines.yade import YadeEngine, end_idle_workers, idle_workers
 from yadecal.lab.laboratory import Laboratory
 
 
@@ -17,14 +17,15 @@ def test_runs_in_one_worker_equal_fresh_processes_and_a_crash_costs_one_run(tmp_
                         material={"bond_tensile_strength": 21e6})]
     fresh_lab = Laboratory(tmp_path / "fresh", YadeEngine(persistent=False))
     fresh = [fresh_lab.run(r) for r in reqs]           # one process per run
-    _WORKERS.__dict__.pop("procs", None)               # forget (not kill) earlier tests' workers
+    end_idle_workers()                                 # no worker of earlier tests
     worker_lab = Laboratory(tmp_path / "store", YadeEngine(persistent=True))
     pooled = [worker_lab.run(r) for r in reqs]
     assert all(r.ok for r in fresh + pooled), [r.message for r in fresh + pooled]
     for a, b in zip(fresh, pooled):
         assert a.properties == b.properties
-    procs = list(_WORKERS.procs.values())
-    assert len(procs) == 1 and procs[0].poll() is None        # one worker did all three
+    procs = idle_workers()
+    assert len(procs) == 1 and procs[0].poll() is None        # one worker did all three, each run
+                                                              # in a new thread (Laboratory.run)
 
     # kill the worker while it runs: that run fails, the next one gets a new worker
     victim = worker_lab.request("ucs", specimen=tiny, conditions={"strain_rate": 0.02})   # ~20x longer
@@ -36,4 +37,4 @@ def test_runs_in_one_worker_equal_fresh_processes_and_a_crash_costs_one_run(tmp_
     assert not lost.ok and time.time() - t0 < 60
     again = worker_lab.run(worker_lab.request("ucs", specimen=tiny, material={"bond_tensile_strength": 23e6}))
     assert again.ok, again.message
-    assert list(_WORKERS.procs.values())[0] is not procs[0]
+    assert len(idle_workers()) == 1 and idle_workers()[0] is not procs[0]

@@ -462,8 +462,8 @@ def surface_sections(cal, out: Path) -> list[str]:
             md += _image(f"{key} over {a} × {b} (others at the optimum)",
                          rsm_plots.response_contour(s, _fig_path(out, f"rsm_{key}_{a}_{b}.png"), (a, b),
                                                     hold=last.optimum["factors"], unit=unit))
-    if len(last.problem.names) >= 2:
-        for a, b in list(itertools.combinations(last.problem.names, 2))[:3]:
+    if len(last.problem.names) >= 2 and last.goals and last.surfaces:   # (a scaled loop with no
+        for a, b in list(itertools.combinations(last.problem.names, 2))[:3]:  # dimensionless factor has none)
             md += _image(f"Overall desirability over {a} × {b}",
                          rsm_plots.desirability_contour(last.surfaces, last.goals,
                                                         _fig_path(out, f"desirability_{a}_{b}.png"),

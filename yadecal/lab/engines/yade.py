@@ -32,6 +32,7 @@ laboratory retries such a run once.
 """
 from __future__ import annotations
 
+import atexit
 import functools
 import hashlib
 import json
@@ -43,6 +44,7 @@ import signal
 import subprocess
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -63,7 +65,11 @@ class Outcome:
     stalled: bool = False
 
 
-_WORKERS = threading.local()    # persistent=True: this thread's YADE worker processes
+# persistent=True: idle YADE worker processes, (interpreter, threads, scene code) -> [Popen].
+# A run leases one (or starts one) and gives it back when the run ended cleanly, so threads
+# of later batches reuse the workers of earlier ones.
+_IDLE: dict[tuple, list] = {}
+_IDLE_LOCK = threading.Lock()
 STALL_CPU_FRACTION = 0.05      # a running YADE uses far more, even on an overloaded machine
 POLL_S = 5.0
 
@@ -92,6 +98,47 @@ def scene_code_hash(script: Path) -> str:
     for f in sorted(Path(script).parent.glob("*.py")):
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()[:16]
+
+
+def _kill(proc) -> None:
+    """End a worker's process group (it runs in its own session)."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+_SPAWNER: list = []          # one long-lived thread that starts the workers
+
+
+def _spawn(cmd, **popen) -> subprocess.Popen:
+    """Start a worker from one thread that lives as long as this process.  The scenes' guard
+    (PR_SET_PDEATHSIG) kills a process when the *thread* that started it ends, and batches run
+    in thread pools that end with the batch: a worker started there would die with its pool."""
+    with _IDLE_LOCK:
+        if not _SPAWNER:
+            _SPAWNER.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="yadecal-worker-spawner"))
+    return _SPAWNER[0].submit(subprocess.Popen, cmd, **popen).result()
+
+
+def idle_workers() -> list:
+    """The worker processes waiting for a run (for tests and diagnostics)."""
+    with _IDLE_LOCK:
+        return [p for procs in _IDLE.values() for p in procs]
+
+
+def end_idle_workers() -> None:
+    """End every idle worker (at exit; a leased one ends with its run)."""
+    with _IDLE_LOCK:
+        procs = [p for ps in _IDLE.values() for p in ps]
+        _IDLE.clear()
+    for p in procs:
+        _kill(p)
+
+
+atexit.register(end_idle_workers)
 
 
 @dataclass
@@ -175,36 +222,44 @@ class YadeEngine:
                 processes.ended(proc)
         return Outcome(rc, tail(log), time.perf_counter() - t0, timed_out, stalled)
 
-    # -- a long-lived worker per calling thread: YADE's start-up paid once ---------------------
+    # -- long-lived workers: YADE's start-up paid once per worker, not once per run -----------
     def _worker(self) -> subprocess.Popen:
-        """This thread's worker; a new one when the scene code changed since it started (it
-        has the old modules loaded) or it died."""
-        key = (self.path if self.python is None else self.python, int(self.threads))
-        procs = _WORKERS.__dict__.setdefault("procs", {})
-        proc = procs.get(key)
+        """An idle worker for this engine and the current scene code, or a new one.  Workers
+        with older scene code (they have the old modules loaded) are ended."""
         code = scene_code_hash(resources.scene("worker.py"))
-        if proc is not None and (proc.poll() is not None or proc.scene_code != code):
-            self._drop_worker(proc)
-            proc = None
+        base = (self.path if self.python is None else self.python, int(self.threads))
+        proc, stale = None, []
+        with _IDLE_LOCK:
+            for key in list(_IDLE):
+                if key[:2] == base and key[2] != code:
+                    stale += _IDLE.pop(key)
+            idle = _IDLE.get(base + (code,), [])
+            while idle and proc is None:
+                candidate = idle.pop()
+                if candidate.poll() is None:
+                    proc = candidate
+        for old in stale:
+            _kill(old)
         if proc is None:
             cmd, env = self.command(resources.scene("worker.py"), None)
-            proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                    stderr=subprocess.DEVNULL, start_new_session=True, env=env,
-                                    text=True, bufsize=1)
-            proc.scene_code = code
-            procs[key] = proc
-            processes.started(proc)     # an interrupt stops the worker with the run in it
+            proc = _spawn(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                          stderr=subprocess.DEVNULL, start_new_session=True, env=env,
+                          text=True, bufsize=1)
+            proc.pool_key = base + (code,)
+        processes.started(proc)         # leased: an interrupt stops the worker with the run in it
         return proc
 
-    def _drop_worker(self, proc):
-        procs = _WORKERS.__dict__.get("procs", {})
-        for k, p in list(procs.items()):
-            if p is proc:
-                del procs[k]
+    @staticmethod
+    def _release_worker(proc):
+        """The run ended cleanly: the worker waits for the next run."""
         processes.ended(proc)
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        with _IDLE_LOCK:
+            _IDLE.setdefault(proc.pool_key, []).append(proc)
+
+    @staticmethod
+    def _drop_worker(proc):
+        processes.ended(proc)
+        _kill(proc)
 
     def _run_in_worker(self, script: Path, params: Path, workdir: Path, timeout) -> Outcome:
         """One run in this thread's worker; a crash, timeout or stall ends the worker (the next
@@ -233,9 +288,15 @@ class YadeEngine:
                 return 0                 # the run ended; the scene wrote its result file
             raise subprocess.TimeoutExpired(proc.args, 0)    # not an answer: read on
 
-        rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0, wait)
+        try:
+            rc, timed_out, stalled = self._watch(proc, timeout or self.timeout, t0, wait)
+        except BaseException:
+            self._drop_worker(proc)
+            raise
         if rc != 0:
             self._drop_worker(proc)
+        else:
+            self._release_worker(proc)
         return Outcome(rc, tail(workdir / "yade.log"), time.perf_counter() - t0, timed_out, stalled)
 
     def _watch(self, proc, timeout: float, t0: float, wait=None):

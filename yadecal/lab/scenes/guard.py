@@ -3,7 +3,8 @@
 # Linux delivers SIGKILL to this process when its parent dies (prctl PR_SET_PDEATHSIG); the
 # parent's pid, passed by yadecal.lab.engines.yade in YADECAL_PARENT_PID, closes the race of a
 # parent that died before the signal was armed.  (The signal follows the parent *thread* that
-# started the process; yadecal's runner waits for the process in that same thread.)
+# started the process: yadecal waits for a one-run process in the thread that started it,
+# and starts its long-lived workers from one thread that lives as long as the process.)
 # Elsewhere (no prctl) a daemon thread polls the parent instead.
 import ctypes
 import os
