@@ -10,10 +10,11 @@ a parent-death signal (scenes/guard.py, with the pid passed in ``YADECAL_PARENT_
 the scene starts, so a killed orchestrator never leaves an engine running.
 
 Threads: one per run (``threads=1``), runs in parallel instead (``workers`` of the
-laboratory).  Measured with ``workflows/engine_benchmark.py --threads`` on the 2-core
-machines: ``-j2`` changes the results (another peak and step count for the same seed, so a
-stored run would no longer be reproducible) and two ``-j1`` runs at once used both cores
-(throughput 1.09x that of ``-j2`` at 300 spheres); so the laboratory never uses ``-j2``.
+laboratory).  Measured with ``workflows/engine_benchmark.py --threads`` on the shared 2-core
+machines: ``-j2`` changes the results (another peak and step count for the same seed: a
+stored run would no longer be reproducible), and its speed could not be told from the load
+(two ``-j1`` runs at once vs one ``-j2`` run after the other: 1.09x the throughput at 300
+spheres, 0.51x and 0.61x at 1000, at load averages 4-6); so the laboratory never uses ``-j2``.
 
 ``persistent=True`` (the default) runs yadecal's scenes that define ``main(params)``
 (scenes/lab.py) in a long-lived worker per calling thread (scenes/worker.py): YADE's start-up is paid once per
