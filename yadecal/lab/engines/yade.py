@@ -17,9 +17,12 @@ stored run would no longer be reproducible), and its speed could not be told fro
 spheres, 0.51x and 0.61x at 1000, at load averages 4-6); so the laboratory never uses ``-j2``.
 
 ``persistent=True`` (the default) runs yadecal's scenes that define ``main(params)``
-(scenes/lab.py) in a long-lived worker per calling thread (scenes/worker.py): YADE's start-up is paid once per
-worker, each run gets a clean ``O.reset()`` scene and gives the same numbers as a fresh
-process, and a crash, timeout or stall ends only the worker (the next run starts a new one).
+(scenes/lab.py) in long-lived workers (scenes/worker.py): a run leases an idle worker (or
+starts one) and gives it back when it ended cleanly, so YADE's start-up is paid once per
+worker, not per run or per batch; each run gets a clean ``O.reset()`` scene and gives the same
+numbers as a fresh process, and a crash, timeout or stall ends only that worker (the next run
+starts a new one).  Workers are started from one long-lived thread, because the parent-death
+signal follows the thread that started a process.
 
 Parameters travel as a JSON file; the scene writes its results next to it.  A run that
 exceeds its timeout is killed with its whole process group; the tail of YADE's log is kept
