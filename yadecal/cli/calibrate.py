@@ -66,12 +66,16 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
                   scheduler, cluster, store, out_dir, quiet):
     """Calibrate micro-parameters so that the virtual lab matches the measurements.
 
-    Design (Box-Behnken, centre replicates on different packing seeds) -> batch of YADE runs
-    -> quadratic response surfaces with ANOVA -> desirability optimum -> validation runs of
-    the real DEM at the optimum over 3 packing seeds -> refine around the optimum until every
-    quantity is within tolerance or the budget is spent.  Re-running with the same inputs
-    performs no new DEM run; an interrupted calibration resumes from the run store.
-    """
+    The budget plan (pilot, design, validation rounds) is printed before the first run.
+    Design over the dimensionless micro-parameters only (kn/ks, friction, bond strength
+    ratio; bond strength and contact modulus follow in closed form by dimensional scaling)
+    -> batch of YADE runs -> quadratic response surfaces with ANOVA -> desirability optimum
+    -> validation over packing seeds (more seeds when the scatter asks for it) -> the next
+    round reuses every run, until every quantity is within tolerance and resolved, a quantity
+    is out of the model's reach, or the budget is spent (calibration.json is then marked
+    incomplete and the command exits 1).  Re-running with the same inputs performs no new
+    DEM run; an interrupted calibration resumes from the run store.
+    """"""
     from yadecal.lab.cluster import client_for
     from yadecal.lab.laboratory import Laboratory
     from yadecal.lab.engines.yade import YadeEngine
