@@ -75,7 +75,7 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     is out of the model's reach, or the budget is spent (calibration.json is then marked
     incomplete and the command exits 1).  Re-running with the same inputs performs no new
     DEM run; an interrupted calibration resumes from the run store.
-    """"""
+    """
     from yadecal.lab.cluster import client_for
     from yadecal.lab.laboratory import Laboratory
     from yadecal.lab.engines.yade import YadeEngine
