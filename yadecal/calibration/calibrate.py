@@ -461,7 +461,7 @@ class Calibrator:
                                         self.dem_runs - before, failed + vfailed, resolved))
             self.log(f"iteration {it}: optimum {fmt(factors)}, D = {opt.best['desirability']:.3f}, "
                      f"validation rms error {100 * err:.2f} % over {rows[0]['seeds']} seeds")
-            if best is None or err < best[0]:
+            if better(rows, err, best):
                 best = (err, factors, rows, res)
             if ok:
                 stop = (f"every quantity within {100 * pr.tolerance:g} % at iteration {it}" if resolved is not False
@@ -599,8 +599,8 @@ class Calibrator:
             before = self.dem_runs
             self.log(f"round {it}: {fmt(factors)}, D = {opt['desirability']:.3f}, validation rms error "
                      f"{100 * err:.2f} % over {rows[0]['seeds']} seeds")
-            improved = best is None or err < 0.95 * best[0]
-            if best is None or err < best[0]:
+            improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
+            if better(rows, err, best):
                 best = (err, factors, rows, res)
             observed = self._observed_q(space, factors, s_ref, rows)
             last_valid = (dict(opt["shape"]), observed)
@@ -770,6 +770,15 @@ class Calibrator:
             return self._parameters(best)
         except Exception:       # noqa: BLE001 - a guess is only informative
             return dict(best)
+
+
+def better(rows: list, err: float, best) -> bool:
+    """Is this validated point better than ``best``?  More validation seeds first (a mean of
+    11 seeds is not beaten by a lucky mean of 3), then the lower rms error."""
+    if best is None:
+        return True
+    n, n_best = rows[0]["seeds"], best[2][0]["seeds"]
+    return n > n_best or (n == n_best and err < best[0])
 
 
 def fmt(factors: dict) -> str:
