@@ -38,6 +38,7 @@ from yadecal.stats.rsm import ResponseSurface, model_terms
 from yadecal.stats.strength import mohr_coulomb_shear, mohr_coulomb_triaxial
 
 Condition = tuple   # (test, confining_pressure Pa, joint_dip deg | None)
+MIN_ROUNDS = 3      # validation rounds of the scaled loop at least, whatever max_iterations says
 
 
 from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # noqa: E402,F401  (re-exported)
@@ -402,7 +403,7 @@ class Calibrator:
     def _plan(self, design_points: int) -> BudgetPlan:
         pr = self.project
         plan = calibration_plan(pr.budget - self.dem_runs, len(self.conditions), design_points,
-                                pr.validation_seeds, rounds=pr.max_iterations)
+                                pr.validation_seeds, rounds=max(pr.max_iterations, MIN_ROUNDS))
         self.plan = plan
         self.log(plan.describe())
         return plan
@@ -552,7 +553,8 @@ class Calibrator:
         last_valid = None       # (shape, observed normalised means)
         stalls = 0
         reach_reasons: list = []
-        for it in range(1, pr.max_iterations + 1):
+        rounds = max(pr.max_iterations, MIN_ROUNDS)     # a round is only a validation: cheap
+        for it in range(1, rounds + 1):
             model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
             if model.problem is not None and not model.surfaces and not model.rows:
                 stop = "every design run failed"
