@@ -39,6 +39,7 @@ from yadecal.stats.rsm import ResponseSurface, model_terms
 from yadecal.stats.strength import mohr_coulomb_shear, mohr_coulomb_triaxial
 
 Condition = tuple   # (test, confining_pressure Pa, joint_dip deg | None)
+MIN_ROUNDS = 3      # validation rounds of the scaled loop at least, whatever max_iterations says
 
 
 from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # noqa: E402,F401  (re-exported)
@@ -414,7 +415,7 @@ class Calibrator:
     def _plan(self, design_points: int) -> BudgetPlan:
         pr = self.project
         plan = calibration_plan(pr.budget - self.dem_runs, len(self.conditions), design_points,
-                                pr.validation_seeds, rounds=pr.max_iterations)
+                                pr.validation_seeds, rounds=max(pr.max_iterations, MIN_ROUNDS))
         self.plan = plan
         self.log(plan.describe())
         return plan
@@ -473,7 +474,7 @@ class Calibrator:
                                         self.dem_runs - before, failed + vfailed, resolved))
             self.log(f"iteration {it}: optimum {fmt(factors)}, D = {opt.best['desirability']:.3f}, "
                      f"validation rms error {100 * err:.2f} % over {rows[0]['seeds']} seeds")
-            if best is None or err < best[0]:
+            if better(rows, err, best):
                 best = (err, factors, rows, res)
             if ok:
                 stop = (f"every quantity within {100 * pr.tolerance:g} % at iteration {it}" if resolved is not False
@@ -564,7 +565,8 @@ class Calibrator:
         last_valid = None       # (shape, observed normalised means)
         stalls = 0
         reach_reasons: list = []
-        for it in range(1, pr.max_iterations + 1):
+        rounds = max(pr.max_iterations, MIN_ROUNDS)     # a round is only a validation: cheap
+        for it in range(1, rounds + 1):
             model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
             if model.problem is not None and not model.surfaces and not model.rows:
                 stop = "every design run failed"
@@ -611,8 +613,8 @@ class Calibrator:
             before = self.dem_runs
             self.log(f"round {it}: {fmt(factors)}, D = {opt['desirability']:.3f}, validation rms error "
                      f"{100 * err:.2f} % over {rows[0]['seeds']} seeds")
-            improved = best is None or err < 0.95 * best[0]
-            if best is None or err < best[0]:
+            improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
+            if better(rows, err, best):
                 best = (err, factors, rows, res)
             observed = self._observed_q(space, factors, s_ref, rows)
             last_valid = (dict(opt["shape"]), observed)
@@ -792,6 +794,15 @@ class Calibrator:
 def condition_label(c: Condition) -> str:
     """'ucs 0 MPa', 'triaxial_compression 5 MPa dip 30': how a run's condition is named."""
     return f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else "")
+
+
+def better(rows: list, err: float, best) -> bool:
+    """Is this validated point better than ``best``?  More validation seeds first (a mean of
+    11 seeds is not beaten by a lucky mean of 3), then the lower rms error."""
+    if best is None:
+        return True
+    n, n_best = rows[0]["seeds"], best[2][0]["seeds"]
+    return n > n_best or (n == n_best and err < best[0])
 
 
 def fmt(factors: dict) -> str:
