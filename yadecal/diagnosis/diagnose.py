@@ -307,6 +307,8 @@ class Diagnoser:
             c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
                               + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
                               + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %")
+            if best["theta"][0] == 0.0:
+                c.evidence.append("the screen's optimum leaves it off: it does not lower the error")
             failed = [t for t, k in zip(LEVELS, ran) if not k]
             if failed:
                 c.evidence.append("the runs at " + ", ".join(_fmt(e.value_at(t)) for t in failed)
@@ -460,17 +462,24 @@ class Diagnoser:
                 s["reference"], s["reference_name"] = comp, "base re-fitted"
         ref_err = s["reference"].error
         for c in sorted(singles, key=lambda c: c.score)[: self.confirm]:
-            if c.screened_error < ref_err:
+            if c.screened_error < ref_err and c.response is not None and self._on(c):
                 self.log(f"confirming {c.effect} (projected rms error {100 * c.screened_error:.1f} %)")
                 self.confirm_candidate(c)
                 self._judge(c)
         if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
             for c in sorted(pairs, key=lambda c: c.score)[:1]:
-                if c.screened_error < ref_err:
+                if c.screened_error < ref_err and self._on(c):
                     self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
                              f"(projected rms error {100 * c.screened_error:.1f} %)")
                     self.confirm_candidate(c)
                     self._judge(c)
+
+    @staticmethod
+    def _on(c: Candidate) -> bool:
+        """Whether the screen's optimum switches every effect of the candidate on (an optimum
+        at 'off' is the base model again: nothing to confirm)."""
+        return all(abs(c.screened_point[k] - get(e).value_at(0)[k]) > 1e-9 * max(1.0, abs(c.screened_point[k]))
+                   for e in c.effects for k in get(e).free if k in c.screened_point) if c.screened_point else False
 
     def _judge(self, c: Candidate):
         """Earns its penalty / explains, in the one measure, against the best base version."""
