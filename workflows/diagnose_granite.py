@@ -8,8 +8,8 @@ literature for low UCS/T and friction (interaction_range, rolling_resistance) an
         [--confirm-by refit] [--effects interaction_range,rolling_resistance] [--store DIR]
 
 The budget bounds the new DEM runs: when it runs out, diagnosis.json is written marked
-incomplete with what was reached.  With ``--calibrate`` the base is first calibrated with
-``workflows/granite/project.yaml`` (300 spheres, 145 runs), as in the previous session.
+incomplete with what was reached.  The previous session's calibrate-compare-diagnose script
+at 300 spheres (``workflows/granite/project.yaml``) is ``git show 4885bdd:workflows/diagnose_granite.py``.
 """
 import argparse
 from dataclasses import replace
