@@ -289,11 +289,9 @@ def compare(measurements: Measurements, simulated: dict, simulated_std: dict) ->
 
 def plot_residuals(comparisons: dict, path, title: str = "") -> str:
     """Normalised residuals against each condition; one marker set per model version."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from yadecal.stats.rsm_plots import _save
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    from yadecal.stats.rsm_plots import new_figure, save_figure
+    fig = new_figure(figsize=(9, 3.6))
+    axes = fig.subplots(1, 2)
     for n, (name, comp) in enumerate(comparisons.items()):
         xs = [r["confining_pressure_MPa"] + 0.15 * n for r in comp.rows if r["z"] is not None]
         zs = [r["z"] for r in comp.rows if r["z"] is not None]
@@ -317,4 +315,4 @@ def plot_residuals(comparisons: dict, path, title: str = "") -> str:
     axes[1].legend(fontsize=7)
     if title:
         fig.suptitle(title)
-    return str(_save(fig, path))
+    return str(save_figure(fig, path))

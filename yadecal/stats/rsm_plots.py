@@ -52,7 +52,6 @@ def save_figure(fig, path, dpi: int = 110) -> Path:
     return path
 
 
-_save = save_figure      # the old private name, still used by yadecal.diagnosis.compare
 
 
 def _held_point(problem: Problem, hold: Mapping[str, float] | None) -> np.ndarray:
