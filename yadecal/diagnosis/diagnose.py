@@ -467,19 +467,28 @@ class Diagnoser:
                 self.confirm_candidate(c)
                 self._judge(c)
         if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
-            for c in sorted(pairs, key=lambda c: c.score)[:1]:
+            tried = 0
+            for c in sorted(pairs, key=lambda c: c.score):
+                if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
+                    break                        # a pair that stayed a pair after its re-fit
                 if c.screened_error < ref_err and self._on(c):
                     self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
                              f"(projected rms error {100 * c.screened_error:.1f} %)")
                     self.confirm_candidate(c)
                     self._judge(c)
+                    tried += 1
+                    if self._on(c, c.confirmed_point):
+                        break
 
     @staticmethod
-    def _on(c: Candidate) -> bool:
-        """Whether the screen's optimum switches every effect of the candidate on (an optimum
-        at 'off' is the base model again: nothing to confirm)."""
-        return all(abs(c.screened_point[k] - get(e).value_at(0)[k]) > 1e-9 * max(1.0, abs(c.screened_point[k]))
-                   for e in c.effects for k in get(e).free if k in c.screened_point) if c.screened_point else False
+    def _on(c: Candidate, point: dict | None = None) -> bool:
+        """Whether ``point`` (default: the screen's optimum) switches every effect of the
+        candidate on; at 'off' it is the base model (or the other effect of a pair) again."""
+        point = c.screened_point if point is None else point
+        if not point:
+            return False
+        return all(any(abs(point[k] - get(e).value_at(0)[k]) > 1e-6 * max(1.0, abs(point[k]))
+                       for k in get(e).free if k in point) for e in c.effects)
 
     def _judge(self, c: Candidate):
         """Earns its penalty / explains, in the one measure, against the best base version."""
@@ -490,6 +499,11 @@ class Diagnoser:
             return
         c.score = penalised(c.confirmed_error, k + len(c.parameters), n)
         need = required_error(ref.error, len(c.parameters), n)
+        off = [e for e in c.effects if not self._on(Candidate((e,), []), c.confirmed_point)]
+        if off:
+            c.earns_penalty = c.explains = False
+            c.evidence.append(f"its re-fit switched {', '.join(off)} off: it is not this candidate that fits")
+            return
         c.earns_penalty = c.confirmed_error < need
         fits = c.comparison is not None and not c.comparison.failing
         c.explains = bool(c.earns_penalty and (fits or c.confirmed_error <= EXPLAINS * ref.error))
