@@ -51,11 +51,9 @@ def test_twin_calibration_recovers_parameters_and_reruns_from_the_store(lab, twi
     # uncertainty, the calibration says it is not resolved, and the parameters are near the truth
     assert all(abs(row["z"]) <= 2 for row in cal["comparison"]), out
     assert cal["resolved"] is False and not cal["converged"] and "resolution too coarse" in out
-    p = cal["parameters"]
-    assert p["bond_tensile_strength"] == pytest.approx(TRUTH["bond_tensile_strength"], rel=0.25)
-    assert p["contact_modulus"] == pytest.approx(TRUTH["contact_modulus"], rel=0.25)
-    ci = cal["parameter_intervals"]["bond_tensile_strength"]
-    assert ci["low"] < p["bond_tensile_strength"] < ci["high"]
+    p, ci = cal["parameters"], cal["parameter_intervals"]
+    for k in ("bond_tensile_strength", "contact_modulus"):   # the truth inside the 95 % interval
+        assert ci[k]["low"] < TRUTH[k] < ci[k]["high"], (k, p[k], ci[k])
     html = (tmp_path / "a" / "report.html").read_text()
     assert "Measured vs simulated" in html and "data:image/png;base64" in html
     again, _ = calibrate(lab, d, path, tmp_path / "b")
