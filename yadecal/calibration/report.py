@@ -275,6 +275,10 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
     lines = [f"**Calibrated:** the {pr.model} bonded-sphere model ({pr.specimen.shape}, "
              f"{pr.specimen.n_particles} spheres) against {len(rows)} measured quantities ({tests}); "
              f"found {free}.", ""]
+    if not getattr(cal, "complete", True):
+        undone = "; ".join(getattr(cal, "left_undone", []) or [])
+        lines += [f"**Stopped early:** {cal.stop_reason}" + (f" (left undone: {undone})" if undone else "")
+                  + " — the values below are the best validated point so far.", ""]
     from yadecal.calibration.curves import CurveTarget
     curve_keys = {m.key for m in cal.measurements if isinstance(m, CurveTarget)}
     split = ""
@@ -283,7 +287,8 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
                if rs and all(r["relative_error"] is not None for r in rs) else float("nan"))
         split = (f" ({rms([r for r in rows if r['key'] not in curve_keys]):.1f} % over the measured quantities, "
                  f"{rms([r for r in rows if r['key'] in curve_keys]):.1f} % over the curve features)")
-    how = (f"**How well:** rms relative error **{100 * cal.error:.1f} %**{split} over {pr.validation_seeds} "
+    seeds = rows[0].get("seeds", pr.validation_seeds) if rows else pr.validation_seeds
+    how = (f"**How well:** rms relative error **{100 * cal.error:.1f} %**{split} over {seeds} "
            f"packing seeds; {len(ok)} of {len(rows)} quantities within the {100 * tol:g} % tolerance, "
            f"{len(ok) + len(soft)} within the scatter of measurement and seeds (|z| ≤ {Z_FAIL:g}).")
     if widest:
@@ -300,6 +305,9 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
         parts.append("No quantity is outside the tolerance")
     if failed_runs:
         parts.append(f"{len(failed_runs)} DEM run(s) failed (run log below)")
+    if getattr(cal, "verdict", ""):
+        parts.append(cal.verdict)
+    parts += list(getattr(cal, "warnings", []) or [])
     edges = at_edge(cal)
     if edges:
         parts.append("On the edge of its range: " + ", ".join(f"{k} ({side} bound)" for k, side in edges))
@@ -360,7 +368,9 @@ def write_report(cal, out_dir, title: str = "yadecal calibration", extra_section
     misfits = curve_misfits(cal)
     md: list[str] = [f"# {title}", ""] + first_screen(cal, misfits, str(out / "calibration.json"))
     md += ["## Measured vs simulated", "",
-           f"Validation runs at the optimum, {pr.validation_seeds} packing seeds; {cal.stop_reason}.", ""]
+           f"Validation runs at the optimum, "
+           f"{cal.comparison[0].get('seeds', pr.validation_seeds) if cal.comparison else pr.validation_seeds} "
+           f"packing seeds; {cal.stop_reason}.", ""]
     md += comparison_table(cal.comparison, pr.tolerance)
     curves = plot_curves(cal, _fig_path(out, "curves.png"))
     if curves or misfits:
