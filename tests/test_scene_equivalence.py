@@ -4,7 +4,6 @@ by the yade launcher as it was) and through the current one.  Measured run-to-ru
 with one thread and the same packing: none (bit-identical), so properties, curves and crack
 records must be identical, not merely close.  Real YADE, 300 spheres."""
 import json
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -26,11 +25,11 @@ CASES = {   # name: (test, model, conditions): every loop of the scene at least 
 
 @pytest.fixture(scope="module")
 def previous_scene(tmp_path_factory):
-    out = subprocess.run(["git", "-C", str(REPO), "show", f"{PREVIOUS}:yadecal/lab/scenes/lab.py"],
-                         capture_output=True, text=True)
-    assert out.returncode == 0, f"the previous scene ({PREVIOUS}) is not in this checkout's history: {out.stderr}"
+    """The scene of 4885bdd, frozen as test data (tests/data/previous_scene_4885bdd.py, the
+    output of ``git show 4885bdd:yadecal/lab/scenes/lab.py``) so that a shallow clone runs
+    this test too."""
     path = tmp_path_factory.mktemp("previous") / "lab.py"
-    path.write_text(out.stdout)
+    path.write_text((REPO / "tests" / "data" / f"previous_scene_{PREVIOUS}.py").read_text())
     return path
 
 
