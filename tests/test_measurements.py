@@ -99,3 +99,15 @@ def test_reference_table_by_rock():
     assert "triaxial_compression_p10-25_cohesion" in keys and "brazilian_p0_tensile_strength" in keys
     j = load_measurements(path, rock="shuichang_granite_joint")
     assert {r.property for r in j} == {"cohesion", "friction_angle"}
+
+
+def test_written_measurements_read_back(tmp_path):
+    """write_measurements (used by the twins) writes what load_measurements reads, in SI."""
+    from yadecal.calibration.measurements import load_measurements, write_measurements
+    rows = [{"test": "ucs", "confining_pressure_MPa": "0", "property": "peak_stress", "value": "102.6",
+             "unit": "MPa", "std": "2"},
+            {"test": "ucs", "confining_pressure_MPa": "0", "property": "youngs_modulus", "value": "20.78",
+             "unit": "GPa", "std": "0.4"}]
+    m = load_measurements(write_measurements(rows, tmp_path / "sub" / "m.csv"))
+    values = {r.property: r.value for r in m}
+    assert values == {"peak_stress": 102.6e6, "youngs_modulus": 20.78e9}

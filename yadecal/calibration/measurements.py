@@ -365,3 +365,15 @@ def load_curve(path: str | Path) -> dict:
             except (TypeError, ValueError):
                 raise MeasurementError([f"{path}:{n}: {c}: {row[c]!r} is not a number"]) from None
     return out
+
+
+def write_measurements(rows: list[dict], path) -> Path:
+    """Write rows (dicts with the measurement columns, values in display units) as a
+    measurements CSV that :func:`load_measurements` reads; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path

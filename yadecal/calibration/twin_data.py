@@ -7,12 +7,11 @@ with relative noise, written as a normal measurements CSV (std = noise and seed 
 """
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
-from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES
+from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES, write_measurements
 from yadecal.lab.specimen import Specimen
 
 UCS_QUANTITIES = [("ucs", 0.0, "peak_stress"), ("ucs", 0.0, "youngs_modulus"), ("ucs", 0.0, "poissons_ratio")]
@@ -52,10 +51,4 @@ def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, s
         rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
                      "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
                      "source": f"twin: {shape}, seeds {','.join(map(str, seeds))}, noise {100 * noise:g} %"})
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return path
+    return write_measurements(rows, path)

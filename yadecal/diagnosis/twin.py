@@ -4,12 +4,11 @@ measurements CSV.  They test that calibration recovers what is known and that di
 finds what was hidden."""
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
-from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES
+from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES, write_measurements
 from yadecal.calibration.project import Project
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import NUMERICS
@@ -61,13 +60,7 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
         rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
                      "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
                      "joint_dip_deg": "" if dip is None else f"{dip:g}"})
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return path
+    return write_measurements(rows, path)
 
 
 # A small synthetic rock for twin diagnoses: base micro-parameters, the hidden effect's value.
