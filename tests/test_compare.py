@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from yadecal.diagnosis.compare import compare, findings_for
+from yadecal.diagnosis.compare import compare
 from yadecal.diagnosis.diagnose import Diagnoser, penalised, required_error
 from yadecal.calibration.measurements import load_measurements
 from yadecal.stats.strength import hoek_brown, mogi, mohr_coulomb_shear, mohr_coulomb_triaxial

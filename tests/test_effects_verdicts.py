@@ -10,7 +10,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 
 from yadecal.calibration.calibrate import BudgetExhausted
 from yadecal.calibration.measurements import load_measurements

@@ -114,8 +114,6 @@ def plan_and_build(meas, lab, project_file, particles, budget, workers, effects,
                    progress=True, log=click.echo, budget_name=None):
     """Say the budget plan, run the pilot (default project) inside the budget, build the
     project.  Returns (project, pilot runs spent)."""
-    from dataclasses import replace
-
     from yadecal.calibration.budget import CalibrationStopped
     from yadecal.calibration.project import Project
     from yadecal.calibration.ranges import default_plan

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from yadecal.cli.calibrate import build_project, effect_names, load_inputs
+from yadecal.cli.calibrate import effect_names, load_inputs
 from yadecal.cli.lab import store_option
 from yadecal.cli.options import out_dir_option, particles_option, setting_option
 
