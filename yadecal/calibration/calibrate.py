@@ -399,6 +399,20 @@ class Calibrator:
         self.seeds_in_use = target
         return self.validate(factors, pr.budget - self.dem_runs, self.validation_seeds(target))
 
+    def _validate_and_judge(self, factors: dict):
+        """Validation runs at ``factors``, judged; more seeds at the same point when only the
+        seed scatter stands between the match and the tolerance.  Returns (rows, failed runs,
+        rms error, ok, resolution, resolved)."""
+        rows, failed = self.validate(factors, self.project.budget - self.dem_runs)
+        err, ok, res, resolved = self._judge(rows)
+        if ok and resolved is False:
+            more = self._more_seeds(factors, rows, res)
+            if more:
+                rows, more_failed = more
+                failed = failed + more_failed
+                err, ok, res, resolved = self._judge(rows)
+        return rows, failed, err, ok, res, resolved
+
     # -- loop ----------------------------------------------------------------------------
     def run(self) -> Calibration:
         """Calibrate.  Returns a Calibration (``complete`` False when the budget or a failure
@@ -454,18 +468,11 @@ class Calibrator:
                 goals = self.goals(surfaces)
                 opt = optimize(surfaces, goals, problem, seed=it)
                 factors = opt.best["factors"]
-                rows, vfailed = self.validate(factors, pr.budget - self.dem_runs)
+                rows, vfailed, err, ok, res, resolved = self._validate_and_judge(factors)
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
                 undone.append(f"iteration {it}")
                 break
-            err, ok, res, resolved = self._judge(rows)
-            if ok and resolved is False:
-                more = self._more_seeds(factors, rows, res)
-                if more:
-                    rows, vfailed2 = more
-                    vfailed += vfailed2
-                    err, ok, res, resolved = self._judge(rows)
             if not math.isfinite(err):
                 stop = "every validation run failed"
                 undone.append(f"iteration {it}: validation")
@@ -585,14 +592,7 @@ class Calibrator:
                 undone.append(f"validation round {it}")
                 break
             try:
-                rows, vfailed = self.validate(factors, pr.budget - self.dem_runs)
-                err, ok, res, resolved = self._judge(rows)
-                if ok and resolved is False:
-                    more = self._more_seeds(factors, rows, res)
-                    if more:
-                        rows, vfailed2 = more
-                        vfailed += vfailed2
-                        err, ok, res, resolved = self._judge(rows)
+                rows, vfailed, err, ok, res, resolved = self._validate_and_judge(factors)
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
                 undone.append(f"validation round {it}")
