@@ -129,7 +129,8 @@ def plan_and_build(meas, lab, project_file, particles, budget, workers, effects,
             raise click.UsageError(f"{budget_name or f'--budget {total}'} does not cover the pilot run "
                                    f"({pilot_runs} DEM runs, one per test) and one validation round "
                                    f"({3 * pilot_runs}); give at least {pilot_runs + 3 * pilot_runs}")
-        log(plan.describe())
+        log(plan.describe() + " — before the pilot run; the calibration re-plans what is left "
+            "once the pilot has fixed the ranges")
     try:
         project = build_project(meas, lab, project_file, particles, budget if project_file else total - pilot_runs,
                                 workers, effects,
