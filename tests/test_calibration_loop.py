@@ -22,10 +22,12 @@ TRUTH = {"bond_tensile_strength": 40e6, "bond_shear_strength": 60e6, "contact_mo
 
 
 def model(test, cp, mat, seed, scatter):
-    """Analytic responses: strengths ∝ bond strength, moduli ∝ contact modulus."""
+    """Analytic responses: strengths ∝ bond strength, moduli ∝ contact modulus.  ``scatter``:
+    relative seed scatter, one number or test -> number."""
     st, ss, ec = mat["bond_tensile_strength"], mat["bond_shear_strength"], mat["contact_modulus"]
     k, phi = mat["stiffness_ratio"], mat["friction_angle"]
     r = ss / st
+    scatter = scatter.get(test, 0.01) if isinstance(scatter, dict) else scatter
     eps = 1 + scatter * (zlib.crc32(f"{seed}{test}{cp}".encode()) % 2001 - 1000) / 1000
     ucs = st * 2.0 * (1 + 0.4 * (r - 1)) * (1 + 0.01 * (phi - 30)) * (1 + 0.04 * (k - 2))
     b = math.tan(math.radians(45 + (15 + 0.5 * phi) / 2)) ** 2
@@ -208,3 +210,43 @@ def test_plan_describes_every_phase():
     text = plan.describe()
     assert "pilot 5" in text and "design 55" in text and "validation" in text
     assert plan.planned <= 200
+
+
+def test_probes_on_the_design_packing_come_before_the_validation(stub, tmp_path):
+    meas = write_twin(tmp_path / "m.csv")
+    logs = []
+    cal = Calibrator(stub, full_project(budget=75, tolerance=0.05), meas, progress=False, log=logs.append,
+                     criterion="rms").run()
+    per_point = len(meas.conditions())
+    assert cal.converged and cal.runs_used == stub.runs <= 75, cal.summary()
+    assert "probes" in logs[0] and "screening" not in logs[0]
+    kinds = [it.kind for it in cal.iterations]
+    assert kinds[-1] == "validation" and set(kinds) <= {"probe", "validation"}
+    probes = [it for it in cal.iterations if it.kind == "probe"]
+    assert all(r["seeds"] == 1 for it in probes for r in it.validation)
+    assert all(not it.within_tolerance for it in probes)
+    assert stub.runs <= 5 * per_point + 4 * per_point + 3 * per_point      # screen + probes + validation
+    assert all(r["seeds"] == 3 for r in cal.comparison)
+    assert all(abs(r["z"]) <= 2 for r in cal.comparison) and cal.error <= 0.05
+
+
+def test_extra_seeds_go_only_to_the_test_that_scatters(tmp_path):
+    scatter = {"ucs": 0.3}                    # the rest 1 %
+    lab = StubLab(scatter=scatter)
+    lab.engine = StubEngine()
+    meas = write_twin(tmp_path / "m.csv")       # consistent measurements, 1 % scatter
+    logs = []
+    cal = Calibrator(lab, full_project(budget=150, tolerance=0.03), meas, progress=False, log=logs.append,
+                     criterion="rms").run()
+    assert any("more runs at the same point (ucs 0 MPa:" in line for line in logs), logs
+    seeds = {r["test"]: r["seeds"] for r in cal.comparison}
+    assert seeds["ucs"] > 3 and seeds["direct_tension"] == 3 and seeds["triaxial_compression"] == 3
+
+
+def test_screening_start_is_a_small_orthogonal_design(stub, tmp_path):
+    from yadecal.calibration.sequential import screening_start
+    d3 = screening_start(3)
+    assert d3.shape == (5, 3) and np.allclose(d3[:4].T @ d3[:4], 4 * np.eye(3))
+    assert screening_start(1).ravel().tolist() == [-1.0, 0.0, 1.0]
+    with pytest.raises(ValueError, match="criterion"):
+        Calibrator(stub, full_project(), write_twin(tmp_path / "m.csv"), criterion="some")

@@ -13,6 +13,7 @@ how close the recovered parameters are.  (The BB-DFO paper: 17 runs + one valida
 """
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -38,8 +39,12 @@ def ucs_project(particles, tolerance, budget, **kw):
                    max_iterations=6, workers=1, ranges_from="twin experiment", **kw)
 
 
-def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=print, progress=True):
-    """Make (or reuse) the twin data, calibrate; returns a dict of figures."""
+def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=print, progress=True,
+                   criterion=None):
+    """Make (or reuse) the twin data, calibrate; returns a dict of figures.  ``criterion``:
+    when a validated point is within tolerance (Calibrator's; default: "each" quantity within
+    the tolerance for ucs, "rms" within it with every |z| <= 2 for full - the issue's targets)."""
+    criterion = criterion or ("each" if problem == "ucs" else "rms")
     truth = TRUTH if problem == "ucs" else TRUTH_FULL
     quantities = UCS_QUANTITIES if problem == "ucs" else FULL_QUANTITIES
     path = honest_twin(lab, truth, Path(out) / f"twin_{problem}_{particles}.csv", quantities=quantities,
@@ -55,21 +60,22 @@ def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=
         pilot = len(meas.conditions())
         from dataclasses import replace
         project = replace(project, budget=budget - pilot)
-    cal_obj = Calibrator(lab, project, meas, progress=progress, log=log, method=method)
+    cal_obj = Calibrator(lab, project, meas, progress=progress, log=log, method=method, criterion=criterion)
     try:
         cal = cal_obj.run()
     except CalibrationStopped as exc:
         cal = exc.calibration
     wall = time.perf_counter() - t0
-    runs = cal.dem_runs + cal.cached_runs + pilot
-    within = [it.number for it in cal.iterations if it.within_tolerance]
-    runs_to_tol = None
-    if within:
-        n, acc = within[0], pilot
-        for it in cal.iterations:
-            acc += it.dem_runs
-            if it.number == n:
-                runs_to_tol = acc
+    runs = cal.runs_used + pilot            # distinct DEM runs behind the answer, pilot included
+    runs_to_tol, trace = None, []
+    for it in cal.iterations:
+        acc = it.runs_used + pilot
+        zs_it = [abs(r["z"]) for r in it.validation if r.get("z") is not None]
+        trace.append({"round": it.number, "kind": it.kind, "seeds": it.validation[0]["seeds"] if it.validation else 0,
+                      "runs_so_far": acc, "error": it.error, "max_abs_z": max(zs_it, default=None),
+                      "within_tolerance": it.within_tolerance})
+        if it.within_tolerance and runs_to_tol is None:
+            runs_to_tol = acc
     rec = {k: {"true": truth[k], "recovered": cal.parameters.get(k),
                "relative_difference": cal.parameters[k] / truth[k] - 1 if k in cal.parameters else None}
            for k in project.free}
@@ -79,6 +85,7 @@ def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=
             "error": cal.error, "max_abs_z": max((abs(z) for z in zs if z is not None), default=None),
             "converged": cal.converged, "complete": cal.complete, "stop_reason": cal.stop_reason,
             "resolved": cal.resolved, "wall_time_s": wall, "recovery": rec,
+            "criterion": criterion, "rounds": trace, "load_average": os.getloadavg(),
             "per_iteration_error": [it.error for it in cal.iterations], "warnings": cal.warnings,
             "summary": cal.summary(), "measurements": str(path)}
 
@@ -92,13 +99,20 @@ def main():
     ap.add_argument("--budget", type=int, default=150)
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="out/twin_calibration")
+    ap.add_argument("--criterion", choices=["each", "rms"], default=None,
+                    help="within tolerance: each quantity (ucs default) or rms with |z| <= 2 (full default)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     lab = Laboratory(a.store and str(Path(a.store).resolve()))
-    r = calibrate_twin(lab, a.problem, a.method, a.particles, a.tolerance, a.budget, a.out)
+    r = calibrate_twin(lab, a.problem, a.method, a.particles, a.tolerance, a.budget, a.out, criterion=a.criterion)
     print(r["summary"])
     print(f"\nDEM runs: {r['runs']} ({r['new_runs']} new, pilot {r['pilot_runs']}); runs to tolerance: "
           f"{r['runs_to_tolerance']}; converged: {r['converged']}; wall {r['wall_time_s']:.0f} s")
+    for t in r["rounds"]:
+        print(f"  round {t['round']} ({t['kind']}, {t['seeds']} seeds): {t['runs_so_far']} runs, rms "
+              f"{100 * t['error']:.2f} %, max |z| {t['max_abs_z'] if t['max_abs_z'] is None else round(t['max_abs_z'], 2)}")
+    la = os.getloadavg()
+    print(f"load average at the end: {la[0]:.1f} {la[1]:.1f} {la[2]:.1f}")
     for k, v in r["recovery"].items():
         print(f"  {k:24s} true {v['true']:.4g}  recovered {v['recovered']:.4g}  ({100 * v['relative_difference']:+.1f} %)")
     if a.json:

@@ -63,9 +63,10 @@ class BudgetPlan:
 
 
 def calibration_plan(budget: int, tests: int, design_points: int, validation_seeds: int,
-                     pilot: bool = False, rounds: int | None = None) -> BudgetPlan:
-    """Pilot (one point), design, then validation rounds (``validation_seeds`` points each)
-    for as long as the budget lasts (or ``rounds``).  ``tests``: DEM runs per point."""
+                     pilot: bool = False, rounds: int | None = None, probes: int = 0) -> BudgetPlan:
+    """Pilot (one point), design, probes (the optimum on the design's packing, one point
+    each, at most ``probes``), then validation rounds (``validation_seeds`` points each) for
+    as long as the budget lasts (or ``rounds``).  ``tests``: DEM runs per point."""
     plan = BudgetPlan(int(budget))
     if pilot:
         plan.add("pilot", tests, f"1 point x {tests} tests")
@@ -75,6 +76,11 @@ def calibration_plan(budget: int, tests: int, design_points: int, validation_see
     plan.add("design", design_runs, f"{design_runs // max(tests, 1)} points x {tests} tests" if design_runs
              else "none: every free parameter is a scale, found in closed form")
     left = budget - plan.planned
+    if probes:
+        n = max(0, min(probes, (left - per_round) // max(tests, 1)))
+        plan.add("probes", n * tests, f"up to {n} optimum(s) on the design's packing x {tests} tests, "
+                 "until one is within tolerance")
+        left = budget - plan.planned
     n = left // per_round if per_round else 0
     if rounds is not None:
         n = min(n, rounds)

@@ -39,7 +39,11 @@ from yadecal.stats.rsm import ResponseSurface, model_terms
 from yadecal.stats.strength import mohr_coulomb_shear, mohr_coulomb_triaxial
 
 Condition = tuple   # (test, confining_pressure Pa, joint_dip deg | None)
+# when a validated point is within tolerance: "each" quantity within the tolerance, or the
+# "rms" error within the tolerance with every quantity within its uncertainty (|z| <= 2)
+CRITERIA = ("each", "rms")
 MIN_ROUNDS = 3      # validation rounds of the scaled loop at least, whatever max_iterations says
+MAX_PROBES = 4      # one-packing probe rounds of the scaled loop before its first validation
 
 
 from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # noqa: E402,F401  (re-exported)
@@ -71,6 +75,13 @@ def simulated_value(m: Measurement, runs: dict[Condition, RunResult]) -> float:
     return float(fit[m.property])
 
 
+def conditions_of(m: Measurement, conditions) -> list:
+    """The runs (conditions) one measured quantity is computed from."""
+    if not m.is_envelope:
+        return [m.condition] if m.condition in conditions else []
+    return [c for c in conditions if c[0] == m.test and c[2] == m.joint_dip]
+
+
 def relative_error(simulated: float, measured: float) -> float:
     return (simulated - measured) / abs(measured) if measured else simulated - measured
 
@@ -97,6 +108,8 @@ class Iteration:
     dem_runs: int             # new runs in this iteration
     failed_runs: list         # (key, test, message)
     resolved: bool | None = None   # every validated mean's seed standard error within tolerance
+    kind: str = "validation"       # or "probe": the optimum run on the design's packing only
+    runs_used: int = 0             # distinct DEM runs the calibration had used by the end of it
 
 
 @dataclass
@@ -124,6 +137,7 @@ class Calibration:
     scaling: dict = field(default_factory=dict)              # ScaledSpace.to_json()
     validated: bool = True               # False: no validation run succeeded (parameters = a guess)
     validation_seed_curves: dict = field(default_factory=dict)   # condition label -> curve paths, by seed
+    runs_used: int = 0                   # distinct DEM runs behind the answer (new or from the store)
 
     @property
     def converged(self) -> bool:
@@ -138,17 +152,18 @@ class Calibration:
     def to_json(self) -> dict:
         return {"parameters": self.parameters, "comparison": self.comparison, "error": self.error,
                 "dem_runs": self.dem_runs, "cached_runs": self.cached_runs,
-                "iterations": [{"iteration": it.number, "error": it.error,
+                "iterations": [{"iteration": it.number, "kind": it.kind, "error": it.error,
                                 "within_tolerance": it.within_tolerance, "resolved": it.resolved,
                                 "bounds": {f.name: [f.low, f.high] for f in it.problem.factors},
                                 "optimum": it.optimum, "design_points": it.design_points,
-                                "dem_runs": it.dem_runs,
+                                "dem_runs": it.dem_runs, "runs_used": it.runs_used,
                                 "surfaces": {k: {"r2": s.r2, "adj_r2": s.adj_r2, "pred_r2": s.pred_r2}
                                              for k, s in it.surfaces.items()},
                                 "failed_runs": it.failed_runs}
                                for it in self.iterations],
                 "converged": self.converged, "stop_reason": self.stop_reason,
-                "method": self.method, "complete": self.complete, "incomplete": not self.complete,
+                "runs_used": self.runs_used, "method": self.method, "complete": self.complete,
+                "incomplete": not self.complete,
                 "left_undone": self.left_undone, "validated": self.validated,
                 "plan": self.plan, "resolution": self.resolution, "resolved": self.resolved,
                 "parameter_intervals": self.intervals.get("intervals", {}),
@@ -215,9 +230,13 @@ def save_calibration(cal: Calibration, path) -> None:
 class Calibrator:
     def __init__(self, lab: Laboratory, project: Project, measurements: Measurements,
                  client=None, progress: bool = True, log: Callable[[str], None] = print,
-                 granular_lab=None, method: str = "auto", curve_targets: bool = False):
+                 granular_lab=None, method: str = "auto", curve_targets: bool = False,
+                 criterion: str = "each"):
         if method not in ("auto", "scaled", "full"):
             raise ValueError(f"method = {method!r}; choose auto, scaled or full")
+        if criterion not in CRITERIA:
+            raise ValueError(f"criterion = {criterion!r}; choose one of {', '.join(CRITERIA)}")
+        self.criterion = criterion
         self.method = method      # auto: scaled where the dimensional analysis applies, else full
         self.plan = None
         if curve_targets:               # measured curves' shape, strain at peak, post-peak drop
@@ -236,6 +255,8 @@ class Calibrator:
             if warning:
                 log(f"warning: {warning}")
         self.dem_runs = self.cached_runs = 0
+        self.used_keys: set = set()      # every DEM run this calibration used (new or from the store)
+        self.seeds_by_condition: dict = {}   # condition -> validation seeds, where the scatter asked for more
         self.points: list[dict] = []     # every evaluated point: factors, seed, responses
 
     # -- DEM evaluation ---------------------------------------------------------------
@@ -277,10 +298,13 @@ class Calibrator:
                 results[n] = r
         return results
 
-    def evaluate(self, points: list[tuple[dict, int]], desc: str, budget_left: int | None = None):
-        """Run every test at every (factors, seed) point; return responses per point and the
-        failed runs.  Raises BudgetExhausted before starting if the new runs would exceed it."""
-        per_point = [self.requests(f, s) for f, s in points]
+    def evaluate(self, points: list[tuple], desc: str, budget_left: int | None = None):
+        """Run the tests at every (factors, seed) point - or (factors, seed, conditions) for a
+        subset of the tests - and return responses per point and the failed runs.  A point
+        already evaluated (same factors and seed) gains the new runs instead of being counted
+        twice.  Raises BudgetExhausted before starting if the new runs would exceed it."""
+        points = [(p[0], p[1], tuple(p[2]) if len(p) > 2 else tuple(self.conditions)) for p in points]
+        per_point = [{c: q for c, q in self.requests(f, s).items() if c in conds} for f, s, conds in points]
         labs = {c: self.lab_for(c[0]) for c in self.conditions}
         keys = [{c: q.key(labs[c].engine.version) for c, q in reqs.items()} for reqs in per_point]
         unique: dict[str, tuple] = {}       # the same run asked twice is run once
@@ -292,14 +316,23 @@ class Calibrator:
             raise BudgetExhausted(f"{desc} needs {new} new DEM runs, {budget_left} left in the budget")
         results = self.run_many([lb for lb, _ in unique.values()], [q for _, q in unique.values()], desc)
         by_key = dict(zip(unique, results))
+        fresh = [r for k, r in by_key.items() if k not in self.used_keys]
+        self.used_keys.update(by_key)
         self.dem_runs += sum(not r.cached for r in results)
-        self.cached_runs += sum(r.cached for r in results)
+        self.cached_runs += sum(r.cached for r in fresh)
         failed = [(r.key, r.request.test if r.request else "", r.message) for r in results if not r.ok]
         out = []
-        for (factors, seed), ks in zip(points, keys):
+        for (factors, seed, _), ks in zip(points, keys):
             runs = {c: by_key[k] for c, k in ks.items()}
+            known = next((p for p in self.points if p["seed"] == seed and p["factors"] == factors), None)
+            if known is not None:
+                known["runs"].update(runs)
+                runs = known["runs"]
             resp = {m.key: simulated_value(m, runs) for m in self.measurements}
-            self.points.append({"factors": factors, "seed": seed, "responses": resp, "runs": runs})
+            if known is not None:
+                known["responses"] = resp
+            else:
+                self.points.append({"factors": factors, "seed": seed, "responses": resp, "runs": runs})
             out.append(resp)
         return out, failed
 
@@ -336,15 +369,28 @@ class Calibrator:
 
     # -- validation ---------------------------------------------------------------------
     def validation_seeds(self, n: int | None = None) -> list[int]:
-        """Seeds of a validation: the project's count, or more once the seed scatter asked for
-        more (every later round then uses as many)."""
-        n = n or max(self.project.validation_seeds, getattr(self, "seeds_in_use", 0))
+        """Seeds of a validation: the project's count, or more where the seed scatter asked
+        for more (the largest count of any test)."""
+        n = n or max([self.project.validation_seeds, *self.seeds_by_condition.values()])
         return [self.project.specimen.seed + j for j in range(n)]
 
-    def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None, seeds=None):
+    def validation_plan(self, seeds: int | None = None) -> list[tuple]:
+        """(seed, conditions) of a validation: every test on the project's seeds, and the
+        tests whose scatter asked for more on as many more seeds (replicates only where needed).
+        ``seeds``: one count for every test instead (1: a probe on the design's packing)."""
+        base = self.project.specimen.seed
+        plan = []
+        for j in range(seeds or max([self.project.validation_seeds, *self.seeds_by_condition.values()])):
+            conds = tuple(c for c in self.conditions if seeds or
+                          j < max(self.project.validation_seeds, self.seeds_by_condition.get(c, 0)))
+            if conds:
+                plan.append((base + j, conds))
+        return plan
+
+    def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None, plan=None):
         """Mean and sd over the validation seeds of every measured quantity at one point."""
-        seeds = list(seeds or self.validation_seeds())
-        responses, failed = self.evaluate([(factors, s) for s in seeds], desc, budget_left)
+        plan = plan or self.validation_plan()
+        responses, failed = self.evaluate([(factors, s, c) for s, c in plan], desc, budget_left)
         mean, std, count = {}, {}, {}
         for m in self.measurements:
             vals = [r[m.key] for r in responses if math.isfinite(r[m.key])]
@@ -354,8 +400,8 @@ class Calibrator:
         self._last_counts = count
         return mean, std, failed
 
-    def validate(self, factors: dict, budget_left: int | None, seeds=None):
-        means, stds, failed = self.seed_statistics(factors, "validation", budget_left, seeds)
+    def validate(self, factors: dict, budget_left: int | None, plan=None, desc: str = "validation"):
+        means, stds, failed = self.seed_statistics(factors, desc, budget_left, plan)
         rows = []
         for m in self.measurements:
             mean, std, n = means[m.key], stds[m.key], self._last_counts[m.key]
@@ -373,39 +419,58 @@ class Calibrator:
         return rows, failed
 
     def _judge(self, rows) -> tuple[float, bool, dict, bool | None]:
+        """rms error, within tolerance (``criterion``), resolution, resolved."""
         pr = self.project
         err = rms(r["relative_error"] for r in rows)
-        ok = all(r["relative_error"] is not None and abs(r["relative_error"]) <= pr.tolerance for r in rows)
+        each = [r["relative_error"] is not None and abs(r["relative_error"]) <= pr.tolerance for r in rows]
+        if self.criterion == "each":
+            ok = all(each)
+        else:                   # rms within tolerance and every quantity within its uncertainty
+            ok = math.isfinite(err) and err <= pr.tolerance and all(
+                (abs(r["z"]) <= 2 if r.get("z") is not None else e) for r, e in zip(rows, each))
         res = resolution(rows, pr.tolerance, pr.specimen.n_particles)
         flags = [v["resolved"] for v in res.values() if v["resolved"] is not None]
         return err, ok, res, (all(flags) if flags else None)
 
     def _more_seeds(self, factors: dict, rows, res: dict):
-        """Extra validation seeds at the same point when only the seed scatter stands between
-        the match and the tolerance (within the budget and MAX_EXTRA_SEEDS).  None if not."""
+        """Extra validation seeds at the same point, for the tests whose seed scatter alone
+        stands between the match and the tolerance (within the budget and MAX_EXTRA_SEEDS);
+        those tests keep the larger count in later rounds.  None if nothing to add."""
         pr = self.project
-        need = max((v["seeds_needed"] or 0) for v in res.values() if v["resolved"] is False)
-        have = len(self.validation_seeds())
-        target = min(need, pr.validation_seeds + MAX_EXTRA_SEEDS)
-        if target <= have:
+        want = {}
+        for m in self.measurements:
+            v = res.get(m.key, {})
+            if v.get("resolved") is False:
+                target = min(v["seeds_needed"] or 0, pr.validation_seeds + MAX_EXTRA_SEEDS)
+                for c in conditions_of(m, self.conditions):
+                    want[c] = max(want.get(c, 0), target)
+        have = {c: max(pr.validation_seeds, self.seeds_by_condition.get(c, 0)) for c in want}
+        want = {c: n for c, n in want.items() if n > have[c]}
+        if not want:
             return None
-        per_seed = len(self.conditions)
         left = pr.budget - self.dem_runs
-        target = min(target, have + left // max(per_seed, 1))
-        if target <= have:
+        while sum(n - have[c] for c, n in want.items()) > left and any(n > have[c] for c, n in want.items()):
+            want = {c: n - 1 for c, n in want.items() if n - 1 > have[c]}      # shrink to the budget
+        if not want:
             return None
-        self.log(f"seed scatter above the tolerance: {target - have} more validation seeds at the same point "
-                 f"(and {target} seeds in every later round)")
-        self.seeds_in_use = target
-        return self.validate(factors, pr.budget - self.dem_runs, self.validation_seeds(target))
+        base = pr.specimen.seed
+        plan = [(base + j, tuple(c for c, n in want.items() if have[c] <= j < n))
+                for j in range(max(want.values()))]
+        plan = [(s, c) for s, c in plan if c]
+        self.log(f"seed scatter above the tolerance: {sum(len(c) for _, c in plan)} more runs at the same point "
+                 "(" + "; ".join(f"{condition_label(c)}: {n} seeds" for c, n in want.items())
+                 + ", kept in later rounds)")
+        self.seeds_by_condition.update(want)
+        self.seed_statistics(factors, "more validation seeds", pr.budget - self.dem_runs, plan)
+        return self.validate(factors, pr.budget - self.dem_runs)      # every seed so far: no new run
 
-    def _validate_and_judge(self, factors: dict):
+    def _validate_and_judge(self, factors: dict, plan=None, desc: str = "validation"):
         """Validation runs at ``factors``, judged; more seeds at the same point when only the
-        seed scatter stands between the match and the tolerance.  Returns (rows, failed runs,
-        rms error, ok, resolution, resolved)."""
-        rows, failed = self.validate(factors, self.project.budget - self.dem_runs)
+        seed scatter stands between the match and the tolerance (not for a probe, ``plan``
+        given).  Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
+        rows, failed = self.validate(factors, self.project.budget - self.dem_runs, plan, desc)
         err, ok, res, resolved = self._judge(rows)
-        if ok and resolved is False:
+        if ok and resolved is False and plan is None:
             more = self._more_seeds(factors, rows, res)
             if more:
                 rows, more_failed = more
@@ -426,10 +491,10 @@ class Calibrator:
             return self._run_full()
         return self._run_scaled(space)
 
-    def _plan(self, design_points: int) -> BudgetPlan:
+    def _plan(self, design_points: int, probes: int = 0) -> BudgetPlan:
         pr = self.project
         plan = calibration_plan(pr.budget - self.dem_runs, len(self.conditions), design_points,
-                                pr.validation_seeds, rounds=max(pr.max_iterations, MIN_ROUNDS))
+                                pr.validation_seeds, rounds=max(pr.max_iterations, MIN_ROUNDS), probes=probes)
         self.plan = plan
         self.log(plan.describe())
         return plan
@@ -478,7 +543,8 @@ class Calibrator:
                 undone.append(f"iteration {it}: validation")
                 break
             iterations.append(Iteration(it, problem, design.n, surfaces, goals, opt.best, rows, err, ok,
-                                        self.dem_runs - before, failed + vfailed, resolved))
+                                        self.dem_runs - before, failed + vfailed, resolved,
+                                        runs_used=len(self.used_keys)))
             self.log(f"iteration {it}: optimum {fmt(factors)}, D = {opt.best['desirability']:.3f}, "
                      f"validation rms error {100 * err:.2f} % over {rows[0]['seeds']} seeds")
             if better(rows, err, best):
@@ -545,15 +611,21 @@ class Calibrator:
         return design.with_seeds(pr.specimen.seed)
 
     def _run_scaled(self, space: ScaledSpace) -> Calibration:
-        """Design over the dimensionless factors only; scales in closed form (sequential.py)."""
+        """Design over the dimensionless factors only; scales in closed form (sequential.py).
+
+        Rounds: *probes* first - the optimum run on the design's own packing only (one run
+        per test), the cheap steps that move the optimum while it is still far - then, once a
+        probe is within tolerance (or after MAX_PROBES), *validations* over the validation
+        seeds at the same point, and at every later optimum."""
         pr = self.project
         per_point = len(self.conditions)
         s_ref, e_ref = space.reference_scales()
         weights = {m.key: pr.importance.get(m.key, 5) for m in self.measurements}
         seed = pr.specimen.seed
+        probing = pr.validation_seeds > 1 and space.shape_names != ()
         points, design = design_points(space, pr.budget - self.dem_runs, per_point, pr.validation_seeds,
-                                       min(pr.centre_points, 2), s_ref, e_ref, seed)
-        self._plan(len(points))
+                                       1, s_ref, e_ref, seed, probes=MAX_PROBES if probing else 0)
+        self._plan(len(points), probes=MAX_PROBES if probing else 0)
         self.log("design over the dimensionless factors "
                  + (", ".join(space.shape_names) if space.shape_names else "(none: every free parameter is a scale)")
                  + f"; scales in closed form: {', '.join(space.scale_names)}")
@@ -570,9 +642,10 @@ class Calibrator:
             return self._finish(None, [], f"budget exhausted: {exc}", ["the design", "every validation"],
                                 method="scaled")
         last_valid = None       # (shape, observed normalised means)
-        stalls = 0
+        stalls = probes = 0
+        last_probe = None
         reach_reasons: list = []
-        rounds = max(pr.max_iterations, MIN_ROUNDS)     # a round is only a validation: cheap
+        rounds = max(pr.max_iterations, MIN_ROUNDS) + (MAX_PROBES if probing else 0)
         for it in range(1, rounds + 1):
             model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
             if model.problem is not None and not model.surfaces and not model.rows:
@@ -586,13 +659,29 @@ class Calibrator:
             reach_reasons = model.pinned(opt)
             beyond = model.beyond_span(opt)
             left = pr.budget - self.dem_runs
-            n_val = len(self.validation_seeds()) * per_point
-            if left < n_val and self._new_runs_for(factors) > left:
-                stop = f"budget exhausted: {left} runs left, a validation round needs {n_val}"
+            if probing and left < self._new_runs_for(factors) + per_point:
+                probing = False                 # no room for a probe and its validation: validate now
+            if probing and last_probe is not None and all(
+                    abs(factors[k] - last_probe[k]) <= 0.01 * abs(last_probe[k]) for k in factors):
+                probing = False                 # the optimum no longer moves: validate it
+            plan = self.validation_plan(1) if probing else None
+            need = self._new_runs_for(factors, plan)
+            if need > left:
+                stop = f"budget exhausted: {left} runs left, a validation round needs {need}"
                 undone.append(f"validation round {it}")
                 break
             try:
-                rows, vfailed, err, ok, res, resolved = self._validate_and_judge(factors)
+                rows, vfailed, err, ok, res, resolved = self._validate_and_judge(
+                    factors, plan, "probe (design packing)" if probing else "validation")
+                kind = "probe" if probing else "validation"
+                if probing:
+                    probes, last_probe = probes + 1, dict(factors)
+                    if ok or probes >= MAX_PROBES:      # the probe's point is worth validating
+                        self.log(f"round {it}: probe rms error {100 * err:.2f} % on packing {seed}: "
+                                 "validating this point over the validation seeds")
+                        probing, kind, stalls = False, "validation", 0
+                        rows, f2, err, ok, res, resolved = self._validate_and_judge(factors)
+                        vfailed = vfailed + f2
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
                 undone.append(f"validation round {it}")
@@ -608,37 +697,41 @@ class Calibrator:
                        "scales": {"bond_tensile_strength": opt["strength"], "contact_modulus": opt["modulus"]},
                        "parameters": factors}
             iterations.append(Iteration(it, problem, n_design if it == 1 else 0, model.surfaces,
-                                        model.report_goals(opt), optimum, rows, err, ok,
-                                        self.dem_runs - before, (failed if it == 1 else []) + vfailed, resolved))
+                                        model.report_goals(opt), optimum, rows, err, ok and kind == "validation",
+                                        self.dem_runs - before, (failed if it == 1 else []) + vfailed,
+                                        resolved if kind == "validation" else None, kind, len(self.used_keys)))
             before = self.dem_runs
-            self.log(f"round {it}: {fmt(factors)}, D = {opt['desirability']:.3f}, validation rms error "
-                     f"{100 * err:.2f} % over {rows[0]['seeds']} seeds")
+            self.log(f"round {it} ({kind}): {fmt(factors)}, D = {opt['desirability']:.3f}, rms error "
+                     f"{100 * err:.2f} % over {rows[0]['seeds']} seed(s)")
             improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
             if better(rows, err, best):
                 best = (err, factors, rows, res)
             observed = self._observed_q(space, factors, s_ref, rows)
             last_valid = (dict(opt["shape"]), observed)
-            if ok:
-                stop = (f"every quantity within {100 * pr.tolerance:g} % at round {it}" if resolved is not False
-                        else f"every quantity within {100 * pr.tolerance:g} % at round {it}, but not resolved "
+            if ok and kind == "validation":
+                stop = (f"every quantity within {self._criterion_words()} at round {it}" if resolved is not False
+                        else f"every quantity within {self._criterion_words()} at round {it}, but not resolved "
                              "by the seed scatter")
                 break
             confirmed = [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) > pr.tolerance
                          and (r.get("z") is None or abs(r["z"]) > 2)
                          and (reach_reasons or r["key"] in beyond)
                          and abs(opt["predicted"][r["key"]] / self._measured(r["key"]) - 1) > pr.tolerance]
-            if confirmed:
+            if confirmed and kind == "validation":
                 stop = "out of reach"
                 break
             stalls = 0 if improved else stalls + 1
+            if stalls >= 2 and kind == "probe":         # probes no longer help: validate next
+                probing, stalls = False, 0
+                continue
             if stalls >= 2:
                 stop = "the validated error did not fall in two rounds"
                 break
-            if stalls == 1 and model.problem is not None:      # refine the surfaces around the optimum
+            if stalls == 1 and model.problem is not None and kind == "validation":   # refine around the optimum
                 existing = [r["shape"] for r in model.rows]
                 star = star_points(space, opt["shape"], pr.shrink * 0.5, opt["strength"], opt["modulus"], seed,
                                    existing)
-                room = (pr.budget - self.dem_runs - len(self.validation_seeds()) * per_point) // per_point
+                room = (pr.budget - self.dem_runs - self._new_runs_for(factors)) // per_point
                 star = star[:max(0, room)]
                 if star:
                     self.log(f"round {it}: error not falling, {len(star)} new points around the optimum")
@@ -659,13 +752,21 @@ class Calibrator:
             self._intervals(cal, space, s_ref, weights, last_valid)
         return cal
 
+    def _criterion_words(self) -> str:
+        tol = f"{100 * self.project.tolerance:g} %"
+        return tol if self.criterion == "each" else f"its uncertainty (|z| <= 2), rms error within {tol}"
+
     def _measured(self, key):
         return next(m.value for m in self.measurements if m.key == key)
 
-    def _new_runs_for(self, factors: dict) -> int:
-        reqs = [self.requests(factors, s) for s in self.validation_seeds()]
-        return sum(1 for r in reqs for c, q in r.items()
-                   if self.lab.store.get(q.key(self.lab_for(c[0]).engine.version)) is None)
+    def _new_runs_for(self, factors: dict, plan=None) -> int:
+        """New DEM runs a validation (or a probe, ``plan``) at ``factors`` would need."""
+        n = 0
+        for seed, conds in plan or self.validation_plan():
+            for c, q in self.requests(factors, seed).items():
+                if c in conds and self.lab.store.reusable(q.key(self.lab_for(c[0]).engine.version)) is None:
+                    n += 1
+        return n
 
     def _observed_q(self, space: ScaledSpace, factors: dict, s_ref: float, rows) -> dict:
         """Mean normalised responses of the validation runs at ``factors``."""
@@ -748,6 +849,7 @@ class Calibrator:
             cal = Calibration(pr, self.measurements, guess, [], float("nan"), self.dem_runs, self.cached_runs,
                               iterations, stop, {}, pts, method, False, undone or ["validation"], plan,
                               validated=False)
+            cal.runs_used = len(self.used_keys)
             raise CalibrationStopped(sentence, cal)
         err, factors, rows, res = best
         curves, seed_curves = {}, {}
@@ -763,6 +865,7 @@ class Calibrator:
         cal = Calibration(pr, self.measurements, self._parameters(factors), rows, err, self.dem_runs,
                           self.cached_runs, iterations, stop, curves, pts, method, complete, undone, plan, res,
                           validation_seed_curves={k: [v[s] for s in sorted(v)] for k, v in seed_curves.items()})
+        cal.runs_used = len(self.used_keys)
         warning = resolution_warning(res, rows, pr.tolerance, pr.specimen.n_particles)
         if warning:
             cal.warnings.append(warning)

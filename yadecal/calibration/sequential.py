@@ -30,7 +30,9 @@ from scipy.stats import qmc
 
 from yadecal.calibration.budget import BudgetExhausted
 from yadecal.calibration.scaling import CONFINED, ScaledSpace, dimension, point_slopes
-from yadecal.stats.design import fitting_design
+import pyDOE3
+
+from yadecal.stats.design import Design, fitting_design
 from yadecal.stats.desirability import Goal, overall_desirability
 from yadecal.stats.rsm import ResponseSurface, model_matrix, model_terms
 
@@ -86,7 +88,7 @@ class ScaledModel:
             distinct = len({tuple(np.round(x, 9)) for x in X})
             order = "quadratic"
             if distinct < len(model_terms(k, "quadratic")) + 1 or len(pts) < len(model_terms(k, "quadratic")) + 2:
-                order = "2fi" if distinct >= len(model_terms(k, "2fi")) + 1 else "linear"
+                order = "2fi" if distinct >= len(model_terms(k, "2fi")) + 3 else "linear"   # 2 df at least
             try:
                 surf = ResponseSurface(order).fit(X, y, self.problem, response=m.key)
             except (ValueError, np.linalg.LinAlgError):
@@ -297,16 +299,36 @@ def affordable_points(budget_left: int, tests: int, validation_seeds: int) -> in
     return (budget_left - validation_seeds * tests) // max(tests, 1)
 
 
+def screening_start(k: int) -> np.ndarray:
+    """The cheapest sequential start in k coded factors: three levels for one factor; a
+    two-level Plackett-Burman screen (a 2^(3-1) half fraction for three) plus the centre
+    otherwise - linear effects and a curvature check, the rest learnt from the probes."""
+    if k == 1:
+        return np.array([[-1.0], [0.0], [1.0]])
+    return np.vstack([np.asarray(pyDOE3.pbdesign(k), dtype=float)[:, :k], np.zeros((1, k))])
+
+
 def design_points(space: ScaledSpace, budget_left: int, tests: int, validation_seeds: int,
-                  centre_points: int, s_ref: float, e_ref: float, seed: int):
-    """The first design (free values, seed) over the shape factors, shrunk to the budget."""
+                  centre_points: int, s_ref: float, e_ref: float, seed: int, probes: int = 0):
+    """The first design (free values, seed) over the shape factors, shrunk to the budget:
+    the smallest design a full quadratic fits when it leaves room for ``probes`` probes and
+    two validation rounds, else the screening start (:func:`screening_start`), else a part
+    of the star."""
     problem = space.shape_problem()
     if problem is None:
         return [], None
-    n = affordable_points(budget_left, tests, validation_seeds)
+    n = affordable_points(budget_left - probes * tests, tests, validation_seeds)
     if n < 1:
         return [], None
-    d = fitting_design(problem, n, centre_points=centre_points, prefer="smallest_quadratic").with_seeds(seed)
+    quad = fitting_design(problem, n, centre_points=centre_points, prefer="smallest_quadratic")
+    screen = screening_start(problem.k)
+    room_quad = affordable_points(budget_left - probes * tests, tests, 2 * validation_seeds)
+    if len(quad.coded) <= room_quad and quad.kind != "partial_star" or len(screen) > n:
+        d = quad
+    else:
+        d = Design(problem=problem, coded=screen, kind="screening_start",
+                   is_centre=np.all(np.abs(screen) < 1e-9, axis=1))
+    d = d.with_seeds(seed)
     pts = [(space.free_values(dict(zip(problem.names, map(float, row))), s_ref, e_ref), int(sd))
            for row, sd in zip(d.actual, d.seeds)]
     return pts, d
