@@ -177,15 +177,15 @@ def test_budget_is_a_plan_the_design_shrinks_and_the_stop_keeps_the_best_point(s
 
 
 def test_coarse_seed_scatter_adds_seeds_then_says_it_is_not_resolved(tmp_path):
-    lab = StubLab(scatter=0.3)
+    lab = StubLab(scatter=0.3)                # sd ~17 %: a 3 % tolerance needs ~30 seeds
     lab.engine = StubEngine()
-    meas = write_twin(tmp_path / "m.csv", scatter=0.3)
+    meas = write_twin(tmp_path / "m.csv")
     logs = []
-    cal = Calibrator(lab, full_project(tolerance=0.1), meas, progress=False, log=logs.append).run()
+    cal = Calibrator(lab, full_project(tolerance=0.03), meas, progress=False, log=logs.append).run()
     assert cal.resolved is False and not cal.converged
-    assert any("resolution too coarse for a 10 % tolerance" in w for w in cal.warnings)
-    if any("more validation seeds" in line for line in logs):    # within tolerance once: seeds were added
-        assert any(len(it.validation) and it.validation[0]["seeds"] > 3 for it in cal.iterations)
+    assert any("resolution too coarse for a 3 % tolerance" in w for w in cal.warnings)
+    assert any("more runs at the same point" in line for line in logs)     # seeds were added first
+    assert max(r["seeds"] for r in cal.comparison) > 3
 
 
 @pytest.mark.parametrize("rows, free", [
@@ -240,7 +240,9 @@ def test_extra_seeds_go_only_to_the_test_that_scatters(tmp_path):
                      criterion="rms").run()
     assert any("more runs at the same point (ucs 0 MPa:" in line for line in logs), logs
     seeds = {r["test"]: r["seeds"] for r in cal.comparison}
-    assert seeds["ucs"] > 3 and seeds["direct_tension"] == 3 and seeds["triaxial_compression"] == 3
+    assert seeds["ucs"] > 3 and 2 <= seeds["direct_tension"] <= 3 and 2 <= seeds["triaxial_compression"] <= 3
+    added = [line for line in logs if "more runs at the same point" in line]
+    assert all("direct_tension" not in line and "triaxial" not in line for line in added)
 
 
 def test_screening_start_is_a_small_orthogonal_design(stub, tmp_path):

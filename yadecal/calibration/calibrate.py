@@ -371,8 +371,31 @@ class Calibrator:
     def validation_seeds(self, n: int | None = None) -> list[int]:
         """Seeds of a validation: the project's count, or more where the seed scatter asked
         for more (the largest count of any test)."""
-        n = n or max([self.project.validation_seeds, *self.seeds_by_condition.values()])
+        n = n or max(self.seeds_of(c) for c in self.conditions)
         return [self.project.specimen.seed + j for j in range(n)]
+
+    def seeds_of(self, condition) -> int:
+        """Validation seeds of one test: the project's count until a validation measured its
+        scatter, then what that scatter asks for (``_reseed``)."""
+        return self.seeds_by_condition.get(condition, self.project.validation_seeds)
+
+    def _reseed(self, rows) -> None:
+        """After a validation: a test whose every quantity is resolved with room to spare
+        needs fewer seeds in later rounds - n = 2 (sd / tolerance)^2, at least 2 and never
+        more than it had (the factor 2 for an sd measured on few seeds); more seeds are only
+        added by ``_more_seeds``."""
+        tol = self.project.tolerance
+        need: dict = {}
+        for m in self.measurements:
+            r = next((r for r in rows if r["key"] == m.key), None)
+            if r is None or r.get("simulated_std") is None or not r.get("measured"):
+                continue
+            n = max(2, math.ceil(2 * (r["simulated_std"] / (tol * abs(r["measured"]))) ** 2))
+            for c in conditions_of(m, self.conditions):
+                need[c] = max(need.get(c, 0), n)
+        for c, n in need.items():
+            if n < self.seeds_of(c):
+                self.seeds_by_condition[c] = n
 
     def validation_plan(self, seeds: int | None = None) -> list[tuple]:
         """(seed, conditions) of a validation: every test on the project's seeds, and the
@@ -380,9 +403,9 @@ class Calibrator:
         ``seeds``: one count for every test instead (1: a probe on the design's packing)."""
         base = self.project.specimen.seed
         plan = []
-        for j in range(seeds or max([self.project.validation_seeds, *self.seeds_by_condition.values()])):
+        for j in range(seeds or max(self.seeds_of(c) for c in self.conditions)):
             conds = tuple(c for c in self.conditions if seeds or
-                          j < max(self.project.validation_seeds, self.seeds_by_condition.get(c, 0)))
+                          j < self.seeds_of(c))
             if conds:
                 plan.append((base + j, conds))
         return plan
@@ -444,7 +467,7 @@ class Calibrator:
                 target = min(v["seeds_needed"] or 0, pr.validation_seeds + MAX_EXTRA_SEEDS)
                 for c in conditions_of(m, self.conditions):
                     want[c] = max(want.get(c, 0), target)
-        have = {c: max(pr.validation_seeds, self.seeds_by_condition.get(c, 0)) for c in want}
+        have = {c: self.seeds_of(c) for c in want}
         want = {c: n for c, n in want.items() if n > have[c]}
         if not want:
             return None
@@ -464,18 +487,33 @@ class Calibrator:
         self.seed_statistics(factors, "more validation seeds", pr.budget - self.dem_runs, plan)
         return self.validate(factors, pr.budget - self.dem_runs)      # every seed so far: no new run
 
+    def _miss_within_noise(self, rows) -> bool:
+        """Could every miss of the tolerance be seed noise (within 2 standard errors of the
+        validated mean)?  Then more seeds, not another point, is what the match needs."""
+        tol = self.project.tolerance
+        for r in rows:
+            e = r.get("relative_error")
+            if e is None or abs(e) <= tol:
+                continue
+            se, meas = r.get("simulated_se"), r.get("measured")
+            if se is None or not meas or abs(e) - tol > 2 * se / abs(meas):
+                return False
+        return True
+
     def _validate_and_judge(self, factors: dict, plan=None, desc: str = "validation"):
-        """Validation runs at ``factors``, judged; more seeds at the same point when only the
-        seed scatter stands between the match and the tolerance (not for a probe, ``plan``
+        """Validation runs at ``factors``, judged; more seeds at the same point when the match
+        is not resolved and every miss is within the seed noise (not for a probe, ``plan``
         given).  Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
         rows, failed = self.validate(factors, self.project.budget - self.dem_runs, plan, desc)
         err, ok, res, resolved = self._judge(rows)
-        if ok and resolved is False and plan is None:
+        if resolved is False and plan is None and (ok or self._miss_within_noise(rows)):
             more = self._more_seeds(factors, rows, res)
             if more:
                 rows, more_failed = more
                 failed = failed + more_failed
                 err, ok, res, resolved = self._judge(rows)
+        if plan is None:
+            self._reseed(rows)
         return rows, failed, err, ok, res, resolved
 
     # -- loop ----------------------------------------------------------------------------
@@ -547,7 +585,7 @@ class Calibrator:
                                         runs_used=len(self.used_keys)))
             self.log(f"iteration {it}: optimum {fmt(factors)}, D = {opt.best['desirability']:.3f}, "
                      f"validation rms error {100 * err:.2f} % over {rows[0]['seeds']} seeds")
-            if better(rows, err, best):
+            if better(rows, err, best, res):
                 best = (err, factors, rows, res)
             if ok:
                 stop = (f"every quantity within {100 * pr.tolerance:g} % at iteration {it}" if resolved is not False
@@ -704,7 +742,7 @@ class Calibrator:
             self.log(f"round {it} ({kind}): {fmt(factors)}, D = {opt['desirability']:.3f}, rms error "
                      f"{100 * err:.2f} % over {rows[0]['seeds']} seed(s)")
             improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
-            if better(rows, err, best):
+            if better(rows, err, best, res):
                 best = (err, factors, rows, res)
             observed = self._observed_q(space, factors, s_ref, rows)
             last_valid = (dict(opt["shape"]), observed)
@@ -899,13 +937,27 @@ def condition_label(c: Condition) -> str:
     return f"{c[0]} {c[1] / 1e6:g} MPa" + (f" dip {c[2]:g}" if c[2] is not None else "")
 
 
-def better(rows: list, err: float, best) -> bool:
-    """Is this validated point better than ``best``?  More validation seeds first (a mean of
-    11 seeds is not beaten by a lucky mean of 3), then the lower rms error."""
+def better(rows: list, err: float, best, res: dict | None = None) -> bool:
+    """Is this validated point better than ``best`` (err, factors, rows, resolution)?  A
+    validation over several seeds beats a one-packing probe; then a resolved match (every
+    seed standard error within the tolerance) beats an unresolved one, however lucky (a mean
+    of 11 seeds is not beaten by a lucky mean of 3); then more seeds of the least replicated
+    quantity; then the lower rms error."""
     if best is None:
         return True
+
+    def rank(rows_, res_):
+        flags = [v.get("resolved") for v in (res_ or {}).values() if v.get("resolved") is not None]
+        n = min((r["seeds"] for r in rows_), default=0)
+        return (n > 1, bool(flags) and all(flags))
+
+    new, old = rank(rows, res), rank(best[2], best[3])
+    if new != old:
+        return new > old
     n, n_best = rows[0]["seeds"], best[2][0]["seeds"]
-    return n > n_best or (n == n_best and err < best[0])
+    if not new[1] and n != n_best:
+        return n > n_best
+    return err < best[0]
 
 
 def fmt(factors: dict) -> str:
