@@ -28,6 +28,7 @@ def main():
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="out/runs_per_answer")
     ap.add_argument("--methods", nargs="+", default=["full", "scaled"])
+    ap.add_argument("--criterion", choices=["each", "rms"], default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     lab = Laboratory(a.store and str(Path(a.store).resolve()))
@@ -35,8 +36,10 @@ def main():
     for method in a.methods:
         print(f"\n=== {method} ===")
         results[method] = calibrate_twin(lab, a.problem, method, a.particles, a.tolerance, a.budget, a.out,
-                                         progress=False)
+                                         progress=False, criterion=a.criterion)
         print(results[method]["summary"])
+        if a.json:                              # after every loop: a long comparison keeps what it has
+            json.dump(results, open(a.json, "w"), indent=1, default=float)
     load = os.getloadavg()
     print(f"\n{a.problem} twin, {a.particles} spheres, tolerance {100 * a.tolerance:g} %, budget {a.budget}, "
           f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")

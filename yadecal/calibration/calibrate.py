@@ -44,6 +44,7 @@ Condition = tuple   # (test, confining_pressure Pa, joint_dip deg | None)
 CRITERIA = ("each", "rms")
 MIN_ROUNDS = 3      # validation rounds of the scaled loop at least, whatever max_iterations says
 MAX_PROBES = 4      # one-packing probe rounds of the scaled loop before its first validation
+TRUST_RADIUS = 0.5  # first half-width (coded units) of the scaled loop's trust region
 
 
 from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # noqa: E402,F401  (re-exported)
@@ -679,7 +680,9 @@ class Calibrator:
         except BudgetExhausted as exc:
             return self._finish(None, [], f"budget exhausted: {exc}", ["the design", "every validation"],
                                 method="scaled")
-        last_valid = None       # (shape, observed normalised means)
+        last_valid = None       # the trust region's anchor: (shape, observed normalised means)
+        anchor_rank = None      # (seeds, -rms error) of the anchor: more seeds, then lower error
+        radius = TRUST_RADIUS
         stalls = probes = 0
         last_probe = None
         reach_reasons: list = []
@@ -692,7 +695,11 @@ class Calibrator:
                 break
             if last_valid is not None:
                 model.set_bias(*last_valid)
-            opt = model.optimum(weights, seed=it)
+            centre = None
+            if model.problem is not None and model.rows:    # trust region: around the anchor, at
+                centre = (model.coded(last_valid[0]) if last_valid is not None   # first the best design point
+                          else model.coded(model.best_sampled(weights)))
+            opt = model.optimum(weights, seed=it, centre=centre, radius=radius)
             factors = space.free_values(opt["shape"], opt["strength"], opt["modulus"])
             reach_reasons = model.pinned(opt)
             beyond = model.beyond_span(opt)
@@ -744,8 +751,14 @@ class Calibrator:
             improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
             if better(rows, err, best, res):
                 best = (err, factors, rows, res)
-            observed = self._observed_q(space, factors, s_ref, rows)
-            last_valid = (dict(opt["shape"]), observed)
+            rank = (min(r["seeds"] for r in rows), -err)
+            if anchor_rank is None or rank > anchor_rank:      # the new anchor of the trust region
+                if anchor_rank is not None and rank[0] == anchor_rank[0]:
+                    radius = min(1.0, 1.5 * radius)
+                anchor_rank = rank
+                last_valid = (dict(opt["shape"]), self._observed_q(space, factors, s_ref, rows))
+            else:                                               # a worse point: shrink the region
+                radius = max(0.05, 0.5 * radius)
             if ok and kind == "validation":
                 stop = (f"every quantity within {self._criterion_words()} at round {it}" if resolved is not False
                         else f"every quantity within {self._criterion_words()} at round {it}, but not resolved "

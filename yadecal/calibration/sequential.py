@@ -146,16 +146,25 @@ class ScaledModel:
                 self.bias[k] = v - fitted[k]
 
     # -- optimum ----------------------------------------------------------------------------
-    def optimum(self, importance: dict, seed: int = 0) -> dict:
+    def optimum(self, importance: dict, seed: int = 0, centre=None, radius: float = 1.0) -> dict:
+        """Desirability optimum over the shape factors (scales in closed form at every point);
+        with ``centre`` (coded) only within ``radius`` (coded, per factor) of it: a trust region."""
         meas = {m.key: m.value for m in self.measurements}
         if self.problem is None:
             ev = self.evaluate({})
             return {**ev, "coded": np.zeros(0), **self._desirability(ev, meas, importance, None)}
         k = self.problem.k
-        cand = qmc.Sobol(k, seed=seed).random(128) * 2 - 1
+        lo, hi = -np.ones(k), np.ones(k)
+        if centre is not None:
+            c = np.asarray(centre, dtype=float)
+            lo, hi = np.maximum(lo, c - radius), np.minimum(hi, c + radius)
+        cand = lo + qmc.Sobol(k, seed=seed).random(128) * (hi - lo)
         design = (self.problem.to_coded(np.array([[r["shape"][n] for n in self.problem.names] for r in self.rows]))
                   if self.rows else np.zeros((0, k)))
-        cand = np.vstack([cand, np.clip(design, -1, 1)]) if len(design) else cand
+        design = design[np.all((design >= lo - 1e-9) & (design <= hi + 1e-9), axis=1)] if len(design) else design
+        cand = np.vstack([cand, design]) if len(design) else cand
+        if centre is not None:
+            cand = np.vstack([cand, np.clip(centre, lo, hi)])
 
         def shape_of(x):
             return dict(zip(self.problem.names, self.problem.to_actual(np.atleast_2d(x))[0]))
@@ -166,20 +175,31 @@ class ScaledModel:
         half = {key: max(0.5, 1.2 * float(np.max(rel[:, j]))) for j, key in enumerate(meas)}
 
         def neg_d(x):
-            ev = self.evaluate(shape_of(np.clip(x, -1, 1)))
+            ev = self.evaluate(shape_of(np.clip(x, lo, hi)))
             return -self._desirability(ev, meas, importance, half)["desirability"]
 
         d0 = np.array([-neg_d(x) for x in cand])
         starts = cand[np.argsort(-d0)[:8]]
         best = None
         for x0 in starts:
-            res = minimize(neg_d, x0, method="Nelder-Mead", bounds=[(-1, 1)] * k,
+            res = minimize(neg_d, x0, method="Nelder-Mead", bounds=list(zip(lo, hi)),
                            options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 600 * k})
             if best is None or res.fun < best.fun:
                 best = res
-        x = np.clip(best.x, -1, 1)
+        x = np.clip(best.x, lo, hi)
         ev = self.evaluate(shape_of(x))
         return {**ev, "coded": x, **self._desirability(ev, meas, importance, half)}
+
+    def best_sampled(self, importance: dict) -> dict:
+        """The shape of the sampled point whose model prediction (scales in closed form) is
+        the most desirable: where the trust region starts."""
+        meas = {m.key: m.value for m in self.measurements}
+        evs = [self.evaluate(r["shape"]) for r in self.rows]
+        half = {k: 0.5 for k in meas}
+        return max(evs, key=lambda ev: self._desirability(ev, meas, importance, half)["desirability"])["shape"]
+
+    def coded(self, shape: dict) -> np.ndarray:
+        return self.problem.to_coded(np.array([[shape[n] for n in self.problem.names]]))[0]
 
     def _desirability(self, ev, meas, importance, half):
         ind, r = {}, []
