@@ -252,3 +252,18 @@ def test_screening_start_is_a_small_orthogonal_design(stub, tmp_path):
     assert screening_start(1).ravel().tolist() == [-1.0, 0.0, 1.0]
     with pytest.raises(ValueError, match="criterion"):
         Calibrator(stub, full_project(), write_twin(tmp_path / "m.csv"), criterion="some")
+
+
+def test_trust_region_keeps_the_optimum_near_its_anchor(stub, tmp_path):
+    from yadecal.calibration.sequential import ScaledModel
+    meas = write_twin(tmp_path / "m.csv")
+    cal = Calibrator(stub, full_project(budget=75, tolerance=0.05), meas, progress=False, log=lambda s: None,
+                     criterion="rms")
+    cal.run()
+    space = cal.space
+    model = ScaledModel(space, meas, cal.points, space.reference_scales()[0], {})
+    centre = np.array([-0.8, 0.8, -0.8])
+    opt = model.optimum({}, centre=centre, radius=0.1)
+    assert np.all(np.abs(opt["coded"] - centre) <= 0.1 + 1e-9)
+    free = model.optimum({})
+    assert free["desirability"] >= opt["desirability"] - 1e-9

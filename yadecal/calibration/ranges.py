@@ -24,7 +24,6 @@ from yadecal.lab.parameters import MATERIAL
 from yadecal.calibration.project import Project
 from yadecal.lab.specimen import Specimen
 from yadecal.calibration.budget import BudgetPlan, calibration_plan
-from yadecal.stats.design import fitting_design
 from yadecal.stats.problem import Factor, Problem
 
 REFERENCE = {"contact_modulus": 20e9, "stiffness_ratio": 2.0, "friction_angle": 30.0,
@@ -58,17 +57,20 @@ def free_parameter_names(measurements: Measurements) -> list[str]:
 def default_plan(measurements: Measurements, budget: int, validation_seeds: int = 3,
                  centre_points: int = 3) -> BudgetPlan:
     """The budget plan of a calibration with a default project, known before the pilot run:
-    pilot (one point, every test), design over the dimensionless factors, validation rounds."""
+    pilot (one point, every test), design over the dimensionless factors, probes, validation
+    rounds (as the scaled loop will plan them after the pilot)."""
+    from yadecal.calibration.calibrate import MAX_PROBES
+    from yadecal.calibration.sequential import first_design
     names = free_parameter_names(measurements)
     tests = len(measurements.conditions())
     shape = [n for n in names if n not in ("bond_tensile_strength", "contact_modulus")]
-    points = 0
+    points, probes = 0, 0
     if shape:
-        room = (budget - tests - validation_seeds * tests) // max(tests, 1)
-        if room >= 1:
-            points = fitting_design(Problem(tuple(Factor(n, 0.0, 1.0) for n in shape)), room,
-                                    centre_points=centre_points, prefer="smallest_quadratic").n
-    return calibration_plan(budget, tests, points, validation_seeds, pilot=True)
+        probes = MAX_PROBES if validation_seeds > 1 else 0
+        d = first_design(Problem(tuple(Factor(n, 0.0, 1.0) for n in shape)), budget - tests, tests,
+                         validation_seeds, 1, probes)
+        points = d.n if d is not None else 0
+    return calibration_plan(budget, tests, points, validation_seeds, pilot=True, probes=probes)
 
 
 def default_project(measurements: Measurements, lab: Laboratory, specimen: Specimen | None = None,

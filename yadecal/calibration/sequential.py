@@ -328,6 +328,21 @@ def screening_start(k: int) -> np.ndarray:
     return np.vstack([np.asarray(pyDOE3.pbdesign(k), dtype=float)[:, :k], np.zeros((1, k))])
 
 
+def first_design(problem, budget_left: int, tests: int, validation_seeds: int, centre_points: int = 1,
+                 probes: int = 0):
+    """The first design of the scaled loop (see :func:`design_points`), or None if no point fits."""
+    n = affordable_points(budget_left - probes * tests, tests, validation_seeds)
+    if n < 1:
+        return None
+    quad = fitting_design(problem, n, centre_points=centre_points, prefer="smallest_quadratic")
+    screen = screening_start(problem.k)
+    room_quad = affordable_points(budget_left - probes * tests, tests, 2 * validation_seeds)
+    if len(quad.coded) <= room_quad and quad.kind != "partial_star" or len(screen) > n:
+        return quad
+    return Design(problem=problem, coded=screen, kind="screening_start",
+                  is_centre=np.all(np.abs(screen) < 1e-9, axis=1))
+
+
 def design_points(space: ScaledSpace, budget_left: int, tests: int, validation_seeds: int,
                   centre_points: int, s_ref: float, e_ref: float, seed: int, probes: int = 0):
     """The first design (free values, seed) over the shape factors, shrunk to the budget:
@@ -337,17 +352,9 @@ def design_points(space: ScaledSpace, budget_left: int, tests: int, validation_s
     problem = space.shape_problem()
     if problem is None:
         return [], None
-    n = affordable_points(budget_left - probes * tests, tests, validation_seeds)
-    if n < 1:
+    d = first_design(problem, budget_left, tests, validation_seeds, centre_points, probes)
+    if d is None:
         return [], None
-    quad = fitting_design(problem, n, centre_points=centre_points, prefer="smallest_quadratic")
-    screen = screening_start(problem.k)
-    room_quad = affordable_points(budget_left - probes * tests, tests, 2 * validation_seeds)
-    if len(quad.coded) <= room_quad and quad.kind != "partial_star" or len(screen) > n:
-        d = quad
-    else:
-        d = Design(problem=problem, coded=screen, kind="screening_start",
-                   is_centre=np.all(np.abs(screen) < 1e-9, axis=1))
     d = d.with_seeds(seed)
     pts = [(space.free_values(dict(zip(problem.names, map(float, row))), s_ref, e_ref), int(sd))
            for row, sd in zip(d.actual, d.seeds)]
