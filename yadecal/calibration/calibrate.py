@@ -684,7 +684,7 @@ class Calibrator:
         anchor_rank = None      # (seeds, -rms error) of the anchor: more seeds, then lower error
         radius = TRUST_RADIUS
         stalls = probes = 0
-        last_probe = None
+        last_probe = best_probe = pending = None     # pending: an optimum to validate without searching
         reach_reasons: list = []
         rounds = max(pr.max_iterations, MIN_ROUNDS) + (MAX_PROBES if probing else 0)
         for it in range(1, rounds + 1):
@@ -699,7 +699,10 @@ class Calibrator:
             if model.problem is not None and model.rows:    # trust region: around the anchor, at
                 centre = (model.coded(last_valid[0]) if last_valid is not None   # first the best design point
                           else model.coded(model.best_sampled(weights)))
-            opt = model.optimum(weights, seed=it, centre=centre, radius=radius)
+            if pending is not None:             # probing ended: validate its best point
+                opt, pending = pending, None
+            else:
+                opt = model.optimum(weights, seed=it, centre=centre, radius=radius)
             factors = space.free_values(opt["shape"], opt["strength"], opt["modulus"])
             reach_reasons = model.pinned(opt)
             beyond = model.beyond_span(opt)
@@ -721,12 +724,18 @@ class Calibrator:
                 kind = "probe" if probing else "validation"
                 if probing:
                     probes, last_probe = probes + 1, dict(factors)
-                    if ok or probes >= MAX_PROBES:      # the probe's point is worth validating
+                    if best_probe is None or err < best_probe[0]:
+                        best_probe = (err, opt)
+                    if ok or (probes >= MAX_PROBES and best_probe[1] is opt):   # worth validating
                         self.log(f"round {it}: probe rms error {100 * err:.2f} % on packing {seed}: "
                                  "validating this point over the validation seeds")
                         probing, kind, stalls = False, "validation", 0
                         rows, f2, err, ok, res, resolved = self._validate_and_judge(factors)
                         vfailed = vfailed + f2
+                    elif probes >= MAX_PROBES:          # validate the best probe next round
+                        probing, pending = False, best_probe[1]
+                        self.log(f"round {it}: probe rms error {100 * err:.2f} %; the best probe "
+                                 f"({100 * best_probe[0]:.2f} %) is validated next")
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
                 undone.append(f"validation round {it}")
@@ -772,8 +781,11 @@ class Calibrator:
                 stop = "out of reach"
                 break
             stalls = 0 if improved else stalls + 1
-            if stalls >= 2 and kind == "probe":         # probes no longer help: validate next
+            if stalls >= 2 and kind == "probe":         # probes no longer help: validate the best
                 probing, stalls = False, 0
+                pending = best_probe[1] if best_probe[1] is not opt else None
+                continue
+            if kind == "probe" and pending is not None:
                 continue
             if stalls >= 2:
                 stop = "the validated error did not fall in two rounds"
