@@ -267,3 +267,17 @@ def test_trust_region_keeps_the_optimum_near_its_anchor(stub, tmp_path):
     assert np.all(np.abs(opt["coded"] - centre) <= 0.1 + 1e-9)
     free = model.optimum({})
     assert free["desirability"] >= opt["desirability"] - 1e-9
+
+
+def test_better_ranks_a_resolved_validation_above_a_lucky_one():
+    from yadecal.calibration.calibrate import better
+
+    def rows(n):
+        return [{"seeds": n}]
+    probe = (0.001, {}, rows(1), {})
+    lucky = (0.005, {}, rows(3), {"k": {"resolved": False}})
+    resolved = (0.015, {}, rows(11), {"k": {"resolved": True}})
+    assert better(lucky[2], lucky[0], probe, lucky[3])              # several seeds beat one packing
+    assert better(resolved[2], resolved[0], lucky, resolved[3])     # resolved beats lucky
+    assert not better(lucky[2], lucky[0], resolved, lucky[3])
+    assert better(rows(11), 0.01, resolved, {"k": {"resolved": True}})    # then the lower error
