@@ -1,8 +1,17 @@
 # Broken-bond bookkeeping, split by mode, with where and when each break happened.
 import bisect
+import operator
 import os
 
 from yade.wrapper import O
+
+# CohFrictMat: the load of every intact bond is sampled (which limit it is closer to) once every
+# FULL_SAMPLE_EVERY samples; a bond that was at least NEAR_LIMIT of a limit then is sampled at
+# every sample (measured: see docs in CrackCounter and tests/test_scene_cracks.py).
+FULL_SAMPLE_EVERY = 10
+NEAR_LIMIT = 0.3
+_COHESION_BROKEN = operator.attrgetter("cohesionBroken")
+_IS_REAL = operator.attrgetter("isReal")
 
 
 class CrackCounter:
@@ -11,27 +20,46 @@ class CrackCounter:
     JCFpm: its Law2 counts cracks by mode (nbTensCracks, nbShearCracks) and, with
     recordCracks, writes each one (iteration, contact point, type 1 tensile / 0 shear) to
     cracks_<Key>.txt in the run directory, from C++ (no Python cost).
-    CohFrictMat does not, so intact bonds are sampled every few steps and a bond that breaks is
-    classed by which limit it was closer to (normal tension / normalAdhesion vs shear /
-    shearAdhesion) at its last sample; its position is the contact point estimated from the
-    sphere centres when the break is found (x1 + (x2 - x1) R1 / (R1 + R2)) and its iteration
-    is that of the sample that found it (at most record_every steps late).  A bond's strengths
-    do not change while it is intact, so they are read once.
+
+    CohFrictMat counts nothing, so the bonds are watched from Python, as cheaply as the law
+    allows (YADE 2023.02a, Law2_ScGeom6D_CohFrictPhys_CohesionMoment): a bond that breaks in
+    tension is erased at once (its Interaction is no longer real); one that breaks in shear
+    becomes cohesionBroken, and is erased in the next step if it is in tension.  So a sample
+    asks each intact bond two questions through the Python objects held since bonding
+    (``phys.cohesionBroken``, ``interaction.isReal``), with no look-up in the interaction
+    container and no force read.  Which limit broke it cannot be told afterwards (a shear
+    break under tension vanishes as a tensile one does), so the mode is the limit it was
+    closer to (normal tension / normalAdhesion vs shear / (shearAdhesion + compression x tan
+    phi)) at its last load sample; the loads are sampled only where a break can be near:
+    every FULL_SAMPLE_EVERY-th sample every bond, in between only the bonds that were at
+    least NEAR_LIMIT of a limit at the last full sample.  The count of broken bonds at each
+    sample, which the post-peak stop reads, is exact; only the mode of a bond that broke
+    while far from both limits at its last sample can differ from a sample at every record.
+    A bond's position is the contact point estimated from the sphere centres when the break
+    is found (x1 + (x2 - x1) R1 / (R1 + R2)) and its iteration is that of the sample that
+    found it (at most record_every steps late).  A bond's strengths do not change while it is
+    intact, so they are read once.
+
     Each update() also notes (iteration, index of the curve row recorded next): the axial
     strain of a crack is interpolated in iteration between the curve rows (write())."""
 
     def __init__(self, ctx):
         self.model = ctx.model
         self.tensile = self.shear = 0
-        self.alive = {}             # (id1, id2) -> [mode at the last sample, normalAdhesion, shearAdhesion, tan phi]
+        # (id1, id2) -> [interaction, phys, mode at the last load sample, normalAdhesion,
+        #                shearAdhesion, tan phi, geometry, kn, unp]
+        self.alive = {}
+        self.near = []              # records of the bonds whose load is sampled at every sample
+        self.n_samples = 0
         self.events = []            # (iteration, x, y, z, mode)
         self.samples = []           # (iteration, index of the curve row recorded after it)
         if self.model == "cohfrict":
             for i in O.interactions:
                 if i.isReal and not i.phys.cohesionBroken:
                     p = i.phys
-                    self.alive[(i.id1, i.id2)] = ["tensile", p.normalAdhesion, p.shearAdhesion,
-                                                  p.tangensOfFrictionAngle]
+                    self.alive[(i.id1, i.id2)] = [i, p, "tensile", p.normalAdhesion, p.shearAdhesion,
+                                                  p.tangensOfFrictionAngle, i.geom, p.kn, p.unp]
+            self._index()
         else:
             self.law = ctx.law
             self.law.Key = "lab"
@@ -39,6 +67,12 @@ class CrackCounter:
             self.file = "cracks_lab.txt"
             if os.path.exists(self.file):
                 os.remove(self.file)
+
+    def _index(self):
+        """Parallel lists of the intact bonds' keys, interactions and phys objects."""
+        self._keys = list(self.alive)
+        self._interactions = [rec[0] for rec in self.alive.values()]
+        self._phys = [rec[1] for rec in self.alive.values()]
 
     @property
     def broken(self):
@@ -50,34 +84,45 @@ class CrackCounter:
         if self.model == "jcfpm":
             self.tensile, self.shear = int(self.law.nbTensCracks), int(self.law.nbShearCracks)
             return
-        inter = O.interactions
-        gone = []
-        for key, rec in self.alive.items():
-            try:
-                i = inter[key[0], key[1]]
-            except IndexError:
-                i = None
-            if i is None or not i.isReal:
-                gone.append(key)
-                continue
-            p = i.phys
-            if p.cohesionBroken:
-                gone.append(key)
-                continue
-            fn = p.normalForce.dot(i.geom.normal)  # > 0 compression in YADE's convention
-            rt = (-fn / rec[1]) if rec[1] > 0 and fn < 0 else 0.0
-            rs = p.shearForce.norm() / max(rec[2] + max(fn, 0.0) * rec[3], 1e-30)
-            rec[0] = "tensile" if rt >= rs else "shear"
-        for key in gone:
-            mode = self.alive.pop(key)[0]
-            if mode == "tensile":
-                self.tensile += 1
-            else:
-                self.shear += 1
-            b1, b2 = O.bodies[key[0]], O.bodies[key[1]]
-            r1, r2 = b1.shape.radius, b2.shape.radius
-            x = b1.state.pos + (b2.state.pos - b1.state.pos) * (r1 / (r1 + r2))
-            self.events.append((iteration, x[0], x[1], x[2], mode))
+        broken = list(map(_COHESION_BROKEN, self._phys))      # the two questions, asked
+        real = list(map(_IS_REAL, self._interactions))         # of every intact bond at C speed
+        gone = [k for k in range(len(broken)) if broken[k] or not real[k]]
+        if gone:
+            gone_records = set()
+            for k in gone:
+                key = self._keys[k]
+                rec = self.alive.pop(key)
+                gone_records.add(id(rec))
+                mode = rec[2]
+                if mode == "tensile":
+                    self.tensile += 1
+                else:
+                    self.shear += 1
+                b1, b2 = O.bodies[key[0]], O.bodies[key[1]]
+                r1, r2 = b1.shape.radius, b2.shape.radius
+                x = b1.state.pos + (b2.state.pos - b1.state.pos) * (r1 / (r1 + r2))
+                self.events.append((iteration, x[0], x[1], x[2], mode))
+            self._index()
+        if self.n_samples % FULL_SAMPLE_EVERY == 0:
+            self.near = [rec for rec in self.alive.values() if self._sample(rec) >= NEAR_LIMIT]
+        else:
+            if gone:
+                self.near = [rec for rec in self.near if id(rec) not in gone_records]
+            for rec in self.near:
+                self._sample(rec)
+        self.n_samples += 1
+
+    @staticmethod
+    def _sample(rec):
+        """Note which limit the bond is closer to; returns how close (load / limit).  The normal
+        force of an intact fragile bond is the law's kn (penetrationDepth - unp), > 0 in
+        compression (its unp changes only in normal plasticity, which a fragile bond never
+        reaches: it breaks)."""
+        fn = rec[7] * (rec[6].penetrationDepth - rec[8])
+        rt = (-fn / rec[3]) if rec[3] > 0 and fn < 0 else 0.0
+        rs = rec[1].shearForce.norm() / max(rec[4] + max(fn, 0.0) * rec[5], 1e-30)
+        rec[2] = "tensile" if rt >= rs else "shear"
+        return max(rt, rs)
 
     def jcfpm_events(self):
         if not os.path.exists(self.file):
