@@ -34,8 +34,6 @@ import threading
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-import numpy as np
-
 from yadecal.lab import resources
 from yadecal.lab.parameters import ParameterError
 
@@ -146,6 +144,7 @@ class Specimen:
     def inside_opening(self, dx, dy):
         """True where the point (dx, dy), relative to the face centre, lies inside the opening
         (the bounding box of a D-shape is centred; its floor is at dy = -h/2)."""
+        import numpy as np      # here, not at the top: a cached `yadecal run` never needs it
         dx, dy = np.asarray(dx, float), np.asarray(dy, float)
         a = self.opening_size
         if self.opening is None:
@@ -170,7 +169,7 @@ class Specimen:
                        opening_height=None if height is None else float(height))
 
     def box_particles(self) -> int:
-        box_volume = float(np.prod(self.box()))
+        box_volume = float(math.prod(self.box()))
         return int(round(self.n_particles * box_volume / self.volume))
 
     def mean_radius_estimate(self) -> float:
@@ -254,6 +253,7 @@ def file_hash(path: Path) -> str:
 
 def cut(packing: dict, spec: Specimen) -> dict:
     """Cut a box packing to the specimen's shape, radially only (end faces stay flat)."""
+    import numpy as np
     s = np.asarray(packing["spheres"], dtype=float)
     lo, hi = np.asarray(packing["box_min"]), np.asarray(packing["box_max"])
     c = 0.5 * (lo + hi)

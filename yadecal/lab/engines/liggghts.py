@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from yadecal.lab.engines import processes
+from yadecal.lab.engines import processes, versions
 from yadecal.lab.engines.yade import EngineMissing
 from yadecal.lab import resources
 
@@ -136,13 +136,16 @@ class LiggghtsEngine:
 
     @functools.cached_property
     def version(self) -> str:
-        """``3.8.0`` from the banner of ``liggghts -h`` (which exits with code 1)."""
-        import tempfile
-        with tempfile.TemporaryDirectory() as tmp:      # LIGGGHTS writes log.liggghts into its cwd
-            out = subprocess.run([self.path, "-log", "none", "-h"], capture_output=True, timeout=120, cwd=tmp)
-        text = out.stdout.decode("utf-8", errors="replace")
-        m = re.search(r"LIGGGHTS-PUBLIC\s+([\d.]+)", text)
-        return m.group(1) if m else "unknown"
+        """``3.8.0`` from the banner of ``liggghts -h`` (which exits with code 1), asked once
+        per installed executable (engines/versions.py)."""
+        def ask():
+            import tempfile
+            with tempfile.TemporaryDirectory() as tmp:      # LIGGGHTS writes log.liggghts into its cwd
+                out = subprocess.run([self.path, "-log", "none", "-h"], capture_output=True, timeout=120, cwd=tmp)
+            text = out.stdout.decode("utf-8", errors="replace")
+            m = re.search(r"LIGGGHTS-PUBLIC\s+([\d.]+)", text)
+            return m.group(1) if m else "unknown"
+        return versions.cached_version(self.path, ask)
 
     def run_deck(self, deck: str | Path, variables: dict, workdir: str | Path,
                  timeout: float | None = None, atoms_expected: int | None = None) -> LiggghtsOutcome:

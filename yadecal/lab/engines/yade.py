@@ -53,7 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from yadecal.lab import resources
-from yadecal.lab.engines import processes
+from yadecal.lab.engines import processes, versions
 
 
 class EngineMissing(RuntimeError):
@@ -201,11 +201,15 @@ class YadeEngine:
 
     @functools.cached_property
     def version(self) -> str:
-        out = subprocess.run([self.path, "--version"], capture_output=True, text=True, timeout=120)
-        for line in out.stdout.splitlines():
-            if line.startswith("Yade version"):
-                return line.split(":", 1)[1].strip()
-        return "unknown"
+        """``2023.02a`` from ``yade --version``, asked once per installed launcher
+        (engines/versions.py)."""
+        def ask():
+            out = subprocess.run([self.path, "--version"], capture_output=True, text=True, timeout=120)
+            for line in out.stdout.splitlines():
+                if line.startswith("Yade version"):
+                    return line.split(":", 1)[1].strip()
+            return "unknown"
+        return versions.cached_version(self.path, ask)
 
     def run_script(self, script: Path, params: Path, workdir: Path,
                    timeout: float | None = None) -> Outcome:
