@@ -13,10 +13,13 @@ of a YADE process (launcher vs library import) and, with ``--threads``, one run 
 against two ``-j1`` runs at once.  Every figure is printed with the load average it was taken
 under (the machine may be shared: compare ratios within one run).  On a loaded machine wall
 times measure the contention more than the code; the CPU time per particle-step (the
-process's, all threads) is the steadier figure for old vs new vs plain.
+process's, all threads) is the steadier figure for old vs new vs plain.  ``--repeats N`` runs N
+rounds of old/new/plain and keeps the fastest of each (the round least disturbed by the load).
+"Same" means the same properties and steps, except how the CohFrictMat cracks split by mode
+(scenes/cracks.py; the number of broken bonds is the same).
 
     python workflows/engine_benchmark.py [--sizes 300,1000,4000] [--tests ucs,triaxial_compression]
-                                         [--rev 4885bdd] [--threads] [--store DIR] [--json OUT]
+                                         [--rev 4885bdd] [--repeats 1] [--threads] [--store DIR] [--json OUT]
 """
 import argparse
 import json
@@ -120,26 +123,43 @@ def startup(work: Path, repeats: int = 3) -> dict:
     return out
 
 
-def compare(work: Path, lab, test: str, n: int, old_scene: Path) -> dict:
+MODES = ("broken_bonds_tensile", "broken_bonds_shear")
+
+
+def compare(work: Path, lab, test: str, n: int, old_scene: Path, repeats: int = 1) -> dict:
+    """old, new and plain on one run file, ``repeats`` rounds of the three one after the other;
+    each variant's figures are those of its fastest round (the least disturbed by the load)."""
     spec = Specimen(n_particles=n)
     new_run = run_file(lab, test, spec, work / f"{test}-{n}" / "new")
     old_run = copy_run(new_run, work / f"{test}-{n}" / "old")
     plain_run = copy_run(new_run, work / f"{test}-{n}" / "plain")
-    lib, launcher = YadeEngine(), YadeEngine(launcher=True)
-    row = {"test": test, "n": n}
-    cmd, env = lib.command(resources.scene("lab.py"), new_run)
-    row["new"] = dict(zip(("wall_s", "cpu_s", "load0", "load1"), measure(cmd, env, new_run.parent)))
-    new = json.loads((new_run.parent / "result.json").read_text())
-    cmd, env = launcher.command(old_scene, old_run)
-    row["old"] = dict(zip(("wall_s", "cpu_s", "load0", "load1"), measure(cmd, env, old_run.parent)))
-    old = json.loads((old_run.parent / "result.json").read_text())
-    loading = [p for p in new["loop_phases"] if p["name"] == "loading"][0]
     (plain_run.parent / "plain.py").write_text(PLAIN)
-    cmd, env = lib.command(plain_run.parent / "plain.py", plain_run)
-    cmd.append(str(loading["steps"]))
-    env["YADECAL_SCENES"] = str(SCENES)
-    row["plain"] = dict(zip(("wall_s", "cpu_s", "load0", "load1"), measure(cmd, env, plain_run.parent)))
-    plain = json.loads((plain_run.parent / "plain.json").read_text())
+    lib, launcher = YadeEngine(), YadeEngine(launcher=True)
+    row = {"test": test, "n": n, "repeats": repeats}
+    best = {}
+
+    def keep(name, figures, result):
+        rec = dict(zip(("wall_s", "cpu_s", "load0", "load1"), figures))
+        best.setdefault(name + "_all", []).append(rec)
+        if name not in best or rec["wall_s"] < best[name][0]["wall_s"]:
+            best[name] = (rec, result)
+
+    for _ in range(repeats):
+        cmd, env = lib.command(resources.scene("lab.py"), new_run)
+        figures = measure(cmd, env, new_run.parent)
+        keep("new", figures, json.loads((new_run.parent / "result.json").read_text()))
+        cmd, env = launcher.command(old_scene, old_run)
+        figures = measure(cmd, env, old_run.parent)
+        keep("old", figures, json.loads((old_run.parent / "result.json").read_text()))
+        steps = [p for p in best["new"][1]["loop_phases"] if p["name"] == "loading"][0]["steps"]
+        cmd, env = lib.command(plain_run.parent / "plain.py", plain_run)
+        cmd.append(str(steps))
+        env["YADECAL_SCENES"] = str(SCENES)
+        figures = measure(cmd, env, plain_run.parent)
+        keep("plain", figures, json.loads((plain_run.parent / "plain.json").read_text()))
+    (row["new"], new), (row["old"], old), (row["plain"], plain) = best["new"], best["old"], best["plain"]
+    row["rounds"] = {k: best[k + "_all"] for k in ("old", "new", "plain")}
+    loading = [p for p in new["loop_phases"] if p["name"] == "loading"][0]
     n_part, steps = new["n_particles"], new["steps"]
     for k in ("old", "new", "plain"):
         r = row[k]
@@ -154,7 +174,13 @@ def compare(work: Path, lab, test: str, n: int, old_scene: Path) -> dict:
                       "plain_us": 1e6 * plain["wall_s"] / (n_part * plain["steps"]),
                       "plain_wall_s": plain["wall_s"], "plain_core_pct": 100 * plain["cpu_s"] / plain["wall_s"]}
     row["n_particles"], row["steps"] = n_part, steps
-    row["same_properties"] = old["properties"] == new["properties"] and old["steps"] == new["steps"]
+    # the same run but for the modes of the CohFrictMat cracks (scenes/cracks.py samples the
+    # load of a bond only near its limits; tests/test_scene_equivalence.py bounds the change)
+    strip = lambda props: {k: v for k, v in props.items() if k not in MODES}   # noqa: E731
+    row["same_properties"] = (strip(old["properties"]) == strip(new["properties"]) and old["steps"] == new["steps"]
+                              and sum(old["properties"].get(m, 0) for m in MODES)
+                              == sum(new["properties"].get(m, 0) for m in MODES))
+    row["modes_old_new"] = [[old["properties"].get(m) for m in MODES], [new["properties"].get(m) for m in MODES]]
     row["peak_MPa"] = (new["properties"].get("peak_stress") or 0) / 1e6
     row["setup_s"] = new["dem_time_s"] - sum(p["wall_s"] for p in new["loop_phases"])
     return row
@@ -188,6 +214,7 @@ def main():
     ap.add_argument("--tests", default="ucs")
     ap.add_argument("--rev", default="4885bdd", help="git revision of the previous scene")
     ap.add_argument("--threads", action="store_true", help="also -j2 vs two -j1 runs")
+    ap.add_argument("--repeats", type=int, default=1, help="rounds of old/new/plain; the fastest of each is kept")
     ap.add_argument("--store", default=None, help="run store (packings are reused from it)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
@@ -206,7 +233,7 @@ def main():
           f"{'µs/particle-step old/new/plain':>30s} | {'loading µs new/plain':>20s} | same | load")
     for test in a.tests.split(","):
         for n in map(int, a.sizes.split(",")):
-            r = compare(work, lab, test, n, old_scene)
+            r = compare(work, lab, test, n, old_scene, a.repeats)
             out["runs"].append(r)
             o, w, p, ld = r["old"], r["new"], r["plain"], r["loading"]
             print(f"{test:21s} {r['n_particles']:5d} {r['steps']:6d} | {o['wall_s']:6.1f} {w['wall_s']:6.1f} {p['wall_s']:6.1f}  | "
@@ -220,7 +247,8 @@ def main():
                   f"{ld['new_wall_s']:.2f} s); set-up {r['setup_s']:.2f} s", flush=True)
             print(f"{'':21s} whole process CPU µs/particle-step old/new/plain {o['cpu_us_per_particle_step']:.3f}/"
                   f"{w['cpu_us_per_particle_step']:.3f}/{p['cpu_us_per_particle_step']:.3f}; wall new/old "
-                  f"{w['wall_s'] / o['wall_s']:.2f}x", flush=True)
+                  f"{w['wall_s'] / o['wall_s']:.2f}x; whole process wall new/plain {w['wall_s'] / p['wall_s']:.2f}x; "
+                  f"crack modes (tensile, shear) old {r['modes_old_new'][0]} new {r['modes_old_new'][1]}", flush=True)
     if a.threads:
         for n in map(int, a.sizes.split(",")):
             t = threads(work, lab, n)

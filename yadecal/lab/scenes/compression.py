@@ -72,7 +72,7 @@ def compression_test(ctx):
     s0 = [triax.strain[k] for k in range(3)]
     bodies = [O.bodies[i] for i in ctx.sphere_ids]
     gauge = StrainGauge([tuple(b.state.pos) for b in bodies], ctx.box_min, ctx.box_max, AXIS)
-    gauge_bodies = [bodies[n] for n in gauge.select]
+    gauge_states = [bodies[n].state for n in gauge.select]      # held: one look-up per sample
     lateral_from_gauge = test in ("ucs", "triaxial_compression")
     top = walls[3]
     peak, n_max = Peak(), steps_for(max_strain, rate)
@@ -82,7 +82,7 @@ def compression_test(ctx):
         cracks.update(it, len(rows))
         e = [-(triax.strain[k] - s0[k]) for k in range(3)]   # compression positive, from walls
         if lateral_from_gauge:                                # lateral: from the particles
-            pos = [b.state.pos for b in gauge_bodies]
+            pos = [st.pos for st in gauge_states]
             e[0], e[2] = gauge.strain(0, [x[0] for x in pos]), gauge.strain(2, [x[2] for x in pos])
         s = [-triax.stress(2 * k + 1)[k] for k in range(3)]  # walls 1, 3, 5: right, top, front
         if test == "ucs":
