@@ -11,6 +11,7 @@ here="$(cd "$(dirname "$0")/.." && pwd)"
 base_rev="${1:-HEAD~1}"
 store="${2:-/tmp/yadecal_bench_store}"
 py="$here/.venv/bin/python"
+mkdir -p "$store"
 base="$(mktemp -d)"
 trap 'rm -rf "$base"' EXIT
 git -C "$here" archive "$base_rev" | tar -x -C "$base"
