@@ -30,6 +30,7 @@ REPO = Path(__file__).resolve().parent.parent
 CASES = {   # name: (test, model, conditions): every loop of the scene at least once
     "ucs": ("ucs", "cohfrict", {}),
     "triaxial": ("triaxial_compression", "cohfrict", {"confining_pressure": 5e6}),
+    "tension": ("direct_tension", "cohfrict", {}),         # breaks mostly in tension
     "tension_jcfpm": ("direct_tension", "jcfpm", {}),
     "shear_jcfpm": ("direct_shear", "jcfpm", {"joint_dip": 0.0, "confining_pressure": 5e5,
                                              "shear_velocity": 0.05, "max_shear_displacement": 0.0003}),

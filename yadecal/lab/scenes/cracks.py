@@ -7,7 +7,10 @@ from yade.wrapper import O
 
 # CohFrictMat: the load of every intact bond is sampled (which limit it is closer to) once every
 # FULL_SAMPLE_EVERY samples; a bond that was at least NEAR_LIMIT of a limit then is sampled at
-# every sample (measured: see docs in CrackCounter and tests/test_scene_cracks.py).
+# every sample.  Measured against sampling every bond at every sample, both side by side in one
+# run (1000 spheres): 1 of 80 cracks changed mode in a UCS test and 1 of 362 in a triaxial one
+# at 5 MPa, for 3.5-4.6x less bookkeeping time; 20 / 0.3 changed 5 of 80, 10 / 0.5 5 of 362
+# (tests/test_scene_equivalence.py bounds the change at 300 spheres).
 FULL_SAMPLE_EVERY = 10
 NEAR_LIMIT = 0.3
 _COHESION_BROKEN = operator.attrgetter("cohesionBroken")
