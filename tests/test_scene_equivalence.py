@@ -9,9 +9,9 @@ the load of a bond only near its limits, so the *mode* of a bond that broke whil
 both limits at its last sample may differ.  The number of broken bonds at every sample (which
 the post-peak stop reads), the properties, the steps, every other curve column and each
 crack's iteration and position stay identical; the modes may differ for at most
-MODE_TOLERANCE of the cracks (measured with the previous and the current bookkeeping side by
-side in one run, 1000 spheres: 1 of 80 cracks in a UCS test, 1 of 362 in a triaxial test at
-5 MPa)."""
+MODE_TOLERANCE of the cracks (measured with the previous and the current bookkeeping watching
+one run, workflows/crack_bookkeeping.py: 0 of 80 cracks in a UCS test of 1000 spheres, 0 of
+362 in a triaxial test at 5 MPa, 13 of 510 (2.5 %) in a UCS test of 4000 spheres)."""
 import csv
 import io
 import json

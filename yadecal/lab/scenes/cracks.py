@@ -7,10 +7,12 @@ from yade.wrapper import O
 
 # CohFrictMat: the load of every intact bond is sampled (which limit it is closer to) once every
 # FULL_SAMPLE_EVERY samples; a bond that was at least NEAR_LIMIT of a limit then is sampled at
-# every sample.  Measured against sampling every bond at every sample, both side by side in one
-# run (1000 spheres): 1 of 80 cracks changed mode in a UCS test and 1 of 362 in a triaxial one
-# at 5 MPa, for 3.5-4.6x less bookkeeping time; 20 / 0.3 changed 5 of 80, 10 / 0.5 5 of 362
-# (tests/test_scene_equivalence.py bounds the change at 300 spheres).
+# every sample, and so are the other bonds of the spheres of a bond that breaks.  Measured
+# against sampling every bond at every sample, both watching one run (workflows/
+# crack_bookkeeping.py): 0 of 80 cracks changed mode in a UCS test of 1000 spheres, 0 of 362 in
+# a triaxial one at 5 MPa, 13 of 510 in a UCS test of 4000 spheres, for 3.1-3.9x less
+# bookkeeping time (without the neighbours: 1 of 80, 1 of 362, about 20 of 510; 20 / 0.3 changed
+# 5 of 80, 10 / 0.5 5 of 362).  tests/test_scene_equivalence.py bounds the change.
 FULL_SAMPLE_EVERY = 10
 NEAR_LIMIT = 0.3
 _COHESION_BROKEN = operator.attrgetter("cohesionBroken")
@@ -35,7 +37,8 @@ class CrackCounter:
     closer to (normal tension / normalAdhesion vs shear / (shearAdhesion + compression x tan
     phi)) at its last load sample; the loads are sampled only where a break can be near:
     every FULL_SAMPLE_EVERY-th sample every bond, in between only the bonds that were at
-    least NEAR_LIMIT of a limit at the last full sample.  The count of broken bonds at each
+    least NEAR_LIMIT of a limit at the last full sample and the other bonds of the spheres of
+    every bond that broke since (a break loads them).  The count of broken bonds at each
     sample, which the post-peak stop reads, is exact; only the mode of a bond that broke
     while far from both limits at its last sample can differ from a sample at every record.
     A bond's position is the contact point estimated from the sphere centres when the break
@@ -50,8 +53,9 @@ class CrackCounter:
         self.model = ctx.model
         self.tensile = self.shear = 0
         # (id1, id2) -> [interaction, phys, mode at the last load sample, normalAdhesion,
-        #                shearAdhesion, tan phi, geometry, kn, unp]
+        #                shearAdhesion, tan phi, geometry, kn, unp, (id1, id2)]
         self.alive = {}
+        self.of_body = {}           # body id -> records of its bonds (intact when the list was made)
         self.near = []              # records of the bonds whose load is sampled at every sample
         self.n_samples = 0
         self.events = []            # (iteration, x, y, z, mode)
@@ -60,8 +64,12 @@ class CrackCounter:
             for i in O.interactions:
                 if i.isReal and not i.phys.cohesionBroken:
                     p = i.phys
-                    self.alive[(i.id1, i.id2)] = [i, p, "tensile", p.normalAdhesion, p.shearAdhesion,
-                                                  p.tangensOfFrictionAngle, i.geom, p.kn, p.unp]
+                    key = (i.id1, i.id2)
+                    rec = [i, p, "tensile", p.normalAdhesion, p.shearAdhesion, p.tangensOfFrictionAngle,
+                           i.geom, p.kn, p.unp, key]
+                    self.alive[key] = rec
+                    for b in key:
+                        self.of_body.setdefault(b, []).append(rec)
             self._index()
         else:
             self.law = ctx.law
@@ -90,6 +98,7 @@ class CrackCounter:
         broken = list(map(_COHESION_BROKEN, self._phys))      # the two questions, asked
         real = list(map(_IS_REAL, self._interactions))         # of every intact bond at C speed
         gone = [k for k in range(len(broken)) if broken[k] or not real[k]]
+        self._gone_keys = {k: self._keys[k] for k in gone}
         if gone:
             gone_records = set()
             for k in gone:
@@ -113,6 +122,15 @@ class CrackCounter:
                 self.near = [rec for rec in self.near if id(rec) not in gone_records]
             for rec in self.near:
                 self._sample(rec)
+        if gone:        # a break loads the other bonds of its two spheres: watch them from now on
+            watched = {id(rec) for rec in self.near}
+            for k in gone:
+                for b in self._gone_keys[k]:
+                    for rec in self.of_body.get(b, ()):
+                        if id(rec) not in watched and rec[9] in self.alive:
+                            watched.add(id(rec))
+                            self._sample(rec)
+                            self.near.append(rec)
         self.n_samples += 1
 
     @staticmethod
