@@ -304,5 +304,5 @@ def test_calibrator_runs_liggghts_test_from_the_project(triax, tmp_path):
     assert phi[0] == pytest.approx(res.properties["friction_angle_peak"])
     assert phi[1] > phi[0] + 2.0
     assert porosity[0] == pytest.approx(porosity[1], abs=1e-3)     # one shared packing
-    cal.evaluate(points, "again")
-    assert (cal.dem_runs, cal.cached_runs) == (1, 3)
+    cal.evaluate(points, "again")         # a repeat runs nothing and counts no run twice
+    assert (cal.dem_runs, cal.cached_runs) == (1, 1)

@@ -30,7 +30,9 @@ from scipy.stats import qmc
 
 from yadecal.calibration.budget import BudgetExhausted
 from yadecal.calibration.scaling import CONFINED, ScaledSpace, dimension, point_slopes
-from yadecal.stats.design import fitting_design
+import pyDOE3
+
+from yadecal.stats.design import Design, fitting_design
 from yadecal.stats.desirability import Goal, overall_desirability
 from yadecal.stats.rsm import ResponseSurface, model_matrix, model_terms
 
@@ -86,7 +88,7 @@ class ScaledModel:
             distinct = len({tuple(np.round(x, 9)) for x in X})
             order = "quadratic"
             if distinct < len(model_terms(k, "quadratic")) + 1 or len(pts) < len(model_terms(k, "quadratic")) + 2:
-                order = "2fi" if distinct >= len(model_terms(k, "2fi")) + 1 else "linear"
+                order = "2fi" if distinct >= len(model_terms(k, "2fi")) + 3 else "linear"   # 2 df at least
             try:
                 surf = ResponseSurface(order).fit(X, y, self.problem, response=m.key)
             except (ValueError, np.linalg.LinAlgError):
@@ -144,16 +146,25 @@ class ScaledModel:
                 self.bias[k] = v - fitted[k]
 
     # -- optimum ----------------------------------------------------------------------------
-    def optimum(self, importance: dict, seed: int = 0) -> dict:
+    def optimum(self, importance: dict, seed: int = 0, centre=None, radius: float = 1.0) -> dict:
+        """Desirability optimum over the shape factors (scales in closed form at every point);
+        with ``centre`` (coded) only within ``radius`` (coded, per factor) of it: a trust region."""
         meas = {m.key: m.value for m in self.measurements}
         if self.problem is None:
             ev = self.evaluate({})
             return {**ev, "coded": np.zeros(0), **self._desirability(ev, meas, importance, None)}
         k = self.problem.k
-        cand = qmc.Sobol(k, seed=seed).random(128) * 2 - 1
+        lo, hi = -np.ones(k), np.ones(k)
+        if centre is not None:
+            c = np.asarray(centre, dtype=float)
+            lo, hi = np.maximum(lo, c - radius), np.minimum(hi, c + radius)
+        cand = lo + qmc.Sobol(k, seed=seed).random(128) * (hi - lo)
         design = (self.problem.to_coded(np.array([[r["shape"][n] for n in self.problem.names] for r in self.rows]))
                   if self.rows else np.zeros((0, k)))
-        cand = np.vstack([cand, np.clip(design, -1, 1)]) if len(design) else cand
+        design = design[np.all((design >= lo - 1e-9) & (design <= hi + 1e-9), axis=1)] if len(design) else design
+        cand = np.vstack([cand, design]) if len(design) else cand
+        if centre is not None:
+            cand = np.vstack([cand, np.clip(centre, lo, hi)])
 
         def shape_of(x):
             return dict(zip(self.problem.names, self.problem.to_actual(np.atleast_2d(x))[0]))
@@ -164,20 +175,31 @@ class ScaledModel:
         half = {key: max(0.5, 1.2 * float(np.max(rel[:, j]))) for j, key in enumerate(meas)}
 
         def neg_d(x):
-            ev = self.evaluate(shape_of(np.clip(x, -1, 1)))
+            ev = self.evaluate(shape_of(np.clip(x, lo, hi)))
             return -self._desirability(ev, meas, importance, half)["desirability"]
 
         d0 = np.array([-neg_d(x) for x in cand])
         starts = cand[np.argsort(-d0)[:8]]
         best = None
         for x0 in starts:
-            res = minimize(neg_d, x0, method="Nelder-Mead", bounds=[(-1, 1)] * k,
+            res = minimize(neg_d, x0, method="Nelder-Mead", bounds=list(zip(lo, hi)),
                            options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 600 * k})
             if best is None or res.fun < best.fun:
                 best = res
-        x = np.clip(best.x, -1, 1)
+        x = np.clip(best.x, lo, hi)
         ev = self.evaluate(shape_of(x))
         return {**ev, "coded": x, **self._desirability(ev, meas, importance, half)}
+
+    def best_sampled(self, importance: dict) -> dict:
+        """The shape of the sampled point whose model prediction (scales in closed form) is
+        the most desirable: where the trust region starts."""
+        meas = {m.key: m.value for m in self.measurements}
+        evs = [self.evaluate(r["shape"]) for r in self.rows]
+        half = {k: 0.5 for k in meas}
+        return max(evs, key=lambda ev: self._desirability(ev, meas, importance, half)["desirability"])["shape"]
+
+    def coded(self, shape: dict) -> np.ndarray:
+        return self.problem.to_coded(np.array([[shape[n] for n in self.problem.names]]))[0]
 
     def _desirability(self, ev, meas, importance, half):
         ind, r = {}, []
@@ -297,16 +319,43 @@ def affordable_points(budget_left: int, tests: int, validation_seeds: int) -> in
     return (budget_left - validation_seeds * tests) // max(tests, 1)
 
 
+def screening_start(k: int) -> np.ndarray:
+    """The cheapest sequential start in k coded factors: three levels for one factor; a
+    two-level Plackett-Burman screen (a 2^(3-1) half fraction for three) plus the centre
+    otherwise - linear effects and a curvature check, the rest learnt from the probes."""
+    if k == 1:
+        return np.array([[-1.0], [0.0], [1.0]])
+    return np.vstack([np.asarray(pyDOE3.pbdesign(k), dtype=float)[:, :k], np.zeros((1, k))])
+
+
+def first_design(problem, budget_left: int, tests: int, validation_seeds: int, centre_points: int = 1,
+                 probes: int = 0):
+    """The first design of the scaled loop (see :func:`design_points`), or None if no point fits."""
+    n = affordable_points(budget_left - probes * tests, tests, validation_seeds)
+    if n < 1:
+        return None
+    quad = fitting_design(problem, n, centre_points=centre_points, prefer="smallest_quadratic")
+    screen = screening_start(problem.k)
+    room_quad = affordable_points(budget_left - probes * tests, tests, 2 * validation_seeds)
+    if len(quad.coded) <= room_quad and quad.kind != "partial_star" or len(screen) > n:
+        return quad
+    return Design(problem=problem, coded=screen, kind="screening_start",
+                  is_centre=np.all(np.abs(screen) < 1e-9, axis=1))
+
+
 def design_points(space: ScaledSpace, budget_left: int, tests: int, validation_seeds: int,
-                  centre_points: int, s_ref: float, e_ref: float, seed: int):
-    """The first design (free values, seed) over the shape factors, shrunk to the budget."""
+                  centre_points: int, s_ref: float, e_ref: float, seed: int, probes: int = 0):
+    """The first design (free values, seed) over the shape factors, shrunk to the budget:
+    the smallest design a full quadratic fits when it leaves room for ``probes`` probes and
+    two validation rounds, else the screening start (:func:`screening_start`), else a part
+    of the star."""
     problem = space.shape_problem()
     if problem is None:
         return [], None
-    n = affordable_points(budget_left, tests, validation_seeds)
-    if n < 1:
+    d = first_design(problem, budget_left, tests, validation_seeds, centre_points, probes)
+    if d is None:
         return [], None
-    d = fitting_design(problem, n, centre_points=centre_points, prefer="smallest_quadratic").with_seeds(seed)
+    d = d.with_seeds(seed)
     pts = [(space.free_values(dict(zip(problem.names, map(float, row))), s_ref, e_ref), int(sd))
            for row, sd in zip(d.actual, d.seeds)]
     return pts, d
