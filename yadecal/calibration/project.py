@@ -47,7 +47,8 @@ from yadecal.lab.specimen import Specimen
 
 DESIGNS = ("box_behnken", "central_composite", "full_factorial", "latin_hypercube")
 # Free factors that describe the packing rather than the contacts (the `porosity` effect).
-SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio": ("-", 1.0, 10.0)}
+SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio": ("-", 1.0, 10.0),
+                    "clump_aspect": ("-", 1.0, 1.95)}      # grain_shape: clumps of 2 spheres
 ENGINES = ("yade", "liggghts")
 LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 

@@ -127,6 +127,16 @@ EFFECTS = {e.name: e for e in [
            free={"strength_cv": (0.0, 0.6)}, off={"strength_cv": 0.0},
            signature={"peak_stress": -1, "tensile_strength": -1, "strain_at_peak": +1},
            cures=("too_strong", "brittle", "too_stiff_for_porosity")),
+    Effect("grain_shape",
+           "Grains as rigid clumps of two overlapping spheres (YADE clumps), packed as clumps and "
+           "bonded between grains; clump_aspect is the grain's length over its width (1: spheres). "
+           "Elongated grains interlock and cannot roll: the packing gets more frictional and "
+           "stronger in compression than in tension, as angular grains are.",
+           free={"clump_aspect": (1.0, 1.9)}, off={"clump_aspect": 1.0}, model="cohfrict",
+           signature={"ucs_over_tensile": +1, "friction_angle": +1, "peak_stress": +1},
+           cures=("low_ucs_over_t", "low_friction_angle", "flat_envelope"),
+           source="Cho, Martin & Sego (2007), Int. J. Rock Mech. Min. Sci. 44: clumped particles "
+                  "raise UCS/T and the friction angle of bonded-particle models"),
     Effect("porosity",
            "Packing density as a calibration variable (compaction friction of the packing stage: "
            "lower friction, denser packing, more contacts per sphere). Denser packings are stiffer, "

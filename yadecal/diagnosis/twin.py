@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES, write_measurements
-from yadecal.calibration.project import Project
+from yadecal.calibration.project import SPECIMEN_FACTORS, Project
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import NUMERICS
 
@@ -71,6 +71,7 @@ HIDDEN = {"interaction_range": {"bond_detection_factor": 1.3},
           "unbonded_contacts": {"unbonded_fraction": 0.1},
           "strength_heterogeneity": {"strength_cv": 0.5},
           "porosity": {"compaction_friction_deg": 10.0},
+          "grain_shape": {"clump_aspect": 1.6},
           "joint_set": {"joint_friction_angle": 15.0, "joint_normal_stiffness": 2.5e10,
                         "joint_shear_stiffness": 2.5e10}}
 TWIN_QUANTITIES = DEFAULT_QUANTITIES + [("ucs", 0.0, None, "poissons_ratio")]
@@ -129,7 +130,7 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
         if name == "joint_set":
             truth_project = _replace(project, model="jcfpm")
             quantities = JOINT_QUANTITIES
-        over = {k: v for k, v in values.items() if k in ("compaction_friction_deg",)}
+        over = {k: v for k, v in values.items() if k in SPECIMEN_FACTORS}
         spec_overrides.update(over)
         truth.update({k: v for k, v in values.items() if k not in over})
     spec = truth_project.specimen

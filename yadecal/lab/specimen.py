@@ -66,6 +66,8 @@ class Specimen:
     opening: str | None = None             # None | circle | square | d_shape (prism only)
     opening_size: float = 0.0              # m: circle radius, square side, D-shape width
     opening_height: float | None = None    # m: D-shape total height (default ratio x width)
+    clump_spheres: int = 2                 # grain shape: spheres per clump (scenes/pack.py) ...
+    clump_aspect: float = 1.0              # ... clump length / width (1: plain spheres, no clumps)
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -82,6 +84,9 @@ class Specimen:
             raise ParameterError(f"compaction_friction_deg = {self.compaction_friction_deg} outside [0, 60]")
         if self.target_porosity is not None and not 0.2 <= self.target_porosity <= 0.6:
             raise ParameterError(f"target_porosity = {self.target_porosity} outside [0.2, 0.6]")
+        if not (1 <= int(self.clump_spheres) <= 6 and 1.0 <= self.clump_aspect < max(1.0001, self.clump_spheres)):
+            raise ParameterError(f"clump_spheres = {self.clump_spheres}, clump_aspect = {self.clump_aspect}: "
+                                 "1-6 spheres per clump, aspect in [1, spheres per clump) so that they overlap")
         if self.thickness is not None and (self.shape != "prism" or not 0 < self.thickness < 10):
             raise ParameterError(f"thickness = {self.thickness} m: only for prisms, in (0, 10) m")
         if self.opening is not None:
@@ -198,6 +203,11 @@ class Specimen:
         """Mean sphere diameters across the specimen's width (a disc's diameter)."""
         return self.width / (2 * self.mean_radius_estimate())
 
+    @property
+    def clumped(self) -> bool:
+        """Grains are clumps of overlapping spheres (the grain_shape effect)."""
+        return int(self.clump_spheres) >= 2 and self.clump_aspect > 1.0
+
     def with_seed(self, seed: int) -> "Specimen":
         return replace(self, seed=int(seed))
 
@@ -208,6 +218,8 @@ class Specimen:
                 del spec[name]
         if self.opening is None:
             del spec["opening_size"]
+        if not self.clumped:                                      # likewise
+            del spec["clump_spheres"], spec["clump_aspect"]
         blob = json.dumps({"spec": spec, "scene": file_hash(PACK_SCENE)}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
@@ -253,21 +265,32 @@ def file_hash(path: Path) -> str:
 
 
 def cut(packing: dict, spec: Specimen) -> dict:
-    """Cut a box packing to the specimen's shape, radially only (end faces stay flat)."""
+    """Cut a box packing to the specimen's shape, radially only (end faces stay flat).  In a
+    packing of clumps (grain_shape) a grain is kept or cut whole, by its centroid."""
     s = np.asarray(packing["spheres"], dtype=float)
     lo, hi = np.asarray(packing["box_min"]), np.asarray(packing["box_max"])
     c = 0.5 * (lo + hi)
+    at = s[:, :3].copy()               # where each sphere is judged: its own centre or its grain's
+    clumps = packing.get("clumps")
+    if clumps is not None:
+        g = np.asarray(clumps)
+        for k in set(g[g >= 0].tolist()):
+            at[g == k] = s[g == k, :3].mean(axis=0)
     if spec.shape == "cylinder":       # axis y
-        keep = np.hypot(s[:, 0] - c[0], s[:, 2] - c[2]) <= 0.5 * spec.width
+        keep = np.hypot(at[:, 0] - c[0], at[:, 2] - c[2]) <= 0.5 * spec.width
         volume = math.pi / 4 * spec.width ** 2 * (hi[1] - lo[1])
     elif spec.shape == "disc":         # axis z
-        keep = np.hypot(s[:, 0] - c[0], s[:, 1] - c[1]) <= 0.5 * spec.width
+        keep = np.hypot(at[:, 0] - c[0], at[:, 1] - c[1]) <= 0.5 * spec.width
         volume = math.pi / 4 * spec.width ** 2 * (hi[2] - lo[2])
     else:
-        keep = ~spec.inside_opening(s[:, 0] - c[0], s[:, 1] - c[1])
+        keep = ~spec.inside_opening(at[:, 0] - c[0], at[:, 1] - c[1])
         volume = float(np.prod(hi - lo)) - spec.opening_area() * float(hi[2] - lo[2])
     kept = s[keep]
     solid = float(np.sum(4 / 3 * math.pi * kept[:, 3] ** 3))
+    if clumps is not None:             # the overlaps inside a grain counted once
+        single = keep & (g < 0)
+        solid = float(np.sum(4 / 3 * math.pi * s[single, 3] ** 3)) + \
+            sum(packing["grain_volumes"][k] for k in set(g[keep & (g >= 0)].tolist()))
     return {"shape": spec.shape, "box_min": lo.tolist(), "box_max": hi.tolist(),
             "spheres": kept.tolist(), "porosity": 1.0 - solid / volume,
             "porosity_box": packing.get("porosity_box", packing["porosity"]),
@@ -275,9 +298,16 @@ def cut(packing: dict, spec: Specimen) -> dict:
             "compaction_converged": packing["compaction_converged"],
             "specimen": spec.as_dict(), "n_particles": int(len(kept)),
             "mean_radius": float(kept[:, 3].mean()),
+            **({"clumps": renumber(g[keep])} if clumps is not None else {}),
             "opening": None if spec.opening is None else {
                 "type": spec.opening, "centre": c[:2].tolist(), "area": spec.opening_area(),
                 "half_extents": list(spec.opening_half_extents()), "removed": int((~keep).sum())}}
+
+
+def renumber(grains) -> list:
+    """Grain indices 0, 1, ... in order of first appearance (-1, a lone sphere, kept)."""
+    new = {}
+    return [-1 if k < 0 else new.setdefault(int(k), len(new)) for k in grains]
 
 
 def equal_area_openings(area: float, d_shape_ratio: float = D_SHAPE_HEIGHT_RATIO) -> dict:
@@ -314,6 +344,7 @@ def prepare(spec: Specimen, cache_dir: Path, engine) -> Path:
                   "size_ratio": spec.size_ratio, "psd": spec.psd, "psd_exponent": spec.psd_exponent,
                   "seed": spec.seed, "compaction_friction_deg": spec.compaction_friction_deg,
                   "target_porosity": spec.target_porosity, "compaction_stress": 1e5,
+                  "clump_spheres": int(spec.clump_spheres), "clump_aspect": float(spec.clump_aspect),
                   "out": str(work / "packing.json")}
         (work / "params.json").write_text(json.dumps(params))
         outcome = engine.run_script(PACK_SCENE, work / "params.json", work, timeout=1800)

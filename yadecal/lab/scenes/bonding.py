@@ -4,7 +4,7 @@ import math
 import random
 
 from yade.wrapper import O
-from yade.minieigenHP import Vector3
+from yade.minieigenHP import Quaternion, Vector3
 
 
 def bond(ctx):
@@ -12,16 +12,18 @@ def bond(ctx):
     overlap, so a bond across a gap is in tension during the bonding step; with its real
     strength it would break at once.  The bonds are therefore created unbreakable, then made
     stress-free and given their strengths.  The bonding step's motion is undone: the bonds'
-    geometry is that of the packing."""
+    geometry is that of the packing.  With grain shape the clumps are put back too; spheres
+    of one clump never interact, so every bond joins two grains."""
     mat, grains = ctx.mat, ctx.grains_mat
     rng = random.Random(int(ctx.num["seed"]))
     cohfrict = ctx.model == "cohfrict"
     if cohfrict:
         grains.normalCohesion = grains.shearCohesion = 1e30
-    positions = {i: Vector3(O.bodies[i].state.pos) for i in ctx.sphere_ids}
+    moving = list(ctx.sphere_ids) + list(getattr(ctx, "clump_ids", []))   # clumps: members and clump
+    positions = {i: (Vector3(O.bodies[i].state.pos), Quaternion(O.bodies[i].state.ori)) for i in moving}
     O.step()
-    for i in ctx.sphere_ids:
-        O.bodies[i].state.pos = positions[i]
+    for i in moving:
+        O.bodies[i].state.pos, O.bodies[i].state.ori = positions[i]
         O.bodies[i].state.vel = Vector3(0, 0, 0)
         O.bodies[i].state.angVel = Vector3(0, 0, 0)
     ctx.bo1.aabbEnlargeFactor = 1.0

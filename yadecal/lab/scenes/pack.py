@@ -3,7 +3,16 @@
 # Run by yadecal as   yade -n -x -j1 scenes/pack.py PARAMS.json
 # PARAMS.json (written by yadecal.lab.specimen): box [Lx, Ly, Lz] (m), n_particles, size_ratio
 # (Rmax/Rmin), psd ("uniform" | "power_law"), psd_exponent, seed, compaction_friction_deg,
-# target_porosity (or null), compaction_stress (Pa), out (path of the packing JSON).
+# target_porosity (or null), compaction_stress (Pa), clump_spheres, clump_aspect, out (path
+# of the packing JSON).
+#
+# Grain shape (clump_spheres >= 2 and clump_aspect > 1): every grain of the cloud is replaced,
+# before compaction, by a rigid YADE clump of clump_spheres equal overlapping spheres in a row
+# (tip-to-tip length / width = clump_aspect, randomly oriented, the sphere's volume kept), and
+# the clumps are compacted as clumps.  The cloud then holds n_particles / clump_spheres grains,
+# so that the specimen has about n_particles spheres.  The output gives each sphere its grain
+# ("clumps": grain index per sphere, -1 for a lone sphere) and each grain its volume (overlaps
+# counted once), for the porosity.
 #
 # Method: a loose cloud (makeCloud) is compacted isotropically by growing the particles
 # inside fixed walls (TriaxialStressController, internalCompaction), at a contact friction
@@ -31,6 +40,11 @@ stress = float(params.get("compaction_stress", 1e5))
 young = 1e4 * stress   # overlaps ~1e-3 R at the compaction stress: flat faces once bonded stiff
 fric = float(params["compaction_friction_deg"])
 target_porosity = params.get("target_porosity")
+clump_spheres = int(params.get("clump_spheres", 1))
+clump_aspect = float(params.get("clump_aspect", 1.0))
+clumped = clump_spheres >= 2 and clump_aspect > 1.0
+if clumped:
+    n = max(2, int(round(n / clump_spheres)))
 
 O.materials.append(FrictMat(young=young, poisson=0.5, frictionAngle=math.radians(fric),
                             density=2600, label="grains"))
@@ -52,6 +66,13 @@ else:
     sp.makeCloud(mn, mx, -1, 0, n, False, 0.95, psdSizes=sizes, psdCumm=w, distributeMass=True,
                  seed=int(params["seed"]))
 O.bodies.append([sphere(c, r, material="grains") for c, r in sp])
+if clumped:
+    from yade.utils import clumpTemplate
+    # k equal spheres of radius 1 in a row, centres spaced so that the row is clump_aspect x 2 long
+    step = 2.0 * (clump_aspect - 1.0) / (clump_spheres - 1)
+    row = [Vector3(-0.5 * step * (clump_spheres - 1) + j * step, 0, 0) for j in range(clump_spheres)]
+    O.bodies.replaceByClumps([clumpTemplate(relRadii=[1.0] * clump_spheres, relPositions=row)], [1.0],
+                             discretization=10)
 
 triax = TriaxialStressController(maxMultiplier=1.004, finalMaxMultiplier=1.0004,
                                  thickness=0, stressMask=7, internalCompaction=True)
@@ -84,13 +105,21 @@ if target_porosity is not None:
         O.run(500, True)
     converged = settle() and converged
 
-spheres = [[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius]
-           for b in O.bodies if b.shape.__class__.__name__ == "Sphere"]
+sphere_bodies = [b for b in O.bodies if b.shape.__class__.__name__ == "Sphere"]
+spheres = [[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius] for b in sphere_bodies]
+grain_of = {}                     # clump body id -> grain index
+clumps = [grain_of.setdefault(b.clumpId, len(grain_of)) if b.isClumpMember else -1 for b in sphere_bodies]
+grain_volumes = [0.0] * len(grain_of)
+density = O.materials["grains"].density
+for cid, g in grain_of.items():
+    grain_volumes[g] = O.bodies[cid].state.mass / density
 walls = [O.bodies[i] for i in range(6)]
 box_min = [walls[0].state.pos[0], walls[2].state.pos[1], walls[4].state.pos[2]]
 box_max = [walls[1].state.pos[0], walls[3].state.pos[1], walls[5].state.pos[2]]
 json.dump({"box_min": box_min, "box_max": box_max, "spheres": spheres,
            "porosity": triax.porosity, "compaction_friction_deg": fric,
-           "compaction_converged": bool(converged), "iterations": O.iter},
+           "compaction_converged": bool(converged), "iterations": O.iter,
+           **({"clumps": clumps, "grain_volumes": grain_volumes} if clumped else {})},
           open(params["out"], "w"))
-print("PACKING_DONE n=%d porosity=%.4f friction=%.3f" % (len(spheres), triax.porosity, fric))
+print("PACKING_DONE n=%d grains=%d porosity=%.4f friction=%.3f"
+      % (len(spheres), len(grain_of) + clumps.count(-1), triax.porosity, fric))

@@ -5,6 +5,7 @@ from yade.wrapper import O
 from yade.utils import box
 from yade.minieigenHP import Vector3
 
+import grains
 from compression import steps_for
 from curves import Peak, cross_section_area, tension_modulus
 from materials import platen_material
@@ -15,9 +16,9 @@ AXIS = 1
 def clamp_layers(ctx, thickness):
     """Spheres within `thickness` of the bottom and top ends: rigid clamps (glued platens)."""
     ids, box_min, box_max = ctx.sphere_ids, ctx.box_min, ctx.box_max
-    lo = [i for i in ids if O.bodies[i].state.pos[AXIS] - box_min[AXIS] < thickness]
-    hi = [i for i in ids if box_max[AXIS] - O.bodies[i].state.pos[AXIS] < thickness]
-    for i in lo + hi:
+    lo = grains.whole_grains([i for i in ids if O.bodies[i].state.pos[AXIS] - box_min[AXIS] < thickness])
+    hi = grains.whole_grains([i for i in ids if box_max[AXIS] - O.bodies[i].state.pos[AXIS] < thickness])
+    for i in grains.driven(lo + hi):        # a clump member is moved by its clump
         O.bodies[i].state.blockedDOFs = "xyzXYZ"
         O.bodies[i].state.vel = Vector3(0, 0, 0)
     return lo, hi
@@ -30,9 +31,9 @@ def direct_tension_test(ctx):
     lo, hi = clamp_layers(ctx, float(ctx.num["clamp_thickness_radii"]) * ctx.r_mean)
     length = ctx.dims[AXIS]
     v = 0.5 * rate * length
-    for i in lo:
+    for i in grains.driven(lo):
         O.bodies[i].state.vel = Vector3(0, -v, 0)
-    for i in hi:
+    for i in grains.driven(hi):
         O.bodies[i].state.vel = Vector3(0, v, 0)
     area = cross_section_area(ctx.spec)
     peak, n_max = Peak(floor=0.0), steps_for(float(cond["max_strain"]), rate)
