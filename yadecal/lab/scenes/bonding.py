@@ -26,6 +26,7 @@ def bond(ctx):
         O.bodies[i].state.pos, O.bodies[i].state.ori = positions[i]
         O.bodies[i].state.vel = Vector3(0, 0, 0)
         O.bodies[i].state.angVel = Vector3(0, 0, 0)
+        O.bodies[i].state.angMom = Vector3(0, 0, 0)    # what an aspherical clump's rotation follows
     ctx.bo1.aabbEnlargeFactor = 1.0
     ctx.ig2.interactionDetectionFactor = 1.0
 
