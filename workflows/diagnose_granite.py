@@ -2,10 +2,11 @@
 friction angle 41.5 deg).  Diagnose the fully bonded base model at 500 spheres, starting
 from the base optimum the 300-sphere calibration reached (docs/diagnosis.md), which the
 diagnosis re-fits itself before screening; candidates default to the two remedies of the
-literature for low UCS/T and friction (interaction_range, rolling_resistance) and their pair.
+literature for low UCS/T and friction that the single-run exploration (workflows/granite_explore.py)
+found able to raise UCS/T: interaction_range and grain_shape, and their pair.
 
     python workflows/diagnose_granite.py [--out out/granite500] [--budget 120] [--confirm 1]
-        [--confirm-by refit] [--effects interaction_range,rolling_resistance] [--store DIR]
+        [--confirm-by refit] [--effects interaction_range,grain_shape] [--start refit500] [--store DIR]
 
 The budget bounds the new DEM runs: when it runs out, diagnosis.json is written marked
 incomplete with what was reached.  The previous session's calibrate-compare-diagnose script
@@ -26,6 +27,9 @@ DATA = HERE.parent.parent / "shared" / "reference" / "lab_measurements.csv"
 # The 300-sphere base optimum (docs/diagnosis.md, "Base calibration: where it fails").
 START = {"bond_tensile_strength": 62e6, "bond_shear_strength": 500e6, "contact_modulus": 268e9,
          "friction_angle": 15.0}
+# The base as the previous 500-sphere diagnosis re-fitted it (docs/diagnosis.md): rms 44.6 %.
+REFIT_500 = {"bond_tensile_strength": 18.5e6, "bond_shear_strength": 500e6, "contact_modulus": 287e9,
+             "friction_angle": 10.0}
 
 
 def main():
@@ -34,7 +38,9 @@ def main():
     ap.add_argument("--budget", type=int, default=120)
     ap.add_argument("--confirm", type=int, default=1)
     ap.add_argument("--confirm-by", choices=["refit", "screened_optimum", "recalibration"], default="refit")
-    ap.add_argument("--effects", default="interaction_range,rolling_resistance")
+    ap.add_argument("--effects", default="interaction_range,grain_shape")
+    ap.add_argument("--start", choices=["optimum300", "refit500"], default="optimum300",
+                    help="the base point to start from: the 300-sphere optimum or the 500-sphere re-fit")
     ap.add_argument("--project", default=str(HERE / "granite" / "project_500.yaml"))
     ap.add_argument("--measurements", default=str(DATA))
     ap.add_argument("--validation-seeds", type=int, default=None, help="override the project's")
@@ -45,7 +51,8 @@ def main():
     if a.validation_seeds:
         project = replace(project, validation_seeds=a.validation_seeds)
     lab = Laboratory(a.store)
-    diag = Diagnoser(lab, meas, project, START, effects=a.effects.split(","), budget=a.budget,
+    start = REFIT_500 if a.start == "refit500" else START
+    diag = Diagnoser(lab, meas, project, start, effects=a.effects.split(","), budget=a.budget,
                      confirm=a.confirm, confirm_by=a.confirm_by, progress=False, log=print).run()
     write_diagnosis(diag, meas, a.out)
     print("\n".join(diag.explanation))

@@ -28,13 +28,22 @@ BASE = {"bond_tensile_strength": 20e6, "bond_shear_strength": 200e6, "contact_mo
 SPECIMEN_KEYS = ("compaction_friction_deg", "clump_spheres", "clump_aspect")
 CASES = [
     "base:",
+    "friction50:friction_angle=50",
+    "rolling:rolling_stiffness=1.0,rolling_strength=0.3",
     "range1.4:bond_detection_factor=1.4",
+    "range1.4,shear/tens2:bond_detection_factor=1.4,bond_shear_strength=40e6",
     "range1.4+unbonded0.3:bond_detection_factor=1.4,unbonded_fraction=0.3",
     "range1.4+unbonded0.5:bond_detection_factor=1.4,unbonded_fraction=0.5",
-    "range1.4+cv0.5:bond_detection_factor=1.4,strength_cv=0.5",
-    "range1.4+rolling:bond_detection_factor=1.4,rolling_stiffness=1.0,rolling_strength=0.3",
     "range1.6+unbonded0.6:bond_detection_factor=1.6,unbonded_fraction=0.6",
-    "friction50:friction_angle=50",
+    "range1.4+cv0.5:bond_detection_factor=1.4,strength_cv=0.5",
+    "range1.2+rolling0.1:bond_detection_factor=1.2,rolling_stiffness=0.5,rolling_strength=0.1",
+    "range1.4+rolling:bond_detection_factor=1.4,rolling_stiffness=1.0,rolling_strength=0.3",
+    "range1.4+rolling,s/t3:bond_detection_factor=1.4,rolling_stiffness=1.0,rolling_strength=0.3,"
+    "bond_shear_strength=60e6",
+    "clump1.6:clump_aspect=1.6",
+    "clump1.9:clump_aspect=1.9",
+    "clump1.6+range1.2:clump_aspect=1.6,bond_detection_factor=1.2",
+    "clump1.9+range1.4:clump_aspect=1.9,bond_detection_factor=1.4",
 ]
 
 

@@ -11,7 +11,8 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    every |z| <= 2 the verdict is ``base_fits`` and no run is spent.
 2. Re-fit the base: finite differences of the base parameters (10 % of each range, one
    packing) give the Jacobian; a bounded Gauss-Newton step (a trust region in the range-
-   normalised box) is run and kept if it lowers the error.  The candidates are screened
+   normalised box) is run and kept if it lowers the error.  With ``refit`` confirmation the
+   base gets a second step (fresh Jacobian) after the screen, as every confirmed candidate does.  The candidates are screened
    around this re-fitted base, not around a base that may sit far from its own optimum.
 3. Screen (one packing): each effect at three levels (1/3, 2/3 and all of the way from 'off'
    to the top of its range; every parameter of a multi-parameter effect together).  Each
@@ -32,7 +33,9 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
 5. Verdict, one of three:
    - ``base_fits``: every measurement within its uncertainty;
    - ``effect_missing``: a confirmed candidate (one effect or a pair) earns its penalty and
-     explains the misfit (halves the error, ``EXPLAINS``, or leaves every |z| <= 2);
+     explains the misfit (halves the error, ``EXPLAINS``, or leaves every |z| <= 2); of several,
+     one that leaves every |z| <= 2 is named before one that leaves quantities failing, and the
+     penalised score chooses among those alike;
    - ``unexplained``: the base does not fit and nothing in the catalogue explains it; the
      best partial candidates are listed.
    ``undecided`` only when the budget (or ``confirm=0``) stopped the diagnosis before any
@@ -62,6 +65,7 @@ EXPLAINS = 0.5          # an explanation at least halves the error (or fits ever
 LEVELS = (1 / 3, 2 / 3, 1.0)
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
+ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
 
 
 def penalised(error: float, k: int, n: int) -> float:
@@ -455,6 +459,15 @@ class Diagnoser:
         for c in s["cands"]:
             if c.screened_error is not None:
                 c.score = penalised(c.screened_error, k_base + len(c.parameters), n)
+        if self.confirm_by == "refit" and self.confirm > 0:
+            # a candidate's re-fit is a second Gauss-Newton step (fresh Jacobian at the screen's
+            # optimum): the base gets one as well, so that both are fitted as hard
+            J2 = self._jacobian(self.project, refit, names, r_base, "re-fit the base: second Jacobian")
+            refit2, r2 = self.gauss_newton(self.project, refit, names, r_base, J2, "re-fit the base: second step")
+            if refit2 is not refit:
+                self.log(f"base re-fitted again: rms error {100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % "
+                         f"on one packing ({_fmt(refit2)})")
+                refit, moved, s["base_refit"] = refit2, True, refit2
         if moved and self.confirm > 0:
             comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
             self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
@@ -483,11 +496,12 @@ class Diagnoser:
     @staticmethod
     def _on(c: Candidate, point: dict | None = None) -> bool:
         """Whether ``point`` (default: the screen's optimum) switches every effect of the
-        candidate on; at 'off' it is the base model (or the other effect of a pair) again."""
+        candidate on, i.e. moves one of its parameters more than ``ON`` of its range from 'off';
+        nearer, it is the base model (or the other effect of a pair) again, re-tuned."""
         point = c.screened_point if point is None else point
         if not point:
             return False
-        return all(any(abs(point[k] - get(e).value_at(0)[k]) > 1e-6 * max(1.0, abs(point[k]))
+        return all(any(abs(point[k] - get(e).value_at(0)[k]) > ON * (get(e).free[k][1] - get(e).free[k][0])
                        for k in get(e).free if k in point) for e in c.effects)
 
     def _judge(self, c: Candidate):
@@ -536,7 +550,10 @@ class Diagnoser:
                          "no effect is needed")
         elif any(c.explains for c in confirmed):
             verdict = "effect_missing"
-            best = min((c for c in confirmed if c.explains), key=lambda c: c.score)
+            # one that fits every quantity within its uncertainty beats one that leaves some failing;
+            # among those alike, the penalised score decides
+            best = min((c for c in confirmed if c.explains),
+                       key=lambda c: (bool(c.comparison is not None and c.comparison.failing), c.score))
             missing = best.effect
             words.append(f"missing: {best.effect}. Confirmed on the validation packings, the rms error falls "
                          f"from {100 * ref.error:.1f} % ({s['reference_name']}) to {100 * best.confirmed_error:.1f} %, "
