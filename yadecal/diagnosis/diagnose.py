@@ -26,12 +26,14 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
      point -- a cheap recalibration per candidate;
    - ``screened_optimum``: the validation seeds at the screen's optimum only;
    - ``recalibration``: a full calibration (design, surfaces, validation) with the effect.
-   The re-fitted base is confirmed on the validation seeds too: every candidate is judged
-   against the best base, fitted as hard as it was.  The best pair is confirmed when no
+   The re-fitted base is confirmed on the validation seeds too, and so is the control of
+   every confirmed candidate (its base parameters with the effect switched off): every
+   candidate is judged against the best base version, fitted as hard as it was.  The best pair is confirmed when no
    single effect leaves every quantity within its uncertainty; the penalised score then
    chooses between the single effect and the pair.
 5. Verdict, one of three:
-   - ``base_fits``: every measurement within its uncertainty;
+   - ``base_fits``: every measurement within its uncertainty, as given or once re-tuned (and
+     no candidate explains more);
    - ``effect_missing``: a confirmed candidate (one effect or a pair) earns its penalty and
      explains the misfit (halves the error, ``EXPLAINS``, or leaves every |z| <= 2); of several,
      one that leaves every |z| <= 2 is named before one that leaves quantities failing, and the
@@ -99,6 +101,7 @@ class Candidate:
     earns_penalty: bool | None = None
     explains: bool | None = None
     response: dict | None = None         # screen: levels and responses (for pairs)
+    judgement: str = ""                  # earns its penalty / explains, against the final reference
 
     @property
     def effect(self) -> str:
@@ -114,7 +117,7 @@ class Candidate:
                 "score": self.score, "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
-                "evidence": "; ".join(self.evidence),
+                "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
                 "specimens": self.comparison.specimens if self.comparison is not None else []}
 
 
@@ -413,6 +416,23 @@ class Diagnoser:
         c.evidence.append(f"confirmed {how} on {self.project.validation_seeds} validation packings "
                           f"({_fmt(point)}): rms error {100 * comp.error:.1f} %, "
                           f"{len(comp.failing)} of {len(comp.rows)} quantities fail")
+        if self.confirm_by != "recalibration":
+            self.switched_off(c)
+
+    def switched_off(self, c: Candidate):
+        """The control: the confirmed point's base parameters with the effect(s) switched off, on
+        the same validation packings.  If the base fits as well there, the re-tuned base, not the
+        effect, lowered the error; it becomes the reference every candidate is judged against."""
+        s = self._state
+        point = {k: c.confirmed_point[k] for k in self.project.free}
+        comp = self.model_comparison(self.project, point, f"control: {c.effect} switched off")
+        c.evidence.append(f"control, the same base parameters with {c.effect} switched off: rms error "
+                          f"{100 * comp.error:.1f} %, {len(comp.failing)} of {len(comp.rows)} quantities fail")
+        if comp.error < s["reference"].error:
+            s["reference"], s["reference_name"] = comp, f"base at the re-fitted point of {c.effect}"
+            s["base_refit"] = point
+            self.log(f"the base at {c.effect}'s re-fitted point, effect off: rms error {100 * comp.error:.1f} % "
+                     "(the new reference)")
 
     # -- the diagnosis --------------------------------------------------------------------------
     def run(self, base: Comparison | None = None) -> Diagnosis:
@@ -473,6 +493,18 @@ class Diagnoser:
             self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
             if comp.error < s["reference"].error:
                 s["reference"], s["reference_name"] = comp, "base re-fitted"
+        # the screen's projection may say that the base, re-tuned further, fits better than any
+        # effect (its optimum leaves the effect off): that base point is confirmed too
+        off = [c for c in singles if c.screened_point and not self._on(c)]
+        if off and self.confirm > 0:
+            c = min(off, key=lambda c: c.screened_error)
+            if c.screened_error < s["reference"].error:
+                point = {k: c.screened_point[k] for k in names}
+                comp = self.model_comparison(self.project, point, "confirm the base re-tuned by the screen")
+                self.log(f"base re-tuned as the screen projects it: rms error {100 * comp.error:.1f} % "
+                         "on the validation packings")
+                if comp.error < s["reference"].error:
+                    s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
         ref_err = s["reference"].error
         for c in sorted(singles, key=lambda c: c.score)[: self.confirm]:
             if c.screened_error < ref_err and c.response is not None and self._on(c):
@@ -516,12 +548,12 @@ class Diagnoser:
         off = [e for e in c.effects if not self._on(Candidate((e,), []), c.confirmed_point)]
         if off:
             c.earns_penalty = c.explains = False
-            c.evidence.append(f"its re-fit switched {', '.join(off)} off: it is not this candidate that fits")
+            c.judgement = f"its re-fit switched {', '.join(off)} off: it is not this candidate that fits"
             return
         c.earns_penalty = c.confirmed_error < need
         fits = c.comparison is not None and not c.comparison.failing
         c.explains = bool(c.earns_penalty and (fits or c.confirmed_error <= EXPLAINS * ref.error))
-        c.evidence.append(
+        c.judgement = (
             f"rms error {100 * ref.error:.1f} % ({s['reference_name']}) -> {100 * c.confirmed_error:.1f} %; "
             f"{len(c.parameters)} more parameter(s) needed it below {100 * need:.1f} %: "
             + ("earns its penalty" if c.earns_penalty else "does not earn its penalty")
@@ -533,8 +565,8 @@ class Diagnoser:
         s = self._state
         n, k = len(self.measurements), len(self.project.free)
         cands = s["cands"]
-        for c in cands:
-            if c.confirmed_error is not None and c.earns_penalty is None:
+        for c in cands:                      # every one against the final reference
+            if c.confirmed_error is not None:
                 self._judge(c)
         ranking = sorted(cands, key=lambda c: (c.confirmed_error is None, c.score is None,
                                                c.score if c.score is not None else 0.0))
@@ -562,6 +594,10 @@ class Diagnoser:
                          + (", and every quantity is matched within its uncertainty"
                             if not best.comparison.failing else
                             f"; {len(best.comparison.failing)} quantities still fail"))
+        elif ref is not None and not ref.failing:
+            verdict = "base_fits"
+            words.append(f"the base fits once re-tuned ({s['reference_name']}: rms error {100 * ref.error:.1f} %, "
+                         "every measurement within its uncertainty); no effect earns its place")
         elif confirmed:
             verdict = "unexplained"
             partial = [c.effect for c in sorted(confirmed, key=lambda c: c.confirmed_error)]
@@ -587,7 +623,7 @@ class Diagnoser:
         if not complete:
             words.append(f"incomplete: {stopped}")
         for c in ranking:
-            words.append(f"{c.effect}: " + "; ".join(c.evidence))
+            words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
 
