@@ -19,14 +19,18 @@ def bond(ctx):
     cohfrict = ctx.model == "cohfrict"
     if cohfrict:
         grains.normalCohesion = grains.shearCohesion = 1e30
-    moving = list(ctx.sphere_ids) + list(getattr(ctx, "clump_ids", []))   # clumps: members and clump
-    positions = {i: (Vector3(O.bodies[i].state.pos), Quaternion(O.bodies[i].state.ori)) for i in moving}
+    clumps = list(getattr(ctx, "clump_ids", []))
+    moving = list(ctx.sphere_ids) + clumps      # with grain shape: the members and their clumps
+    positions = {i: Vector3(O.bodies[i].state.pos) for i in moving}
+    orientations = {i: Quaternion(O.bodies[i].state.ori) for i in clumps}
     O.step()
     for i in moving:
-        O.bodies[i].state.pos, O.bodies[i].state.ori = positions[i]
+        O.bodies[i].state.pos = positions[i]
         O.bodies[i].state.vel = Vector3(0, 0, 0)
         O.bodies[i].state.angVel = Vector3(0, 0, 0)
-        O.bodies[i].state.angMom = Vector3(0, 0, 0)    # what an aspherical clump's rotation follows
+    for i in clumps:                            # an aspherical clump rotates by its angular momentum
+        O.bodies[i].state.ori = orientations[i]
+        O.bodies[i].state.angMom = Vector3(0, 0, 0)
     ctx.bo1.aabbEnlargeFactor = 1.0
     ctx.ig2.interactionDetectionFactor = 1.0
 
