@@ -65,6 +65,6 @@ def test_a_clump_specimen_builds_bonds_between_grains_and_loads(lab):
     assert ucs.properties["n_particles"] == data["n_particles"] and ucs.properties["n_bonds"] > data["n_particles"]
     assert ucs.properties["peak_stress"] > 0 and 0 < ucs.properties["poissons_ratio"] < 0.5
     assert tension.properties["tensile_strength"] > 0
-    # the grains interlock: the clumped specimen is no weaker in compression than plain spheres
-    print("UCS/T clumps", ucs.properties["peak_stress"] / tension.properties["tensile_strength"],
-          "UCS plain / clumps", plain.properties["peak_stress"], ucs.properties["peak_stress"])
+    # the grains interlock (Cho et al. 2007): stronger in compression than plain spheres with
+    # the same bonds (measured at 240 spheres: 14.9 against 39.4 MPa)
+    assert ucs.properties["peak_stress"] > 1.5 * plain.properties["peak_stress"]

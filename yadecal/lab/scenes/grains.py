@@ -33,8 +33,8 @@ def place_spheres(ctx):
 
 def place_clumps(ctx, grain_of):
     members = {}
-    for k, (x, y, z, r) in enumerate(ctx.spec["spheres"]):
-        members.setdefault(grain_of[k], []).append(k)
+    for k, g in enumerate(grain_of):
+        members.setdefault(g, []).append(k)
     ids = [None] * len(grain_of)
     for g, ks in members.items():
         bodies = [sphere(tuple(ctx.spec["spheres"][k][:3]), ctx.spec["spheres"][k][3], material=ctx.grains_mat)
