@@ -4,7 +4,7 @@ import math
 import random
 
 from yade.wrapper import O
-from yade.minieigenHP import Vector3
+from yade.minieigenHP import Quaternion, Vector3
 
 
 def bond(ctx):
@@ -12,18 +12,25 @@ def bond(ctx):
     overlap, so a bond across a gap is in tension during the bonding step; with its real
     strength it would break at once.  The bonds are therefore created unbreakable, then made
     stress-free and given their strengths.  The bonding step's motion is undone: the bonds'
-    geometry is that of the packing."""
+    geometry is that of the packing.  With grain shape the clumps are put back too; spheres
+    of one clump never interact, so every bond joins two grains."""
     mat, grains = ctx.mat, ctx.grains_mat
     rng = random.Random(int(ctx.num["seed"]))
     cohfrict = ctx.model == "cohfrict"
     if cohfrict:
         grains.normalCohesion = grains.shearCohesion = 1e30
-    positions = {i: Vector3(O.bodies[i].state.pos) for i in ctx.sphere_ids}
+    clumps = list(getattr(ctx, "clump_ids", []))
+    moving = list(ctx.sphere_ids) + clumps      # with grain shape: the members and their clumps
+    positions = {i: Vector3(O.bodies[i].state.pos) for i in moving}
+    orientations = {i: Quaternion(O.bodies[i].state.ori) for i in clumps}
     O.step()
-    for i in ctx.sphere_ids:
+    for i in moving:
         O.bodies[i].state.pos = positions[i]
         O.bodies[i].state.vel = Vector3(0, 0, 0)
         O.bodies[i].state.angVel = Vector3(0, 0, 0)
+    for i in clumps:                            # an aspherical clump rotates by its angular momentum
+        O.bodies[i].state.ori = orientations[i]
+        O.bodies[i].state.angMom = Vector3(0, 0, 0)
     ctx.bo1.aabbEnlargeFactor = 1.0
     ctx.ig2.interactionDetectionFactor = 1.0
 
