@@ -226,6 +226,70 @@ def save_calibration(cal: Calibration, path) -> None:
 
 
 # ------------------------------------------------------------------------------------------
+# The scaled loop's state between rounds
+# ------------------------------------------------------------------------------------------
+@dataclass
+class TrustRegion:
+    """Where the scaled loop searches its next optimum: within ``radius`` (coded units) of
+    the anchor, the best validated point so far - more seeds first, then a lower rms error."""
+    anchor: tuple | None = None     # (shape, observed normalised means) of the anchor point
+    rank: tuple | None = None       # (seeds, -rms error) of the anchor
+    radius: float = TRUST_RADIUS
+
+    def update(self, rank: tuple, anchor: Callable[[], tuple]) -> None:
+        """A point that ranks above the anchor becomes the anchor (``anchor()`` gives it), and
+        the region grows when it wins on error at the same seed count; a worse point shrinks
+        the region."""
+        if self.rank is None or rank > self.rank:
+            if self.rank is not None and rank[0] == self.rank[0]:
+                self.radius = min(1.0, 1.5 * self.radius)
+            self.rank, self.anchor = rank, anchor()
+        else:
+            self.radius = max(0.05, 0.5 * self.radius)
+
+    def centre(self, model: ScaledModel, weights: dict):
+        """The region's centre in coded units: the anchor, at first the best design point;
+        None when there is no design to search."""
+        if model.problem is None or not model.rows:
+            return None
+        return model.coded(self.anchor[0] if self.anchor is not None else model.best_sampled(weights))
+
+
+@dataclass
+class Probing:
+    """The scaled loop's probe rounds: the optimum run on the design's packing only, before
+    the first validation over the validation seeds (at most MAX_PROBES probes)."""
+    active: bool
+    count: int = 0
+    last: dict | None = None        # free values of the last probe
+    best: tuple | None = None       # (rms error, optimum) of the best probe so far
+    pending: dict | None = None     # an optimum to validate next round without searching
+
+    def settled(self, factors: dict) -> bool:
+        """Has the optimum stopped moving (every free value within 1 % of the last probe's)?"""
+        return self.last is not None and all(abs(factors[k] - self.last[k]) <= 0.01 * abs(self.last[k])
+                                             for k in factors)
+
+    def record(self, err: float, factors: dict, opt: dict) -> None:
+        self.count, self.last = self.count + 1, dict(factors)
+        if self.best is None or err < self.best[0]:
+            self.best = (err, opt)
+
+    def worth_validating(self, ok: bool, opt: dict) -> bool:
+        """Validate this probe's point now: within the tolerance, or the best of the last probes."""
+        return ok or (self.count >= MAX_PROBES and self.best[1] is opt)
+
+    def validate_best_next(self, opt: dict) -> None:
+        """Stop probing; the best probe, unless it is ``opt`` (just run), is validated next round."""
+        self.active = False
+        self.pending = self.best[1] if self.best[1] is not opt else None
+
+    def take_pending(self):
+        opt, self.pending = self.pending, None
+        return opt
+
+
+# ------------------------------------------------------------------------------------------
 # The loop
 # ------------------------------------------------------------------------------------------
 class Calibrator:
@@ -655,16 +719,19 @@ class Calibrator:
         Rounds: *probes* first - the optimum run on the design's own packing only (one run
         per test), the cheap steps that move the optimum while it is still far - then, once a
         probe is within tolerance (or after MAX_PROBES), *validations* over the validation
-        seeds at the same point, and at every later optimum."""
+        seeds at the same point, and at every later optimum.  Each optimum is searched within
+        a trust region around the best validated point (TrustRegion); a validation round
+        without a fall of the error adds design points around the optimum, a second one in a
+        row stops the loop."""
         pr = self.project
         per_point = len(self.conditions)
         s_ref, e_ref = space.reference_scales()
         weights = {m.key: pr.importance.get(m.key, 5) for m in self.measurements}
-        seed = pr.specimen.seed
-        probing = pr.validation_seeds > 1 and space.shape_names != ()
+        probing = Probing(active=pr.validation_seeds > 1 and space.shape_names != ())
+        probe_rounds = MAX_PROBES if probing.active else 0
         points, design = design_points(space, pr.budget - self.dem_runs, per_point, pr.validation_seeds,
-                                       1, s_ref, e_ref, seed, probes=MAX_PROBES if probing else 0)
-        self._plan(len(points), probes=MAX_PROBES if probing else 0)
+                                       1, s_ref, e_ref, pr.specimen.seed, probes=probe_rounds)
+        self._plan(len(points), probes=probe_rounds)
         self.log("design over the dimensionless factors "
                  + (", ".join(space.shape_names) if space.shape_names else "(none: every free parameter is a scale)")
                  + f"; scales in closed form: {', '.join(space.scale_names)}")
@@ -680,79 +747,46 @@ class Calibrator:
         except BudgetExhausted as exc:
             return self._finish(None, [], f"budget exhausted: {exc}", ["the design", "every validation"],
                                 method="scaled")
-        last_valid = None       # the trust region's anchor: (shape, observed normalised means)
-        anchor_rank = None      # (seeds, -rms error) of the anchor: more seeds, then lower error
-        radius = TRUST_RADIUS
-        stalls = probes = 0
-        last_probe = best_probe = pending = None     # pending: an optimum to validate without searching
+        region = TrustRegion()
+        stalls = 0              # rounds in a row without a fall of the error
         reach_reasons: list = []
-        rounds = max(pr.max_iterations, MIN_ROUNDS) + (MAX_PROBES if probing else 0)
-        for it in range(1, rounds + 1):
+        for it in range(1, max(pr.max_iterations, MIN_ROUNDS) + probe_rounds + 1):
             model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
             if model.problem is not None and not model.surfaces and not model.rows:
                 stop = "every design run failed"
                 undone.append("every validation")
                 break
-            if last_valid is not None:
-                model.set_bias(*last_valid)
-            centre = None
-            if model.problem is not None and model.rows:    # trust region: around the anchor, at
-                centre = (model.coded(last_valid[0]) if last_valid is not None   # first the best design point
-                          else model.coded(model.best_sampled(weights)))
-            if pending is not None:             # probing ended: validate its best point
-                opt, pending = pending, None
-            else:
-                opt = model.optimum(weights, seed=it, centre=centre, radius=radius)
+            opt = self._next_optimum(model, region, probing, weights, it)
             factors = space.free_values(opt["shape"], opt["strength"], opt["modulus"])
             reach_reasons = model.pinned(opt)
             beyond = model.beyond_span(opt)
             left = pr.budget - self.dem_runs
-            if probing and left < self._new_runs_for(factors) + per_point:
-                probing = False                 # no room for a probe and its validation: validate now
-            if probing and last_probe is not None and all(
-                    abs(factors[k] - last_probe[k]) <= 0.01 * abs(last_probe[k]) for k in factors):
-                probing = False                 # the optimum no longer moves: validate it
-            plan = self.validation_plan(1) if probing else None
+            # no room for a probe and its validation, or the optimum no longer moves: validate now
+            if probing.active and (left < self._new_runs_for(factors) + per_point or probing.settled(factors)):
+                probing.active = False
+            plan = self.validation_plan(1) if probing.active else None
             need = self._new_runs_for(factors, plan)
             if need > left:
                 stop = f"budget exhausted: {left} runs left, a validation round needs {need}"
                 undone.append(f"validation round {it}")
                 break
             try:
-                rows, vfailed, err, ok, res, resolved = self._validate_and_judge(
-                    factors, plan, "probe (design packing)" if probing else "validation")
-                kind = "probe" if probing else "validation"
-                if probing:
-                    probes, last_probe = probes + 1, dict(factors)
-                    if best_probe is None or err < best_probe[0]:
-                        best_probe = (err, opt)
-                    if ok or (probes >= MAX_PROBES and best_probe[1] is opt):   # worth validating
-                        self.log(f"round {it}: probe rms error {100 * err:.2f} % on packing {seed}: "
-                                 "validating this point over the validation seeds")
-                        probing, kind, stalls = False, "validation", 0
-                        rows, f2, err, ok, res, resolved = self._validate_and_judge(factors)
-                        vfailed = vfailed + f2
-                    elif probes >= MAX_PROBES:          # validate the best probe next round
-                        probing, pending = False, best_probe[1]
-                        self.log(f"round {it}: probe rms error {100 * err:.2f} %; the best probe "
-                                 f"({100 * best_probe[0]:.2f} %) is validated next")
+                rows, vfailed, err, ok, res, resolved, kind = self._probe_or_validate(it, factors, opt, plan,
+                                                                                     probing)
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
                 undone.append(f"validation round {it}")
                 break
+            if plan is not None and kind == "validation":
+                stalls = 0                  # a probe promoted to a validation: the stall count starts afresh
             if not math.isfinite(err):
                 stop = "every validation run failed"
                 undone.append(f"validation round {it}")
                 break
-            problem = model.problem or pr.problem
-            optimum = {"factors": dict(opt["shape"]) if model.problem is not None else dict(factors),
-                       "desirability": opt["desirability"], "predicted": opt["predicted"],
-                       "individual": opt["individual"],
-                       "scales": {"bond_tensile_strength": opt["strength"], "contact_modulus": opt["modulus"]},
-                       "parameters": factors}
-            iterations.append(Iteration(it, problem, n_design if it == 1 else 0, model.surfaces,
-                                        model.report_goals(opt), optimum, rows, err, ok and kind == "validation",
-                                        self.dem_runs - before, (failed if it == 1 else []) + vfailed,
+            iterations.append(Iteration(it, model.problem or pr.problem, n_design if it == 1 else 0, model.surfaces,
+                                        model.report_goals(opt), self._scaled_optimum(model, opt, factors), rows,
+                                        err, ok and kind == "validation", self.dem_runs - before,
+                                        (failed if it == 1 else []) + vfailed,
                                         resolved if kind == "validation" else None, kind, len(self.used_keys)))
             before = self.dem_runs
             self.log(f"round {it} ({kind}): {fmt(factors)}, D = {opt['desirability']:.3f}, rms error "
@@ -760,49 +794,23 @@ class Calibrator:
             improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
             if better(rows, err, best, res):
                 best = (err, factors, rows, res)
-            rank = (min(r["seeds"] for r in rows), -err)
-            if anchor_rank is None or rank > anchor_rank:      # the new anchor of the trust region
-                if anchor_rank is not None and rank[0] == anchor_rank[0]:
-                    radius = min(1.0, 1.5 * radius)
-                anchor_rank = rank
-                last_valid = (dict(opt["shape"]), self._observed_q(space, factors, s_ref, rows))
-            else:                                               # a worse point: shrink the region
-                radius = max(0.05, 0.5 * radius)
-            if ok and kind == "validation":
-                stop = (f"every quantity within {self._criterion_words()} at round {it}" if resolved is not False
-                        else f"every quantity within {self._criterion_words()} at round {it}, but not resolved "
-                             "by the seed scatter")
-                break
-            confirmed = [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) > pr.tolerance
-                         and (r.get("z") is None or abs(r["z"]) > 2)
-                         and (reach_reasons or r["key"] in beyond)
-                         and abs(opt["predicted"][r["key"]] / self._measured(r["key"]) - 1) > pr.tolerance]
-            if confirmed and kind == "validation":
-                stop = "out of reach"
+            region.update((min(r["seeds"] for r in rows), -err),
+                          lambda: (dict(opt["shape"]), self._observed_q(space, factors, s_ref, rows)))
+            reason = self._scaled_stop(it, kind, ok, resolved, rows, opt, reach_reasons, beyond)
+            if reason:
+                stop = reason
                 break
             stalls = 0 if improved else stalls + 1
-            if stalls >= 2 and kind == "probe":         # probes no longer help: validate the best
-                probing, stalls = False, 0
-                pending = best_probe[1] if best_probe[1] is not opt else None
-                continue
-            if kind == "probe" and pending is not None:
+            if kind == "probe":
+                if stalls >= 2:             # probes no longer help: validate the best one next
+                    probing.validate_best_next(opt)
+                    stalls = 0
                 continue
             if stalls >= 2:
                 stop = "the validated error did not fall in two rounds"
                 break
-            if stalls == 1 and model.problem is not None and kind == "validation":   # refine around the optimum
-                existing = [r["shape"] for r in model.rows]
-                star = star_points(space, opt["shape"], pr.shrink * 0.5, opt["strength"], opt["modulus"], seed,
-                                   existing)
-                room = (pr.budget - self.dem_runs - self._new_runs_for(factors)) // per_point
-                star = star[:max(0, room)]
-                if star:
-                    self.log(f"round {it}: error not falling, {len(star)} new points around the optimum")
-                    try:
-                        _, f2 = self.evaluate(star, f"round {it}: refinement", pr.budget - self.dem_runs)
-                        failed += f2
-                    except BudgetExhausted:
-                        pass
+            if stalls == 1 and model.problem is not None:
+                failed += self._refine(it, space, model, opt, factors)
         cal = self._finish(best, iterations, stop, undone, method="scaled")
         if stop in ("out of reach", "the validated error did not fall in two rounds") \
                 and best is not None and not cal.converged:
@@ -812,8 +820,92 @@ class Calibrator:
                 cal.stop_reason = "stopped refining: " + (cal.verdict or "quantities out of reach")
         cal.scaling = space.to_json()
         if best is not None:
-            self._intervals(cal, space, s_ref, weights, last_valid)
+            self._intervals(cal, space, s_ref, weights, region.anchor)
         return cal
+
+    # -- the scaled loop's round, step by step ------------------------------------------------
+    def _next_optimum(self, model: ScaledModel, region: TrustRegion, probing: Probing, weights: dict,
+                      it: int) -> dict:
+        """This round's optimum: the best probe waiting for its validation, else the
+        desirability optimum within the trust region (the model biased to the anchor's runs)."""
+        if region.anchor is not None:
+            model.set_bias(*region.anchor)
+        centre = region.centre(model, weights)
+        pending = probing.take_pending()
+        if pending is not None:
+            return pending
+        return model.optimum(weights, seed=it, centre=centre, radius=region.radius)
+
+    def _probe_or_validate(self, it: int, factors: dict, opt: dict, plan, probing: Probing):
+        """The round's runs at ``factors``: a probe on the design's packing (``plan``) while
+        probing - promoted at once to a validation over the validation seeds when it is worth
+        it - else a validation.  Returns (rows, failed runs, rms error, ok, resolution,
+        resolved, kind), kind "probe" or "validation"."""
+        if plan is None:
+            return (*self._validate_and_judge(factors, None, "validation"), "validation")
+        rows, failed, err, ok, res, resolved = self._validate_and_judge(factors, plan, "probe (design packing)")
+        probing.record(err, factors, opt)
+        if probing.worth_validating(ok, opt):
+            self.log(f"round {it}: probe rms error {100 * err:.2f} % on packing {self.project.specimen.seed}: "
+                     "validating this point over the validation seeds")
+            probing.active = False
+            rows, more_failed, err, ok, res, resolved = self._validate_and_judge(factors)
+            return rows, failed + more_failed, err, ok, res, resolved, "validation"
+        if probing.count >= MAX_PROBES:         # validate the best probe next round
+            probing.validate_best_next(opt)
+            self.log(f"round {it}: probe rms error {100 * err:.2f} %; the best probe "
+                     f"({100 * probing.best[0]:.2f} %) is validated next")
+        return rows, failed, err, ok, res, resolved, "probe"
+
+    @staticmethod
+    def _scaled_optimum(model: ScaledModel, opt: dict, factors: dict) -> dict:
+        """The optimum as an Iteration records it: the dimensionless factors (every free value
+        when nothing is designed), the closed-form scales and the free parameter values."""
+        return {"factors": dict(opt["shape"]) if model.problem is not None else dict(factors),
+                "desirability": opt["desirability"], "predicted": opt["predicted"],
+                "individual": opt["individual"],
+                "scales": {"bond_tensile_strength": opt["strength"], "contact_modulus": opt["modulus"]},
+                "parameters": factors}
+
+    def _out_of_reach(self, rows, opt: dict, reach_reasons: list, beyond) -> list:
+        """The round's quantities confirmed out of reach: outside the tolerance and beyond their
+        uncertainty (|z| > 2), with the optimum pinned at a range limit or the quantity beyond
+        the design's span, and the surface itself predicting the miss."""
+        tol = self.project.tolerance
+        return [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) > tol
+                and (r.get("z") is None or abs(r["z"]) > 2)
+                and (reach_reasons or r["key"] in beyond)
+                and abs(opt["predicted"][r["key"]] / self._measured(r["key"]) - 1) > tol]
+
+    def _scaled_stop(self, it: int, kind: str, ok: bool, resolved, rows, opt: dict, reach_reasons: list,
+                     beyond) -> str | None:
+        """Why the loop stops after a validation round, or None: every quantity within the
+        tolerance, or quantities confirmed out of reach.  A probe never stops it."""
+        if ok and kind == "validation":
+            return (f"every quantity within {self._criterion_words()} at round {it}" if resolved is not False
+                    else f"every quantity within {self._criterion_words()} at round {it}, but not resolved "
+                         "by the seed scatter")
+        if self._out_of_reach(rows, opt, reach_reasons, beyond) and kind == "validation":
+            return "out of reach"
+        return None
+
+    def _refine(self, it: int, space: ScaledSpace, model: ScaledModel, opt: dict, factors: dict) -> list:
+        """Star points around the optimum (half the shrink factor), as many as the budget left
+        after the next validation allows; returns their failed runs."""
+        pr = self.project
+        existing = [r["shape"] for r in model.rows]
+        star = star_points(space, opt["shape"], pr.shrink * 0.5, opt["strength"], opt["modulus"], pr.specimen.seed,
+                           existing)
+        room = (pr.budget - self.dem_runs - self._new_runs_for(factors)) // len(self.conditions)
+        star = star[:max(0, room)]
+        if not star:
+            return []
+        self.log(f"round {it}: error not falling, {len(star)} new points around the optimum")
+        try:
+            _, failed = self.evaluate(star, f"round {it}: refinement", pr.budget - self.dem_runs)
+        except BudgetExhausted:
+            return []
+        return failed
 
     def _criterion_words(self) -> str:
         tol = f"{100 * self.project.tolerance:g} %"
