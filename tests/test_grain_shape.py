@@ -68,3 +68,11 @@ def test_a_clump_specimen_builds_bonds_between_grains_and_loads(lab):
     # the grains interlock (Cho et al. 2007): stronger in compression than plain spheres with
     # the same bonds (measured at 240 spheres: 14.9 against 39.4 MPa)
     assert ucs.properties["peak_stress"] > 1.5 * plain.properties["peak_stress"]
+
+
+def test_clumps_with_the_jcfpm_model_are_refused_before_any_run(tmp_path):
+    from yadecal.lab.laboratory import Laboratory
+    lab = Laboratory(tmp_path / "store")
+    with pytest.raises(ParameterError, match="grain shape .* needs the cohfrict model"):
+        lab.request("ucs", model="jcfpm", specimen=Specimen(n_particles=200, clump_aspect=1.6))
+    assert lab.request("ucs", specimen=Specimen(n_particles=200, clump_aspect=1.6)).model == "cohfrict"

@@ -124,6 +124,9 @@ class Laboratory(RunLab):
         if test == "direct_shear" and model != "jcfpm":
             raise ParameterError("direct_shear tests a joint: use the jcfpm model")
         spec = specimen or Specimen()
+        if spec.clumped and model != "cohfrict":      # known here, not only once the scene has packed
+            raise ParameterError(f"grain shape (clump_aspect = {spec.clump_aspect}) needs the cohfrict model, "
+                                 f"not {model}")
         if test == "brazilian" and spec.shape != "disc":
             spec = spec.brazilian_disc()
         if test == "brazilian" and spec.n_particles < MIN_DISC_PARTICLES:
