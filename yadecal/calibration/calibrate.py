@@ -1,5 +1,11 @@
-"""Calibration loop: design -> batch of DEM runs -> response surfaces -> desirability optimum
+"""Calibration: design -> batch of DEM runs -> response surfaces -> desirability optimum
 -> validation by real DEM runs over several packing seeds -> refine until tolerance or budget.
+
+This module holds what both loops share - the DEM evaluation of design points, the response
+surfaces and goals, the validation over packing seeds and its judgement, and the Calibration
+result; the loops that choose the runs are ``full_loop.FullLoop`` (a full quadratic design in
+every free parameter at every iteration) and ``scaled_loop.ScaledLoop`` (a design over the
+dimensionless factors only, scales in closed form, probes and a trust region).
 
 >>> cal = Calibrator(lab, project, measurements).run()        # doctest: +SKIP
 >>> cal.parameters, cal.error, cal.dem_runs
@@ -22,12 +28,9 @@ from typing import Callable
 
 import numpy as np
 
-from yadecal.stats.desirability import Goal, optimize
-from yadecal.stats.design import fitting_design, make_design
-from yadecal.calibration.budget import BudgetPlan, calibration_plan
+from yadecal.stats.desirability import Goal
 from yadecal.calibration.scaling import ScaledSpace
-from yadecal.calibration.sequential import ScaledModel, describe_reach, design_points, star_points
-from yadecal.calibration.uncertainty import (MAX_EXTRA_SEEDS, parameter_intervals, resolution,
+from yadecal.calibration.uncertainty import (MAX_EXTRA_SEEDS, resolution,
                                              resolution_warning)
 from yadecal.lab.laboratory import Laboratory, LabRequest, RunResult
 from yadecal.calibration.measurements import Measurement, Measurements
@@ -42,9 +45,6 @@ Condition = tuple   # (test, confining_pressure Pa, joint_dip deg | None)
 # when a validated point is within tolerance: "each" quantity within the tolerance, or the
 # "rms" error within the tolerance with every quantity within its uncertainty (|z| <= 2)
 CRITERIA = ("each", "rms")
-MIN_ROUNDS = 3      # validation rounds of the scaled loop at least, whatever max_iterations says
-MAX_PROBES = 4      # one-packing probe rounds of the scaled loop before its first validation
-TRUST_RADIUS = 0.5  # first half-width (coded units) of the scaled loop's trust region
 
 
 from yadecal.calibration.budget import BudgetExhausted, CalibrationStopped  # noqa: E402,F401  (re-exported)
@@ -223,70 +223,6 @@ def load_calibration(path) -> dict:
 def save_calibration(cal: Calibration, path) -> None:
     with open(path, "w") as fh:
         json.dump(cal.to_json(), fh, indent=1, default=float)
-
-
-# ------------------------------------------------------------------------------------------
-# The scaled loop's state between rounds
-# ------------------------------------------------------------------------------------------
-@dataclass
-class TrustRegion:
-    """Where the scaled loop searches its next optimum: within ``radius`` (coded units) of
-    the anchor, the best validated point so far - more seeds first, then a lower rms error."""
-    anchor: tuple | None = None     # (shape, observed normalised means) of the anchor point
-    rank: tuple | None = None       # (seeds, -rms error) of the anchor
-    radius: float = TRUST_RADIUS
-
-    def update(self, rank: tuple, anchor: Callable[[], tuple]) -> None:
-        """A point that ranks above the anchor becomes the anchor (``anchor()`` gives it), and
-        the region grows when it wins on error at the same seed count; a worse point shrinks
-        the region."""
-        if self.rank is None or rank > self.rank:
-            if self.rank is not None and rank[0] == self.rank[0]:
-                self.radius = min(1.0, 1.5 * self.radius)
-            self.rank, self.anchor = rank, anchor()
-        else:
-            self.radius = max(0.05, 0.5 * self.radius)
-
-    def centre(self, model: ScaledModel, weights: dict):
-        """The region's centre in coded units: the anchor, at first the best design point;
-        None when there is no design to search."""
-        if model.problem is None or not model.rows:
-            return None
-        return model.coded(self.anchor[0] if self.anchor is not None else model.best_sampled(weights))
-
-
-@dataclass
-class Probing:
-    """The scaled loop's probe rounds: the optimum run on the design's packing only, before
-    the first validation over the validation seeds (at most MAX_PROBES probes)."""
-    active: bool
-    count: int = 0
-    last: dict | None = None        # free values of the last probe
-    best: tuple | None = None       # (rms error, optimum) of the best probe so far
-    pending: dict | None = None     # an optimum to validate next round without searching
-
-    def settled(self, factors: dict) -> bool:
-        """Has the optimum stopped moving (every free value within 1 % of the last probe's)?"""
-        return self.last is not None and all(abs(factors[k] - self.last[k]) <= 0.01 * abs(self.last[k])
-                                             for k in factors)
-
-    def record(self, err: float, factors: dict, opt: dict) -> None:
-        self.count, self.last = self.count + 1, dict(factors)
-        if self.best is None or err < self.best[0]:
-            self.best = (err, opt)
-
-    def worth_validating(self, ok: bool, opt: dict) -> bool:
-        """Validate this probe's point now: within the tolerance, or the best of the last probes."""
-        return ok or (self.count >= MAX_PROBES and self.best[1] is opt)
-
-    def validate_best_next(self, opt: dict) -> None:
-        """Stop probing; the best probe, unless it is ``opt`` (just run), is validated next round."""
-        self.active = False
-        self.pending = self.best[1] if self.best[1] is not opt else None
-
-    def take_pending(self):
-        opt, self.pending = self.pending, None
-        return opt
 
 
 # ------------------------------------------------------------------------------------------
@@ -565,7 +501,7 @@ class Calibrator:
                 return False
         return True
 
-    def _validate_and_judge(self, factors: dict, plan=None, desc: str = "validation"):
+    def validate_and_judge(self, factors: dict, plan=None, desc: str = "validation"):
         """Validation runs at ``factors``, judged; more seeds at the same point when the match
         is not resolved and every miss is within the seed noise (not for a probe, ``plan``
         given).  Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
@@ -591,330 +527,19 @@ class Calibrator:
             raise ValueError(f"the scaled method does not apply: {why}")
         self.space = space
         if space is None:
-            return self._run_full()
-        return self._run_scaled(space)
+            from yadecal.calibration.full_loop import FullLoop
+            return FullLoop(self).run()
+        from yadecal.calibration.scaled_loop import ScaledLoop
+        return ScaledLoop(self).run(space)
 
-    def _plan(self, design_points: int, probes: int = 0) -> BudgetPlan:
-        pr = self.project
-        plan = calibration_plan(pr.budget - self.dem_runs, len(self.conditions), design_points,
-                                pr.validation_seeds, rounds=max(pr.max_iterations, MIN_ROUNDS), probes=probes)
-        self.plan = plan
-        self.log(plan.describe())
-        return plan
-
-    def _run_full(self) -> Calibration:
-        """Today's loop: a full quadratic design in every free parameter at every iteration."""
-        pr = self.project
-        problem = pr.problem
-        iterations: list[Iteration] = []
-        best = None
-        stop, undone = "iteration limit reached", []
-        per_point = len(self.conditions)
-        for it in range(1, pr.max_iterations + 1):
-            before = self.dem_runs
-            left = pr.budget - self.dem_runs
-            design = self._full_design(problem, it, (left - pr.validation_seeds * per_point) // per_point)
-            if design is None:
-                stop = f"budget exhausted: {left} runs left, not enough for a design and its validation"
-                undone.append(f"iteration {it} (design and validation)")
-                break
-            if it == 1:
-                per_it = (design.n + pr.validation_seeds) * per_point
-                self.plan = BudgetPlan(left).add(
-                    "each iteration", per_it, f"design {design.n} points + validation {pr.validation_seeds} seeds, "
-                    f"x {per_point} tests; up to {min(pr.max_iterations, left // max(per_it, 1))} iteration(s) fit")
-                self.log(self.plan.describe())
-            points = [(dict(zip(problem.names, map(float, row))), int(seed))
-                      for row, seed in zip(design.actual, design.seeds)]
-            try:
-                _, failed = self.evaluate(points, f"iteration {it}: design", pr.budget - self.dem_runs)
-                surfaces = self.fit_surfaces(problem)
-                if not surfaces:
-                    stop = "no response surface could be fitted (too many failed runs)"
-                    undone.append(f"iteration {it}: optimum and validation")
-                    break
-                goals = self.goals(surfaces)
-                opt = optimize(surfaces, goals, problem, seed=it)
-                factors = opt.best["factors"]
-                rows, vfailed, err, ok, res, resolved = self._validate_and_judge(factors)
-            except BudgetExhausted as exc:
-                stop = f"budget exhausted: {exc}"
-                undone.append(f"iteration {it}")
-                break
-            if not math.isfinite(err):
-                stop = "every validation run failed"
-                undone.append(f"iteration {it}: validation")
-                break
-            iterations.append(Iteration(it, problem, design.n, surfaces, goals, opt.best, rows, err, ok,
-                                        self.dem_runs - before, failed + vfailed, resolved,
-                                        runs_used=len(self.used_keys)))
-            self.log(f"iteration {it}: optimum {fmt(factors)}, D = {opt.best['desirability']:.3f}, "
-                     f"validation rms error {100 * err:.2f} % over {rows[0]['seeds']} seeds")
-            if better(rows, err, best, res):
-                best = (err, factors, rows, res)
-            if ok:
-                stop = (f"every quantity within {100 * pr.tolerance:g} % at iteration {it}" if resolved is not False
-                        else f"every quantity within {100 * pr.tolerance:g} % at iteration {it}, but not resolved "
-                             "by the seed scatter")
-                break
-            if len(iterations) >= 3 and err > 0.95 * min(i.error for i in iterations[:-1]) \
-                    and iterations[-2].error > 0.95 * min(i.error for i in iterations[:-2]):
-                stop = "the validated error did not fall in two iterations"
-                break
-            problem = problem.shrunk(factors, pr.shrink, limits=pr.problem)
-        cal = self._finish(best, iterations, stop, undone, method="full")
-        if iterations:
-            self._surface_intervals(cal, iterations[-1].surfaces, best[1])
-        return cal
-
-    def _surface_intervals(self, cal: Calibration, surfaces: dict, factors: dict):
-        """95 % intervals of the free parameters from the last iteration's surfaces."""
-        names = list(self.project.free)
-        meas = [m for m in self.measurements if m.key in surfaces]
-        if not meas:
-            return
-        rows = {r["key"]: r for r in cal.comparison}
-        theta0 = np.array([factors[n] for n in names], dtype=float)
-
-        def predict(theta):
-            return [float(surfaces[m.key].predict(theta[None, :])[0]) for m in meas]
-
-        var = []
-        for m in meas:
-            _, lo, hi = surfaces[m.key].predict(theta0[None, :], return_ci=True)
-            surf = float(hi[0] - lo[0]) / (2 * 1.96) if np.isfinite(hi[0]) else 0.0
-            f = m.to_display(1.0) or 1.0
-            seed_se = (rows.get(m.key, {}).get("simulated_se") or 0.0) / f
-            var.append((m.std or 0.0) ** 2 + seed_se ** 2 + surf ** 2)
-        steps = np.array([1e-3 * (hi - lo) for lo, hi in self.project.free.values()])
-        try:
-            cal.intervals = parameter_intervals(predict, theta0, names, lambda t: dict(zip(names, map(float, t))),
-                                                np.array([m.value for m in meas]), np.array(var), steps,
-                                                {k: tuple(v) for k, v in self.project.free.items()})
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            cal.warnings.append(f"no confidence intervals: {exc}")
-
-    def _full_design(self, problem: Problem, it: int, max_points: int):
-        pr = self.project
-        if max_points < 1:
-            return None
-        if pr.design == "latin_hypercube":
-            design = make_design(problem, pr.design, samples=min(max(10, 4 * problem.k), max_points),
-                                 seed=pr.specimen.seed + it)
-        elif pr.design == "box_behnken" and problem.k < 3:
-            design = fitting_design(problem, max_points, centre_points=pr.centre_points)
-        else:
-            options = {"center_points": pr.centre_points} if pr.design in ("box_behnken", "central_composite") else {}
-            design = make_design(problem, pr.design, **options)
-            if design.n > max_points:      # shrink: fewer centre points, then a smaller design
-                self.log(f"the {pr.design} design ({design.n} points) does not fit the budget "
-                         f"({max_points} points): using a smaller one")
-                prefer = {"box_behnken": "box_behnken", "central_composite": "face_centred"}.get(pr.design)
-                design = fitting_design(problem, max_points, centre_points=pr.centre_points, prefer=prefer)
-        return design.with_seeds(pr.specimen.seed)
-
-    def _run_scaled(self, space: ScaledSpace) -> Calibration:
-        """Design over the dimensionless factors only; scales in closed form (sequential.py).
-
-        Rounds: *probes* first - the optimum run on the design's own packing only (one run
-        per test), the cheap steps that move the optimum while it is still far - then, once a
-        probe is within tolerance (or after MAX_PROBES), *validations* over the validation
-        seeds at the same point, and at every later optimum.  Each optimum is searched within
-        a trust region around the best validated point (TrustRegion); a validation round
-        without a fall of the error adds design points around the optimum, a second one in a
-        row stops the loop."""
-        pr = self.project
-        per_point = len(self.conditions)
-        s_ref, e_ref = space.reference_scales()
-        weights = {m.key: pr.importance.get(m.key, 5) for m in self.measurements}
-        probing = Probing(active=pr.validation_seeds > 1 and space.shape_names != ())
-        probe_rounds = MAX_PROBES if probing.active else 0
-        points, design = design_points(space, pr.budget - self.dem_runs, per_point, pr.validation_seeds,
-                                       1, s_ref, e_ref, pr.specimen.seed, probes=probe_rounds)
-        self._plan(len(points), probes=probe_rounds)
-        self.log("design over the dimensionless factors "
-                 + (", ".join(space.shape_names) if space.shape_names else "(none: every free parameter is a scale)")
-                 + f"; scales in closed form: {', '.join(space.scale_names)}")
-        iterations: list[Iteration] = []
-        best = None
-        stop, undone = "iteration limit reached", []
-        failed: list = []
-        n_design = len(points)
-        before = self.dem_runs
-        try:
-            if points:
-                _, failed = self.evaluate(points, "design (dimensionless factors)", pr.budget - self.dem_runs)
-        except BudgetExhausted as exc:
-            return self._finish(None, [], f"budget exhausted: {exc}", ["the design", "every validation"],
-                                method="scaled")
-        region = TrustRegion()
-        stalls = 0              # rounds in a row without a fall of the error
-        reach_reasons: list = []
-        for it in range(1, max(pr.max_iterations, MIN_ROUNDS) + probe_rounds + 1):
-            model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
-            if model.problem is not None and not model.surfaces and not model.rows:
-                stop = "every design run failed"
-                undone.append("every validation")
-                break
-            opt = self._next_optimum(model, region, probing, weights, it)
-            factors = space.free_values(opt["shape"], opt["strength"], opt["modulus"])
-            reach_reasons = model.pinned(opt)
-            beyond = model.beyond_span(opt)
-            left = pr.budget - self.dem_runs
-            # no room for a probe and its validation, or the optimum no longer moves: validate now
-            if probing.active and (left < self._new_runs_for(factors) + per_point or probing.settled(factors)):
-                probing.active = False
-            plan = self.validation_plan(1) if probing.active else None
-            need = self._new_runs_for(factors, plan)
-            if need > left:
-                stop = f"budget exhausted: {left} runs left, a validation round needs {need}"
-                undone.append(f"validation round {it}")
-                break
-            try:
-                rows, vfailed, err, ok, res, resolved, kind = self._probe_or_validate(it, factors, opt, plan,
-                                                                                     probing)
-            except BudgetExhausted as exc:
-                stop = f"budget exhausted: {exc}"
-                undone.append(f"validation round {it}")
-                break
-            if plan is not None and kind == "validation":
-                stalls = 0                  # a probe promoted to a validation: the stall count starts afresh
-            if not math.isfinite(err):
-                stop = "every validation run failed"
-                undone.append(f"validation round {it}")
-                break
-            iterations.append(Iteration(it, model.problem or pr.problem, n_design if it == 1 else 0, model.surfaces,
-                                        model.report_goals(opt), self._scaled_optimum(model, opt, factors), rows,
-                                        err, ok and kind == "validation", self.dem_runs - before,
-                                        (failed if it == 1 else []) + vfailed,
-                                        resolved if kind == "validation" else None, kind, len(self.used_keys)))
-            before = self.dem_runs
-            self.log(f"round {it} ({kind}): {fmt(factors)}, D = {opt['desirability']:.3f}, rms error "
-                     f"{100 * err:.2f} % over {rows[0]['seeds']} seed(s)")
-            improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
-            if better(rows, err, best, res):
-                best = (err, factors, rows, res)
-            region.update((min(r["seeds"] for r in rows), -err),
-                          lambda: (dict(opt["shape"]), self._observed_q(space, factors, s_ref, rows)))
-            reason = self._scaled_stop(it, kind, ok, resolved, rows, opt, reach_reasons, beyond)
-            if reason:
-                stop = reason
-                break
-            stalls = 0 if improved else stalls + 1
-            if kind == "probe":
-                if stalls >= 2:             # probes no longer help: validate the best one next
-                    probing.validate_best_next(opt)
-                    stalls = 0
-                continue
-            if stalls >= 2:
-                stop = "the validated error did not fall in two rounds"
-                break
-            if stalls == 1 and model.problem is not None:
-                failed += self._refine(it, space, model, opt, factors)
-        cal = self._finish(best, iterations, stop, undone, method="scaled")
-        if stop in ("out of reach", "the validated error did not fall in two rounds") \
-                and best is not None and not cal.converged:
-            cal.out_of_reach, cal.verdict = describe_reach(self.measurements, best[2], pr.tolerance,
-                                                           reach_reasons, {})
-            if stop == "out of reach":
-                cal.stop_reason = "stopped refining: " + (cal.verdict or "quantities out of reach")
-        cal.scaling = space.to_json()
-        if best is not None:
-            self._intervals(cal, space, s_ref, weights, region.anchor)
-        return cal
-
-    # -- the scaled loop's round, step by step ------------------------------------------------
-    def _next_optimum(self, model: ScaledModel, region: TrustRegion, probing: Probing, weights: dict,
-                      it: int) -> dict:
-        """This round's optimum: the best probe waiting for its validation, else the
-        desirability optimum within the trust region (the model biased to the anchor's runs)."""
-        if region.anchor is not None:
-            model.set_bias(*region.anchor)
-        centre = region.centre(model, weights)
-        pending = probing.take_pending()
-        if pending is not None:
-            return pending
-        return model.optimum(weights, seed=it, centre=centre, radius=region.radius)
-
-    def _probe_or_validate(self, it: int, factors: dict, opt: dict, plan, probing: Probing):
-        """The round's runs at ``factors``: a probe on the design's packing (``plan``) while
-        probing - promoted at once to a validation over the validation seeds when it is worth
-        it - else a validation.  Returns (rows, failed runs, rms error, ok, resolution,
-        resolved, kind), kind "probe" or "validation"."""
-        if plan is None:
-            return (*self._validate_and_judge(factors, None, "validation"), "validation")
-        rows, failed, err, ok, res, resolved = self._validate_and_judge(factors, plan, "probe (design packing)")
-        probing.record(err, factors, opt)
-        if probing.worth_validating(ok, opt):
-            self.log(f"round {it}: probe rms error {100 * err:.2f} % on packing {self.project.specimen.seed}: "
-                     "validating this point over the validation seeds")
-            probing.active = False
-            rows, more_failed, err, ok, res, resolved = self._validate_and_judge(factors)
-            return rows, failed + more_failed, err, ok, res, resolved, "validation"
-        if probing.count >= MAX_PROBES:         # validate the best probe next round
-            probing.validate_best_next(opt)
-            self.log(f"round {it}: probe rms error {100 * err:.2f} %; the best probe "
-                     f"({100 * probing.best[0]:.2f} %) is validated next")
-        return rows, failed, err, ok, res, resolved, "probe"
-
-    @staticmethod
-    def _scaled_optimum(model: ScaledModel, opt: dict, factors: dict) -> dict:
-        """The optimum as an Iteration records it: the dimensionless factors (every free value
-        when nothing is designed), the closed-form scales and the free parameter values."""
-        return {"factors": dict(opt["shape"]) if model.problem is not None else dict(factors),
-                "desirability": opt["desirability"], "predicted": opt["predicted"],
-                "individual": opt["individual"],
-                "scales": {"bond_tensile_strength": opt["strength"], "contact_modulus": opt["modulus"]},
-                "parameters": factors}
-
-    def _out_of_reach(self, rows, opt: dict, reach_reasons: list, beyond) -> list:
-        """The round's quantities confirmed out of reach: outside the tolerance and beyond their
-        uncertainty (|z| > 2), with the optimum pinned at a range limit or the quantity beyond
-        the design's span, and the surface itself predicting the miss."""
-        tol = self.project.tolerance
-        return [r for r in rows if r["relative_error"] is not None and abs(r["relative_error"]) > tol
-                and (r.get("z") is None or abs(r["z"]) > 2)
-                and (reach_reasons or r["key"] in beyond)
-                and abs(opt["predicted"][r["key"]] / self._measured(r["key"]) - 1) > tol]
-
-    def _scaled_stop(self, it: int, kind: str, ok: bool, resolved, rows, opt: dict, reach_reasons: list,
-                     beyond) -> str | None:
-        """Why the loop stops after a validation round, or None: every quantity within the
-        tolerance, or quantities confirmed out of reach.  A probe never stops it."""
-        if ok and kind == "validation":
-            return (f"every quantity within {self._criterion_words()} at round {it}" if resolved is not False
-                    else f"every quantity within {self._criterion_words()} at round {it}, but not resolved "
-                         "by the seed scatter")
-        if self._out_of_reach(rows, opt, reach_reasons, beyond) and kind == "validation":
-            return "out of reach"
-        return None
-
-    def _refine(self, it: int, space: ScaledSpace, model: ScaledModel, opt: dict, factors: dict) -> list:
-        """Star points around the optimum (half the shrink factor), as many as the budget left
-        after the next validation allows; returns their failed runs."""
-        pr = self.project
-        existing = [r["shape"] for r in model.rows]
-        star = star_points(space, opt["shape"], pr.shrink * 0.5, opt["strength"], opt["modulus"], pr.specimen.seed,
-                           existing)
-        room = (pr.budget - self.dem_runs - self._new_runs_for(factors)) // len(self.conditions)
-        star = star[:max(0, room)]
-        if not star:
-            return []
-        self.log(f"round {it}: error not falling, {len(star)} new points around the optimum")
-        try:
-            _, failed = self.evaluate(star, f"round {it}: refinement", pr.budget - self.dem_runs)
-        except BudgetExhausted:
-            return []
-        return failed
-
-    def _criterion_words(self) -> str:
+    def criterion_words(self) -> str:
         tol = f"{100 * self.project.tolerance:g} %"
         return tol if self.criterion == "each" else f"its uncertainty (|z| <= 2), rms error within {tol}"
 
-    def _measured(self, key):
+    def measured(self, key):
         return next(m.value for m in self.measurements if m.key == key)
 
-    def _new_runs_for(self, factors: dict, plan=None) -> int:
+    def new_runs_for(self, factors: dict, plan=None) -> int:
         """New DEM runs a validation (or a probe, ``plan``) at ``factors`` would need."""
         n = 0
         for seed, conds in plan or self.validation_plan():
@@ -923,75 +548,7 @@ class Calibrator:
                     n += 1
         return n
 
-    def _observed_q(self, space: ScaledSpace, factors: dict, s_ref: float, rows) -> dict:
-        """Mean normalised responses of the validation runs at ``factors``."""
-        pts = [p for p in self.points if p["factors"] == factors]
-        model = ScaledModel(space, self.measurements, pts, s_ref, {})
-        out = {}
-        for m in self.measurements:
-            vals = [r["q"][m.key] for r in model.rows if m.key in r["q"]]
-            out[m.key] = float(np.mean(vals)) if vals else float("nan")
-        return out
-
-    def _intervals(self, cal: Calibration, space: ScaledSpace, s_ref: float, weights: dict, last_valid):
-        """95 % intervals of the free parameters at the best validated point."""
-        pr = self.project
-        model = ScaledModel(space, self.measurements, self.points, s_ref, weights)
-        if last_valid is not None:
-            model.set_bias(*last_valid)
-        free = {k: cal.parameters[k] for k in pr.free}
-        shape0 = space.shape_of(free)
-        names = list(shape0)
-        theta0 = np.array([shape0[n] for n in names] + [math.log(space.strength_of(free)),
-                                                        math.log(space.modulus_of(free))])
-        meas = list(self.measurements)
-
-        def split(theta):
-            return dict(zip(names, theta[:len(names)])), math.exp(theta[-2]), math.exp(theta[-1])
-
-        def predict(theta):
-            shape, st, mo = split(theta)
-            q, _ = model.q(shape)
-            slope = model.slopes(q)
-            return [space.predict(m, q[m.key], slope, st, mo, s_ref) for m in meas]
-
-        def to_free(theta):
-            shape, st, mo = split(theta)
-            return space.free_values(shape, st, mo)
-
-        keep = [j for j, n in enumerate(names)] + [len(names) + i for i, f in
-                                                   enumerate((space.strength_free, space.modulus_free)) if f]
-        _, se = model.q(shape0)
-        rows = {r["key"]: r for r in cal.comparison}
-        var = []
-        for m in meas:
-            r = rows.get(m.key, {})
-            f = m.to_display(1.0) or 1.0
-            seed_se = (r.get("simulated_se") or 0.0) / f
-            surf = abs(space.scaled(m, se.get(m.key, 0.0), space.strength_of(free), space.modulus_of(free)))
-            surf = surf if math.isfinite(surf) else 0.0
-            var.append((m.std or 0.0) ** 2 + seed_se ** 2 + surf ** 2)
-        var = np.array(var)
-        steps_all = np.array([1e-3 * (model.problem[n].high - model.problem[n].low) for n in names] + [1e-3, 1e-3])
-
-        def predict_sub(t):
-            full = theta0.copy()
-            full[keep] = t
-            return predict(full)
-
-        def free_sub(t):
-            full = theta0.copy()
-            full[keep] = t
-            return to_free(full)
-
-        try:
-            cal.intervals = parameter_intervals(predict_sub, theta0[keep], [], free_sub,
-                                                np.array([m.value for m in meas]), var, steps_all[keep],
-                                                {k: tuple(v) for k, v in pr.free.items()})
-        except (ValueError, np.linalg.LinAlgError, KeyError) as exc:
-            cal.warnings.append(f"no confidence intervals: {exc}")
-
-    def _finish(self, best, iterations, stop, undone, method) -> Calibration:
+    def finish(self, best, iterations, stop, undone, method) -> Calibration:
         """The Calibration of the best validated point; CalibrationStopped without one."""
         pr = self.project
         plan = self.plan.to_json() if getattr(self, "plan", None) else {}

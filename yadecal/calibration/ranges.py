@@ -59,7 +59,7 @@ def default_plan(measurements: Measurements, budget: int, validation_seeds: int 
     """The budget plan of a calibration with a default project, known before the pilot run:
     pilot (one point, every test), design over the dimensionless factors, probes, validation
     rounds (as the scaled loop will plan them after the pilot)."""
-    from yadecal.calibration.calibrate import MAX_PROBES
+    from yadecal.calibration.scaled_loop import MAX_PROBES
     from yadecal.calibration.sequential import first_design
     names = free_parameter_names(measurements)
     tests = len(measurements.conditions())
