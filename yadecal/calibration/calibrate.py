@@ -411,21 +411,26 @@ class Calibrator:
                 plan.append((base + j, conds))
         return plan
 
-    def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None, plan=None):
-        """Mean and sd over the validation seeds of every measured quantity at one point."""
+    def seed_statistics(self, factors: dict, desc: str, budget_left: int | None = None, plan=None,
+                        offsets: dict | None = None):
+        """Mean and sd over the validation seeds of every measured quantity at one point;
+        ``offsets`` (key -> ``packings.PackingOffsets``): each run taken to the mean packing first."""
         plan = plan or self.validation_plan()
         responses, failed = self.evaluate([(factors, s, c) for s, c in plan], desc, budget_left)
+        offsets = offsets or {}
         mean, std, count = {}, {}, {}
         for m in self.measurements:
-            vals = [r[m.key] for r in responses if math.isfinite(r[m.key])]
+            vals = [r[m.key] * (offsets[m.key].correction(s) if m.key in offsets else 1.0)
+                    for r, (s, _) in zip(responses, plan) if math.isfinite(r[m.key])]
             mean[m.key] = float(np.mean(vals)) if vals else None
             std[m.key] = float(np.std(vals, ddof=1)) if len(vals) > 1 else None
             count[m.key] = len(vals)
         self._last_counts = count
         return mean, std, failed
 
-    def validate(self, factors: dict, budget_left: int | None, plan=None, desc: str = "validation"):
-        means, stds, failed = self.seed_statistics(factors, desc, budget_left, plan)
+    def validate(self, factors: dict, budget_left: int | None, plan=None, desc: str = "validation",
+                 offsets: dict | None = None):
+        means, stds, failed = self.seed_statistics(factors, desc, budget_left, plan, offsets)
         rows = []
         for m in self.measurements:
             mean, std, n = means[m.key], stds[m.key], self._last_counts[m.key]
@@ -501,11 +506,12 @@ class Calibrator:
                 return False
         return True
 
-    def validate_and_judge(self, factors: dict, plan=None, desc: str = "validation"):
+    def validate_and_judge(self, factors: dict, plan=None, desc: str = "validation", offsets: dict | None = None):
         """Validation runs at ``factors``, judged; more seeds at the same point when the match
         is not resolved and every miss is within the seed noise (not for a probe, ``plan``
-        given).  Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
-        rows, failed = self.validate(factors, self.project.budget - self.dem_runs, plan, desc)
+        given; ``offsets``: a probe's runs taken to the mean packing, ``seed_statistics``).
+        Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
+        rows, failed = self.validate(factors, self.project.budget - self.dem_runs, plan, desc, offsets)
         err, ok, res, resolved = self._judge(rows)
         if resolved is False and plan is None and (ok or self._miss_within_noise(rows)):
             more = self._more_seeds(factors, rows, res)

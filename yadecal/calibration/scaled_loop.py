@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from yadecal.calibration import packings
 from yadecal.calibration.budget import BudgetExhausted, BudgetPlan, calibration_plan
 from yadecal.calibration.calibrate import Calibration, Calibrator, Iteration, better, fmt
 from yadecal.calibration.scaling import ScaledSpace
@@ -146,7 +147,8 @@ class ScaledLoop:
         stalls = 0              # rounds in a row without a fall of the error
         reach_reasons: list = []
         for it in range(1, max(pr.max_iterations, MIN_ROUNDS) + probe_rounds + 1):
-            model = ScaledModel(space, self.calibrator.measurements, self.calibrator.points, s_ref, weights)
+            model = ScaledModel(space, self.calibrator.measurements, self.calibrator.points, s_ref, weights,
+                                self.offsets())
             if model.problem is not None and not model.surfaces and not model.rows:
                 stop = "every design run failed"
                 undone.append("every validation")
@@ -239,13 +241,19 @@ class ScaledLoop:
         resolved, kind), kind "probe" or "validation"."""
         if plan is None:
             return (*self.calibrator.validate_and_judge(factors, None, "validation"), "validation")
+        offsets = self.offsets()
+        seed = plan[0][0]
+        known = packings.describe(offsets, seed, {m.key: m.label for m in self.calibrator.measurements})
+        if known:
+            self.calibrator.log(f"round {it}: the probe is taken to the mean packing ({known}, from the "
+                                "runs on several packings)")
         rows, failed, err, ok, res, resolved = self.calibrator.validate_and_judge(factors, plan,
-                                                                                  "probe (design packing)")
+                                                                                  "probe (design packing)", offsets)
         probing.record(err, factors, opt)
         if probing.worth_validating(ok, opt):
             self.calibrator.log(f"round {it}: probe rms error {100 * err:.2f} % on packing "
                                 f"{self.calibrator.project.specimen.seed}: "
-                     "validating this point over the validation seeds")
+                                "validating this point over the validation seeds")
             probing.active = False
             rows, more_failed, err, ok, res, resolved = self.calibrator.validate_and_judge(factors)
             return rows, failed + more_failed, err, ok, res, resolved, "validation"
@@ -306,10 +314,15 @@ class ScaledLoop:
             return []
         return failed
 
+    def offsets(self) -> dict:
+        """Each packing's offset per measured quantity, from every run so far made on two or
+        more packings at the same point (``packings.py``)."""
+        return packings.packing_offsets(self.calibrator.points, [m.key for m in self.calibrator.measurements])
+
     def observed_q(self, space: ScaledSpace, factors: dict, s_ref: float, rows) -> dict:
-        """Mean normalised responses of the validation runs at ``factors``."""
+        """Mean normalised responses of the validation runs at ``factors`` (at the mean packing)."""
         pts = [p for p in self.calibrator.points if p["factors"] == factors]
-        model = ScaledModel(space, self.calibrator.measurements, pts, s_ref, {})
+        model = ScaledModel(space, self.calibrator.measurements, pts, s_ref, {}, self.offsets())
         out = {}
         for m in self.calibrator.measurements:
             vals = [r["q"][m.key] for r in model.rows if m.key in r["q"]]
@@ -319,7 +332,8 @@ class ScaledLoop:
     def intervals(self, cal: Calibration, space: ScaledSpace, s_ref: float, weights: dict, last_valid):
         """95 % intervals of the free parameters at the best validated point."""
         pr = self.calibrator.project
-        model = ScaledModel(space, self.calibrator.measurements, self.calibrator.points, s_ref, weights)
+        model = ScaledModel(space, self.calibrator.measurements, self.calibrator.points, s_ref, weights,
+                            self.offsets())
         if last_valid is not None:
             model.set_bias(*last_valid)
         free = {k: cal.parameters[k] for k in pr.free}

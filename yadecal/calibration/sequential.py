@@ -40,8 +40,12 @@ from yadecal.stats.rsm import ResponseSurface, model_matrix, model_terms
 class ScaledModel:
     """Surfaces of the normalised responses over the shape factors + closed-form scales."""
 
-    def __init__(self, space: ScaledSpace, measurements, points: list, s_ref: float, weights: dict):
+    def __init__(self, space: ScaledSpace, measurements, points: list, s_ref: float, weights: dict,
+                 offsets: dict | None = None):
+        """``offsets``: key -> ``packings.PackingOffsets``; every run is taken to the mean
+        packing (its packing's offset removed) before the surfaces are fitted."""
         self.space, self.measurements, self.s_ref, self.weights = space, measurements, s_ref, weights
+        self.offsets = offsets or {}
         self.problem = space.shape_problem()
         self.rows = [self._normalise(p) for p in points]
         self.rows = [r for r in self.rows if r is not None]
@@ -65,6 +69,8 @@ class ScaledModel:
             y = p["responses"].get(m.key, float("nan"))
             if not math.isfinite(y):
                 continue
+            if m.key in self.offsets:
+                y *= self.offsets[m.key].correction(p["seed"])
             v = self.space.normalised(m, y, s, e)
             if dimension(m.property) == (1, 0) and m.test in CONFINED and m.confining_pressure > 0 \
                     and not m.is_envelope:
