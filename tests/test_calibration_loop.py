@@ -185,7 +185,8 @@ def test_coarse_seed_scatter_adds_seeds_then_says_it_is_not_resolved(tmp_path):
     assert cal.resolved is False and not cal.converged
     assert any("resolution too coarse for a 3 % tolerance" in w for w in cal.warnings)
     assert any("more runs at the same point" in line for line in logs)     # seeds were added first
-    assert max(r["seeds"] for r in cal.comparison) > 3
+    # the extra seeds stand behind the answer: its own runs, or the packings a paired validation rests on
+    assert max(r.get("paired_seeds") or r["seeds"] for r in cal.comparison) > 3
 
 
 @pytest.mark.parametrize("rows, free", [

@@ -429,13 +429,23 @@ class Calibrator:
         return mean, std, failed
 
     def validate(self, factors: dict, budget_left: int | None, plan=None, desc: str = "validation",
-                 offsets: dict | None = None):
+                 offsets: dict | None = None, paired: bool = False):
+        """Rows of measured vs simulated at ``factors``.  ``offsets``: runs taken to the mean
+        packing; ``paired`` (offsets from other points): the standard error of the mean is
+        that of the corrected runs and of the packings' reference (``packings.py``)."""
         means, stds, failed = self.seed_statistics(factors, desc, budget_left, plan, offsets)
         rows = []
         for m in self.measurements:
             mean, std, n = means[m.key], stds[m.key], self._last_counts[m.key]
             rel = relative_error(mean, m.value) if mean is not None else None
             se = std / math.sqrt(n) if std is not None and n > 1 else None
+            ref = offsets[m.key].reference_se if paired and m.key in (offsets or {}) else None
+            pairing = {}
+            if ref is not None and se is not None and mean is not None:
+                seen = len(offsets[m.key].log_offset)
+                se = math.hypot(se, ref * abs(mean))
+                pairing = {"paired_seeds": seen, "effective_seeds": max(n, round(seen * (ref * abs(mean) / se) ** 2)),
+                           "packing_sd": m.to_display(ref * math.sqrt(seen) * abs(mean))}
             unc = math.hypot(m.std or 0.0, se or 0.0)
             z = (mean - m.value) / unc if mean is not None and unc > 0 else None
             rows.append({"test": m.test, "confining_pressure_MPa": m.confining_pressure / 1e6,
@@ -444,7 +454,7 @@ class Calibrator:
                          "simulated_std": m.to_display(std), "simulated_se": m.to_display(se),
                          "seeds": n, "z": z, "relative_error": rel,
                          "measured_std": m.to_display(m.std) if m.std is not None else None,
-                         "key": m.key, "label": m.label})
+                         "key": m.key, "label": m.label, **pairing})
         return rows, failed
 
     def _judge(self, rows) -> tuple[float, bool, dict, bool | None]:
@@ -506,12 +516,13 @@ class Calibrator:
                 return False
         return True
 
-    def validate_and_judge(self, factors: dict, plan=None, desc: str = "validation", offsets: dict | None = None):
+    def validate_and_judge(self, factors: dict, plan=None, desc: str = "validation", offsets: dict | None = None,
+                           paired: bool = False):
         """Validation runs at ``factors``, judged; more seeds at the same point when the match
         is not resolved and every miss is within the seed noise (not for a probe, ``plan``
-        given; ``offsets``: a probe's runs taken to the mean packing, ``seed_statistics``).
-        Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
-        rows, failed = self.validate(factors, self.project.budget - self.dem_runs, plan, desc, offsets)
+        given; ``offsets``: runs taken to the mean packing, ``seed_statistics``; ``paired``:
+        see ``validate``).  Returns (rows, failed runs, rms error, ok, resolution, resolved)."""
+        rows, failed = self.validate(factors, self.project.budget - self.dem_runs, plan, desc, offsets, paired)
         err, ok, res, resolved = self._judge(rows)
         if resolved is False and plan is None and (ok or self._miss_within_noise(rows)):
             more = self._more_seeds(factors, rows, res)
@@ -634,10 +645,21 @@ def better(rows: list, err: float, best, res: dict | None = None) -> bool:
     new, old = rank(rows, res), rank(best[2], best[3])
     if new != old:
         return new > old
-    n, n_best = rows[0]["seeds"], best[2][0]["seeds"]
+    n, n_best = row_seeds(rows[0]), row_seeds(best[2][0])
     if not new[1] and n != n_best:
         return n > n_best
     return err < best[0]
+
+
+def row_seeds(row: dict) -> int:
+    """The seeds behind one validated quantity: its runs, or for a paired validation the
+    seeds whose scatter equals its standard error (``effective_seeds``)."""
+    return row.get("effective_seeds") or row["seeds"]
+
+
+def seeds_behind(rows: list) -> int:
+    """The seeds behind a validation's least replicated quantity (``row_seeds``)."""
+    return min((row_seeds(r) for r in rows), default=0)
 
 
 def fmt(factors: dict) -> str:

@@ -7,7 +7,10 @@ at every point (measured: ``workflows/seed_scatter.py --second-point``).  With t
 of the run at point P on packing s written a_P + b_s, the points run on two or more packings
 (centre replicates, validations) determine the b_s by least squares, with the b_s of the
 packings seen summing to zero - the reference is the mean packing.  A run on one packing (a
-probe on the design's packing, a design point) is then corrected by exp(-b_s).
+probe on the design's packing, a design point) is then corrected by exp(-b_s).  A validation
+at a new point on a few of those packings, corrected so, is *paired* with the earlier runs: its
+standard error is that of the few corrected runs (the scatter left after the correction) and
+that of the reference (the mean of the packings seen), not the raw seed scatter over sqrt(n).
 
 >>> off = packing_offsets(calibrator.points, keys)      # doctest: +SKIP
 >>> off["ucs_p0_peak_stress"].offset[1]                 # packing 1's relative offset
@@ -32,6 +35,13 @@ class PackingOffsets:
     def offset(self) -> dict:
         """Relative offsets, exp(b_s) - 1."""
         return {s: math.expm1(b) for s, b in self.log_offset.items()}
+
+    @property
+    def reference_se(self) -> float | None:
+        """Relative standard error of the reference (the mean of the packings seen): the sd
+        of their offsets over the square root of their number; None for fewer than two."""
+        b = list(self.log_offset.values())
+        return float(np.std(b, ddof=1) / math.sqrt(len(b))) if len(b) >= 2 else None
 
     def correction(self, seed: int) -> float:
         """The factor that takes a run on ``seed`` to the mean packing (1 if unknown)."""
@@ -70,6 +80,13 @@ def packing_offsets(points: list[dict], keys) -> dict[str, PackingOffsets]:
         sd = float(math.sqrt(resid @ resid / dof)) if dof > 0 else None
         out[key] = PackingOffsets({s: float(b) for s, b in zip(seeds, beta[n_p:])}, n_p, sd)
     return out
+
+
+def elsewhere(points: list[dict], factors: dict) -> list[dict]:
+    """The points not at ``factors``: offsets for a paired validation there must not rest on
+    its own runs."""
+    key = _point_key(factors)
+    return [p for p in points if _point_key(p["factors"]) != key]
 
 
 def _point_key(factors: dict) -> tuple:

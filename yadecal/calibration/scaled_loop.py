@@ -16,7 +16,7 @@ import numpy as np
 
 from yadecal.calibration import packings
 from yadecal.calibration.budget import BudgetExhausted, BudgetPlan, calibration_plan
-from yadecal.calibration.calibrate import Calibration, Calibrator, Iteration, better, fmt
+from yadecal.calibration.calibrate import Calibration, Calibrator, Iteration, better, fmt, row_seeds, seeds_behind
 from yadecal.calibration.scaling import ScaledSpace
 from yadecal.calibration.sequential import ScaledModel, describe_reach, design_points, star_points
 from yadecal.calibration.uncertainty import parameter_intervals
@@ -163,14 +163,15 @@ class ScaledLoop:
                                    or probing.settled(factors)):
                 probing.active = False
             plan = self.calibrator.validation_plan(1) if probing.active else None
-            need = self.calibrator.new_runs_for(factors, plan)
+            pairing = None if probing.active else self.pairing(factors)
+            need = self.calibrator.new_runs_for(factors, plan or (pairing and pairing[0]))
             if need > left:
                 stop = f"budget exhausted: {left} runs left, a validation round needs {need}"
                 undone.append(f"validation round {it}")
                 break
             try:
                 rows, vfailed, err, ok, res, resolved, kind = self.probe_or_validate(it, factors, opt, plan,
-                                                                                     probing)
+                                                                                     probing, pairing)
             except BudgetExhausted as exc:
                 stop = f"budget exhausted: {exc}"
                 undone.append(f"validation round {it}")
@@ -188,12 +189,13 @@ class ScaledLoop:
                                         resolved if kind == "validation" else None, kind,
                                         len(self.calibrator.used_keys)))
             before = self.calibrator.dem_runs
+            paired = f", paired with {rows[0]['paired_seeds']} packings" if rows[0].get("paired_seeds") else ""
             self.calibrator.log(f"round {it} ({kind}): {fmt(factors)}, D = {opt['desirability']:.3f}, rms error "
-                     f"{100 * err:.2f} % over {rows[0]['seeds']} seed(s)")
-            improved = best is None or err < 0.95 * best[0] or rows[0]["seeds"] > best[2][0]["seeds"]
+                                f"{100 * err:.2f} % over {rows[0]['seeds']} seed(s){paired}")
+            improved = best is None or err < 0.95 * best[0] or row_seeds(rows[0]) > row_seeds(best[2][0])
             if better(rows, err, best, res):
                 best = (err, factors, rows, res)
-            region.update((min(r["seeds"] for r in rows), -err),
+            region.update((seeds_behind(rows), -err),
                           lambda: (dict(opt["shape"]), self.observed_q(space, factors, s_ref, rows)))
             reason = self.scaled_stop(it, kind, ok, resolved, rows, opt, reach_reasons, beyond)
             if reason:
@@ -234,11 +236,15 @@ class ScaledLoop:
             return pending
         return model.optimum(weights, seed=it, centre=centre, radius=region.radius)
 
-    def probe_or_validate(self, it: int, factors: dict, opt: dict, plan, probing: Probing):
+    def probe_or_validate(self, it: int, factors: dict, opt: dict, plan, probing: Probing, pairing=None):
         """The round's runs at ``factors``: a probe on the design's packing (``plan``) while
         probing - promoted at once to a validation over the validation seeds when it is worth
-        it - else a validation.  Returns (rows, failed runs, rms error, ok, resolution,
-        resolved, kind), kind "probe" or "validation"."""
+        it - else a validation, paired with the earlier packings when ``pairing`` (plan,
+        offsets) is given.  Returns (rows, failed runs, rms error, ok, resolution, resolved,
+        kind), kind "probe" or "validation"."""
+        if plan is None and pairing is not None:
+            return (*self.calibrator.validate_and_judge(factors, pairing[0], "validation (paired)", pairing[1],
+                                                        paired=True), "validation")
         if plan is None:
             return (*self.calibrator.validate_and_judge(factors, None, "validation"), "validation")
         offsets = self.offsets()
@@ -313,6 +319,25 @@ class ScaledLoop:
         except BudgetExhausted:
             return []
         return failed
+
+    def pairing(self, factors: dict):
+        """(plan, offsets) of a validation at ``factors`` paired with the earlier packings: the
+        project's validation seeds for every test, each run taken to the mean packing by
+        offsets from the other points' runs - when those offsets cover every seed of the plan
+        and rest on more packings than the plan has; else None (a plain validation)."""
+        cal = self.calibrator
+        k = cal.project.validation_seeds
+        if k < 2:
+            return None
+        offsets = packings.packing_offsets(packings.elsewhere(cal.points, factors),
+                                           [m.key for m in cal.measurements])
+        plan = cal.validation_plan(k)
+        seeds = [s for s, _ in plan]
+        for m in cal.measurements:
+            o = offsets.get(m.key)
+            if o is None or len(o.log_offset) <= k or not all(s in o.log_offset for s in seeds):
+                return None
+        return plan, offsets
 
     def offsets(self) -> dict:
         """Each packing's offset per measured quantity, from every run so far made on two or

@@ -3,7 +3,9 @@ calibrated micro-parameters.
 
 - ``resolution``: for every matched quantity, the seed-to-seed scatter of the validation runs
   (sd), the standard error of their mean (sd / sqrt(n)) and whether it lies within the
-  tolerance; if not, how many seeds would bring it there (n = (sd / tolerance)^2) and, with
+  tolerance (a validation paired with earlier packings, ``packings.py``, carries its own
+  standard error and the packings' sd); if not, how many seeds would bring it there
+  (n = (sd / tolerance)^2) and, with
   the scatter taken as proportional to 1 / sqrt(spheres) (an assumption, not a
   measurement), how many spheres would do the same with the current seeds.
 - ``parameter_intervals``: Gauss-Newton linearisation of the measured quantities around the
@@ -32,6 +34,8 @@ def resolution(rows: list, tolerance: float, n_particles: int) -> dict:
                              "seeds_needed": None, "particles_needed": None}
             continue
         se = sd / math.sqrt(n)
+        if r.get("paired_seeds"):       # paired with earlier packings: the rows' own standard error
+            se, sd = r["simulated_se"], r["packing_sd"]
         need = max(n, math.ceil((sd / tol) ** 2)) if tol > 0 else n
         out[r["key"]] = {"sd": sd, "se": se, "seeds": n, "tolerance": tol, "resolved": bool(se <= tol),
                          "seeds_needed": int(need),
