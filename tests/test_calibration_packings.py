@@ -40,3 +40,60 @@ def test_no_replicated_point_gives_no_offsets_and_inconsistent_ones_a_residual()
            for k in (1.0, 2.0, 3.0) for s in (1, 2, 3)]
     off = packing_offsets(pts, ["ucs"])["ucs"]
     assert off.points == 3 and off.residual_sd > 0.02            # no common offset: the fit says so
+
+
+# -- the scaled loop on a stub laboratory whose packing 1 is 14 % strong ------------------------
+from yadecal.calibration.calibrate import Calibrator                          # noqa: E402
+from yadecal.calibration.measurements import load_measurements                # noqa: E402
+from yadecal.calibration.project import Project                               # noqa: E402
+from yadecal.lab.laboratory import Laboratory, RunResult                      # noqa: E402
+from yadecal.lab.specimen import Specimen                                     # noqa: E402
+
+# consistent packing offsets (1 is strong, the mean of 1-11 is 0) and 0.5 % inconsistent noise
+PACKING = dict(zip(range(1, 12), [0.14, -0.06, 0.03, -0.09, 0.05, -0.02, -0.07, 0.04, -0.03, 0.01, 0.0]))
+
+
+def ucs_model(mat, seed):
+    st, ec, k = mat["bond_tensile_strength"], mat["contact_modulus"], mat["stiffness_ratio"]
+    b = PACKING.get(seed, 0.0)
+    noise = 0.005 * math.sin(1e3 * k + 7 * seed)
+    return {"peak_stress": st * 2.0 * (1 + 0.04 * (k - 2)) * (1 + b + noise),
+            "youngs_modulus": ec * 0.6 * (1 - 0.08 * (k - 2)) * (1 + 0.4 * b + noise),
+            "poissons_ratio": (0.08 + 0.05 * (k - 1)) * (1 - 0.8 * b + noise)}
+
+
+class OffsetLab(Laboratory):
+    def __init__(self):
+        super().__init__(store=None)
+        self.records = {}
+        self.store = type("Store", (), {"reusable": lambda _, key: self.records.get(key)})()
+        self.engine = type("Engine", (), {"version": "stub"})()
+
+    def run_many(self, requests, workers=1, client=None, progress=True, desc=""):
+        out = []
+        for q in requests:
+            key = q.key("stub")
+            cached = key in self.records
+            self.records.setdefault(key, ucs_model(q.material, q.specimen.seed))
+            out.append(RunResult(key, "ok", dict(self.records[key]), None, "", 0.0, 0.0, cached, q))
+        return out
+
+
+def test_the_scaled_loop_is_not_fooled_by_a_strong_design_packing(tmp_path):
+    truth = {"bond_tensile_strength": 57e6, "contact_modulus": 33e9, "stiffness_ratio": 2.7}
+    mean = ucs_model(truth, seed=0)                     # the mean packing (offset 0), as a lab would see it
+    rows = [("peak_stress", 1e6, "MPa"), ("youngs_modulus", 1e9, "GPa"), ("poissons_ratio", 1.0, "-")]
+    (tmp_path / "m.csv").write_text("test,confining_pressure_MPa,property,value,unit,std\n" + "".join(
+        f"ucs,0,{p},{mean[p] / f:.6g},{u},{0.01 * mean[p] / f:.3g}\n" for p, f, u in rows))
+    meas = load_measurements(tmp_path / "m.csv")
+    project = Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
+                            "stiffness_ratio": (1.0, 4.0)}, fixed={"friction_angle": 30.0},
+                      tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
+                      specimen=Specimen(n_particles=300), tolerance=0.02, budget=20, workers=1)
+    logs = []
+    cal = Calibrator(OffsetLab(), project, meas, progress=False, log=logs.append, method="scaled").run()
+    ucs = next(r for r in cal.comparison if r["property"] == "peak_stress")
+    # a probe on packing 1 alone would put the mean packing's UCS ~12 % low; the offsets remove that
+    assert any("paired with 11 packings" in line for line in logs)
+    assert abs(ucs["relative_error"]) <= 0.02 and cal.converged
+    assert cal.parameters["bond_tensile_strength"] == pytest.approx(57e6, rel=0.03)
