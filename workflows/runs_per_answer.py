@@ -1,5 +1,6 @@
 """Old loop vs new loop, side by side on the same twin (workflows/twin_calibration.py's
-honest conditions: cylinders, seeds 101-103, thinner glued end layers, 2 % noise): DEM runs to
+honest conditions: cylinders of H/D 2.5 against the calibration's D x 2D, seeds 101-103,
+thinner glued end layers, 2 % noise): DEM runs to
 tolerance, final validated error and wall time.  Old = ``method="full"`` (a full quadratic
 design in every free parameter at every iteration, as before issue 13); new =
 ``method="scaled"`` (design over the dimensionless factors only, scales in closed form,

@@ -1,7 +1,7 @@
 """Twin calibration under honest conditions: measurements made by the DEM at known
-micro-parameters on *other* specimens than the calibration's (cylinders instead of prisms,
-packing seeds 101-103 instead of 1-3, glued end layers 2 instead of 3 radii thick) with 2 %
-noise; how many DEM runs the calibration needs to bring every quantity within tolerance, and
+micro-parameters on *other* specimens than the calibration's (cylinders of H/D 2.5 instead of
+the default D x 2D cylinders, same sphere size; packing seeds 101-103 instead of 1, 2, ...;
+glued end layers 2 instead of 3 radii thick) with 2 % noise; how many DEM runs the calibration needs to bring every quantity within tolerance, and
 how close the recovered parameters are.  (The BB-DFO paper: 17 runs + one validation, E 6 % off.)
 
     python workflows/twin_calibration.py [--problem ucs|full] [--method auto|scaled|full]
@@ -21,9 +21,9 @@ from yadecal.calibration.calibrate import Calibrator, CalibrationStopped
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import Project
 from yadecal.calibration.ranges import default_project
+from yadecal.calibration.settings import default_specimen
 from yadecal.calibration.twin_data import FULL_QUANTITIES, UCS_QUANTITIES, honest_twin
 from yadecal.lab.laboratory import Laboratory
-from yadecal.lab.specimen import Specimen
 
 TRUTH = {"bond_tensile_strength": 57e6, "bond_shear_strength": 57e6, "contact_modulus": 33e9,
          "stiffness_ratio": 2.7, "friction_angle": 30.0}
@@ -35,7 +35,7 @@ def ucs_project(particles, tolerance, budget, **kw):
     return Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
                          "stiffness_ratio": (1.0, 4.0)},
                    fixed={"friction_angle": 30.0}, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
-                   specimen=Specimen(n_particles=particles), tolerance=tolerance, budget=budget,
+                   specimen=default_specimen(particles), tolerance=tolerance, budget=budget,
                    max_iterations=6, workers=1, ranges_from="twin experiment", **kw)
 
 
@@ -55,7 +55,7 @@ def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=
     if problem == "ucs":
         project = ucs_project(particles, tolerance, budget)
     else:
-        project = default_project(meas, lab, Specimen(n_particles=particles), progress=progress,
+        project = default_project(meas, lab, default_specimen(particles), progress=progress,
                                   tolerance=tolerance, budget=budget, workers=1)
         pilot = len(meas.conditions())
         from dataclasses import replace

@@ -198,6 +198,11 @@ class Calibration:
             lines.append(f"{row['label']:52s} {row['measured']:10.4g} {sim_text:>10s} "
                          f"{(row['simulated_std'] or 0):8.3g} {('-' if se is None else f'{se:.3g}'):>8s} "
                          f"{err_text:>8s} {('-' if z is None else f'{z:+.1f}'):>6s}")
+        paired = [r for r in self.comparison if r.get("paired_seeds")]
+        if paired:
+            lines.append(f"paired validation: {paired[0]['seeds']} packings at this point, each run taken to "
+                         f"the mean of {paired[0]['paired_seeds']} packings by their offsets at other points "
+                         "(± seeds: the packings' scatter; ± mean: the corrected runs' and the reference's)")
         lines += [f"warning: {w}" for w in self.warnings]
         if self.verdict:
             lines.append(self.verdict)
@@ -441,11 +446,13 @@ class Calibrator:
             se = std / math.sqrt(n) if std is not None and n > 1 else None
             ref = offsets[m.key].reference_se if paired and m.key in (offsets or {}) else None
             pairing = {}
-            if ref is not None and se is not None and mean is not None:
+            if ref is not None and se is not None and mean is not None:     # std: the packings' scatter
                 seen = len(offsets[m.key].log_offset)
                 se = math.hypot(se, ref * abs(mean))
                 pairing = {"paired_seeds": seen, "effective_seeds": max(n, round(seen * (ref * abs(mean) / se) ** 2)),
-                           "packing_sd": m.to_display(ref * math.sqrt(seen) * abs(mean))}
+                           "packing_sd": m.to_display(ref * math.sqrt(seen) * abs(mean)),
+                           "corrected_std": m.to_display(std)}
+                std = ref * math.sqrt(seen) * abs(mean)
             unc = math.hypot(m.std or 0.0, se or 0.0)
             z = (mean - m.value) / unc if mean is not None and unc > 0 else None
             rows.append({"test": m.test, "confining_pressure_MPa": m.confining_pressure / 1e6,

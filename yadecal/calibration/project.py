@@ -13,7 +13,7 @@ ranges of the numeric settings live in :mod:`yadecal.calibration.settings`::
     fixed: {friction_angle: 30}       # anything else keeps its documented default
     tied:                             # parameters that follow another one
       bond_shear_strength: {to: bond_tensile_strength, factor: 1.0}
-    specimen: {shape: prism, n_particles: 500, width: 0.05, height: 0.1, seed: 1}
+    specimen: {shape: cylinder, n_particles: 500, width: 0.05, height: 0.1, seed: 1}
     design: {kind: box_behnken, centre_points: 3}
     tolerance: 0.05                   # relative error allowed on every measured quantity
     budget: 200                       # new DEM runs at most
@@ -40,7 +40,7 @@ from typing import Any
 
 from yadecal.lab import granular
 from yadecal.calibration.measurements import TESTS as MEASURED_TESTS
-from yadecal.calibration.settings import SETTINGS, check_setting, default_specimen
+from yadecal.calibration.settings import LIGGGHTS_SHAPE, SETTINGS, check_setting, default_specimen
 from yadecal.lab.parameters import MATERIAL, MODELS, NUMERICS, ParameterError, validate_material, without_effect
 from yadecal.stats.problem import Factor, Problem
 from yadecal.lab.specimen import Specimen
@@ -449,13 +449,17 @@ def project_from_mapping(data, source: str = "project", lines: dict | None = Non
     if f.liggghts is not None:      # YAML 1.1 reads a bare off as False
         kw["liggghts"] = {k: ("off" if v is False else v) for k, v in f.liggghts.items()}
     kw["ranges_from"] = f.ranges_from or source
-    if f.specimen is not None:
+    # the default specimen, a prism where LIGGGHTS runs a test (its decks need one)
+    base = default_specimen(shape=LIGGGHTS_SHAPE) if "liggghts" in (f.engines or {}).values() else default_specimen()
+    if f.specimen is None:
+        kw["specimen"] = base
+    else:
         known = {x.name for x in fields(Specimen)}
         for k in f.specimen:
             if k not in known:
                 fail(("specimen", k), f"unknown field {k!r}; known: {', '.join(sorted(known))}")
         try:      # the fields not given keep the project's default specimen
-            kw["specimen"] = replace(default_specimen(), **f.specimen)
+            kw["specimen"] = replace(base, **f.specimen)
         except (TypeError, ValueError) as exc:      # ParameterError included
             fail(("specimen",), str(exc))
     try:

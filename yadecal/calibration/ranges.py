@@ -23,6 +23,7 @@ from yadecal.calibration.measurements import Measurements
 from yadecal.lab.parameters import MATERIAL
 from yadecal.calibration.project import Project
 from yadecal.lab.specimen import Specimen
+from yadecal.calibration.settings import default_specimen
 from yadecal.calibration.budget import BudgetPlan, calibration_plan
 from yadecal.stats.problem import Factor, Problem
 
@@ -77,7 +78,7 @@ def default_project(measurements: Measurements, lab: Laboratory, specimen: Speci
                     progress: bool = True, **overrides) -> Project:
     from yadecal.calibration.calibrate import Calibrator   # the pilot run uses the same evaluation path
 
-    specimen = specimen or Specimen(n_particles=500)
+    specimen = specimen or default_specimen()
     free_names = free_parameter_names(measurements)
     fixed = {k: v for k, v in REFERENCE.items() if k not in free_names}
     tied = {} if "bond_shear_strength" in free_names else {"bond_shear_strength": ("bond_tensile_strength", 1.0)}

@@ -16,6 +16,12 @@ SETTINGS = {p.name: p for p in [
     Parameter("timeout", "s", 1800.0, 1.0, 1e7, "an engine run is killed after this wall time", ()),
 ]}
 DEFAULT_PARTICLES = 500
+# The default specimen is the ISRM cylinder, D x 2D (50 x 100 mm).  Measured
+# (workflows/seed_scatter.py, 8 packings each): at 500 and 1000 spheres the cylinder scatters
+# no more than the prism between packings (UCS, E, nu; README "Seed scatter"), so the shape a
+# rock laboratory tests is also the one that resolves best.  LIGGGHTS tests need a prism.
+DEFAULT_SHAPE = "cylinder"
+LIGGGHTS_SHAPE = "prism"
 
 
 def check_setting(name: str, value) -> float:
@@ -23,8 +29,8 @@ def check_setting(name: str, value) -> float:
     return SETTINGS[name].check(value)
 
 
-def default_specimen(n_particles: int | None = None):
-    """The specimen of a project that names none (a 50 x 100 mm prism, 500 spheres); an
+def default_specimen(n_particles: int | None = None, shape: str = DEFAULT_SHAPE):
+    """The specimen of a project that names none (a 50 x 100 mm cylinder, 500 spheres); an
     ``n_particles`` outside the range a specimen accepts raises ``ParameterError``."""
     from yadecal.lab.specimen import Specimen
-    return Specimen(n_particles=DEFAULT_PARTICLES if n_particles is None else n_particles)
+    return Specimen(shape=shape, n_particles=DEFAULT_PARTICLES if n_particles is None else n_particles)

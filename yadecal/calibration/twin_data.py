@@ -1,5 +1,6 @@
 """Honest twin data for calibration benchmarks: measurements made by the base model at known
-micro-parameters, but *not* with the calibration's own settings - another specimen shape,
+micro-parameters, but *not* with the calibration's own settings - another specimen (cylinders
+of H/D 2.5, the upper ISRM range, against the calibration's D x 2D; the same sphere size),
 packing seeds the calibration never uses, another platen (glued end-layer thickness) - and
 with relative noise, written as a normal measurements CSV (std = noise and seed scatter).
 
@@ -19,12 +20,22 @@ FULL_QUANTITIES = UCS_QUANTITIES + [("direct_tension", 0.0, "tensile_strength")]
     [("triaxial_compression", p, "peak_stress") for p in (5e6, 10e6, 20e6)]
 TWIN_SEEDS = (101, 102, 103)            # calibrations use seeds 1, 2, 3, ...
 TWIN_NUMERICS = {"clamp_thickness_radii": 2.0}   # calibrations: 3.0 (the default)
+TWIN_SHAPE, TWIN_HEIGHT_RATIO = "cylinder", 2.5   # calibrations: cylinders of H/D 2 (settings.py)
 
 
-def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, shape: str = "cylinder",
+def twin_specimen(particles: int, seed: int, shape: str = TWIN_SHAPE, height_ratio: float = TWIN_HEIGHT_RATIO,
+                  width: float = 0.05) -> Specimen:
+    """The twin's specimen: ``shape`` of width ``width`` and height ``height_ratio`` x width,
+    with as many spheres as keeps the sphere size of a D x 2D specimen of ``particles``."""
+    return Specimen(shape=shape, width=width, height=height_ratio * width,
+                    n_particles=round(particles * height_ratio / 2.0), seed=seed)
+
+
+def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, shape: str = TWIN_SHAPE,
                 seeds=TWIN_SEEDS, noise: float = 0.02, numerics=None, rng_seed: int = 0, model: str = "cohfrict",
-                workers: int = 1, progress: bool = False) -> Path:
-    """Run ``truth`` on ``shape`` specimens with ``seeds`` and ``numerics``; mean + noise -> CSV."""
+                workers: int = 1, progress: bool = False, height_ratio: float = TWIN_HEIGHT_RATIO) -> Path:
+    """Run ``truth`` on ``twin_specimen`` specimens with ``seeds`` and ``numerics``; mean +
+    noise -> CSV."""
     quantities = quantities or FULL_QUANTITIES
     numerics = TWIN_NUMERICS if numerics is None else numerics
     rng = np.random.default_rng(rng_seed)
@@ -32,7 +43,7 @@ def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, s
     for test, cp, _ in quantities:
         cond = {"confining_pressure": cp} if test.startswith("triaxial") else {}
         for s in seeds:
-            spec = Specimen(shape=shape, n_particles=particles, seed=s)
+            spec = twin_specimen(particles, s, shape, height_ratio)
             reqs[(test, cp, s)] = lab.request(test, model=model, material=truth, conditions=cond, specimen=spec,
                                               numerics=numerics)
     results = dict(zip(reqs, lab.run_many(list(reqs.values()), workers=workers, progress=progress,
@@ -50,5 +61,6 @@ def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, s
         std = float(np.hypot(noise * mean, sd / np.sqrt(len(vals))))
         rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
                      "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
-                     "source": f"twin: {shape}, seeds {','.join(map(str, seeds))}, noise {100 * noise:g} %"})
+                     "source": f"twin: {shape} H/D {height_ratio:g}, seeds {','.join(map(str, seeds))}, "
+                               f"noise {100 * noise:g} %"})
     return write_measurements(rows, path)
