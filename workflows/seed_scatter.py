@@ -6,10 +6,10 @@ sd / sqrt(n)), so it chooses the calibration's default specimen.
 For Poisson's ratio it also asks whether the lateral-strain gauge (the least-squares fit of the
 middle-half particle displacements, ``scenes/curves.py``) is what scatters: from each run's
 curve it gives the fit's own standard error of nu in the elastic window and nu in the lower
-window (20-40 % of the peak) beside the reported one (40-60 %).  If the within-run standard
-error is small against the seed-to-seed sd, the gauge reads each packing well and the scatter
-is the packings' own (their elastic anisotropy), which another gauge on the same spheres
-cannot remove.
+window (20-40 % of the peak) beside the reported one (40-60 %), and their correlation over the
+packings.  If the within-run standard error is small against the seed-to-seed sd and the two
+windows agree packing by packing, the gauge reads each packing well and the scatter is the
+packings' own lateral response, which a better fit over the same spheres cannot remove.
 
 ``--second-point SHAPE,N``: the same packings of that shape and size also at a second material
 point (kn/ks 3.0, bond shear/tensile strength 1.5, friction 20 deg, against the defaults kn/ks
@@ -97,7 +97,7 @@ def main():
             json.dump(out, open(a.json, "w"), indent=1)
     print(f"\nwall {time.perf_counter() - t_start:.0f} s for {len(out)} runs (one at a time)")
     print(f"{'shape':9s} {'spheres':>7s} {'seeds':>5s}  {'UCS MPa':>14s} {'E GPa':>14s} {'nu':>14s}"
-          f"  {'nu fit se':>9s} {'nu 20-40%':>9s}  seeds for 2/5 % UCS")
+          f"  {'nu fit se':>9s} {'nu 20-40%':>9s} {'r(nu,nu20-40)':>13s}  seeds for 2/5 % UCS")
     for n in map(int, a.sizes.split(",")):
         for shape in a.shapes.split(","):
             rows = [r for r in out if r["shape"] == shape and r["n_particles"] == n and r["status"] == "ok"
@@ -111,8 +111,9 @@ def main():
             ucs_cv = summary([r["peak_stress"] for r in rows])[2]
             se = statistics.mean([r.get("nu_fit_se", math.nan) for r in rows])
             nlo = summary([r.get("nu_low", math.nan) for r in rows])
+            corr = float(np.corrcoef([r["poissons_ratio"] for r in rows], [r.get("nu_low", math.nan) for r in rows])[0, 1])
             print(f"{shape:9s} {n:7d} {len(rows):5d}  {cells[0]:>14s} {cells[1]:>14s} {cells[2]:>14s}"
-                  f"  {se:9.4f} {nlo[0]:5.3f}±{100 * nlo[2]:3.0f}%  "
+                  f"  {se:9.4f} {nlo[0]:5.3f}±{100 * nlo[2]:3.0f}% {corr:13.2f}  "
                   f"{math.ceil((ucs_cv / 0.02) ** 2)} / {math.ceil((ucs_cv / 0.05) ** 2)}")
 
     if a.second_point:
