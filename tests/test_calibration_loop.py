@@ -240,7 +240,7 @@ def test_extra_seeds_go_only_to_the_test_that_scatters(tmp_path):
     cal = Calibrator(lab, full_project(budget=150, tolerance=0.03), meas, progress=False, log=logs.append,
                      criterion="rms").run()
     assert any("more runs at the same point (ucs 0 MPa:" in line for line in logs), logs
-    seeds = {r["test"]: r["seeds"] for r in cal.comparison}
+    seeds = {r["test"]: r.get("paired_seeds") or r["seeds"] for r in cal.comparison}   # the seeds behind each
     assert seeds["ucs"] > 3 and 2 <= seeds["direct_tension"] <= 3 and 2 <= seeds["triaxial_compression"] <= 3
     added = [line for line in logs if "more runs at the same point" in line]
     assert all("direct_tension" not in line and "triaxial" not in line for line in added)

@@ -200,9 +200,10 @@ class Calibration:
                          f"{err_text:>8s} {('-' if z is None else f'{z:+.1f}'):>6s}")
         paired = [r for r in self.comparison if r.get("paired_seeds")]
         if paired:
-            lines.append(f"paired validation: {paired[0]['seeds']} packings at this point, each run taken to "
-                         f"the mean of {paired[0]['paired_seeds']} packings by their offsets at other points "
-                         "(± seeds: the packings' scatter; ± mean: the corrected runs' and the reference's)")
+            lines.append(f"paired validation of {', '.join(r['label'] for r in paired)}: {paired[0]['seeds']} "
+                         f"packings at this point, each run taken to the mean of {paired[0]['paired_seeds']} "
+                         "packings by their offsets at other points (± seeds: the packings' scatter; ± mean: the "
+                         "corrected runs' and the reference's)")
         lines += [f"warning: {w}" for w in self.warnings]
         if self.verdict:
             lines.append(self.verdict)

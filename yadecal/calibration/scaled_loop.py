@@ -189,7 +189,8 @@ class ScaledLoop:
                                         resolved if kind == "validation" else None, kind,
                                         len(self.calibrator.used_keys)))
             before = self.calibrator.dem_runs
-            paired = f", paired with {rows[0]['paired_seeds']} packings" if rows[0].get("paired_seeds") else ""
+            pr_row = next((r for r in rows if r.get("paired_seeds")), None)
+            paired = f", paired with {pr_row['paired_seeds']} packings" if pr_row else ""
             self.calibrator.log(f"round {it} ({kind}): {fmt(factors)}, D = {opt['desirability']:.3f}, rms error "
                                 f"{100 * err:.2f} % over {rows[0]['seeds']} seed(s){paired}")
             improved = best is None or err < 0.95 * best[0] or row_seeds(rows[0]) > row_seeds(best[2][0])
@@ -322,9 +323,10 @@ class ScaledLoop:
 
     def pairing(self, factors: dict):
         """(plan, offsets) of a validation at ``factors`` paired with the earlier packings: the
-        project's validation seeds for every test, each run taken to the mean packing by
-        offsets from the other points' runs - when those offsets cover every seed of the plan
-        and rest on more packings than the plan has; else None (a plain validation)."""
+        project's validation seeds for every test; the quantities whose offsets from the
+        other points' runs cover those seeds and rest on more packings than that are paired
+        (each run taken to the mean packing), the others validated as usual.  None when no
+        quantity can be paired (a plain validation)."""
         cal = self.calibrator
         k = cal.project.validation_seeds
         if k < 2:
@@ -333,11 +335,9 @@ class ScaledLoop:
                                            [m.key for m in cal.measurements])
         plan = cal.validation_plan(k)
         seeds = [s for s, _ in plan]
-        for m in cal.measurements:
-            o = offsets.get(m.key)
-            if o is None or len(o.log_offset) <= k or not all(s in o.log_offset for s in seeds):
-                return None
-        return plan, offsets
+        offsets = {key: o for key, o in offsets.items()
+                   if len(o.log_offset) > k and all(s in o.log_offset for s in seeds)}
+        return (plan, offsets) if offsets else None
 
     def offsets(self) -> dict:
         """Each packing's offset per measured quantity, from every run so far made on two or
