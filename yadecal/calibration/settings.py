@@ -16,10 +16,12 @@ SETTINGS = {p.name: p for p in [
     Parameter("timeout", "s", 1800.0, 1.0, 1e7, "an engine run is killed after this wall time", ()),
 ]}
 DEFAULT_PARTICLES = 500
-# The default specimen is the ISRM cylinder, D x 2D (50 x 100 mm).  Measured
-# (workflows/seed_scatter.py, 8 packings each): at 500 and 1000 spheres the cylinder scatters
-# no more than the prism between packings (UCS, E, nu; README "Seed scatter"), so the shape a
-# rock laboratory tests is also the one that resolves best.  LIGGGHTS tests need a prism.
+# The default specimen is the ISRM cylinder, D x 2D (50 x 100 mm).  Rule: the shape that needs
+# fewer validation seeds, n = max over UCS, E, nu of (sd / tolerance)^2, unless the difference
+# is within the sampling error of 8-packing sds (F test); on a tie the shape rock laboratories
+# test.  Measured (workflows/seed_scatter.py, 8 packings, README "Seed scatter"): the UCS sets
+# n for both shapes, 20 (cylinder) vs 23 (prism) at 500 spheres and 18 vs 14 at 1000 for 2 %
+# (UCS sd 8.8/9.4 % and 8.3/7.4 %), a tie; so the cylinder.  LIGGGHTS tests need a prism.
 DEFAULT_SHAPE = "cylinder"
 LIGGGHTS_SHAPE = "prism"
 
