@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from yadecal.calibration.packings import describe, packing_offsets
+from yadecal.calibration.packings import PackingOffsets, describe, packing_offsets, paired_error
 
 OFFSET = {1: 0.14, 2: -0.05, 3: 0.02, 4: -0.08, 5: -0.03}     # packing 1 is 14 % strong
 
@@ -30,6 +30,17 @@ def test_consistent_offsets_are_recovered_relative_to_the_mean_packing():
     assert corrected == pytest.approx(47e6 * math.exp(logs[1] - (logs[1] - mean)), rel=1e-9)
     assert off.correction(99) == 1.0                          # an unseen packing is not corrected
     assert describe({"ucs": off}, 1, {"ucs": "UCS"}).startswith("packing 1: UCS +")
+
+
+def test_a_paired_mean_carries_the_reference_error_and_the_corrected_scatter():
+    b = [0.1, -0.1, 0.05, -0.05, 0.0, 0.08, -0.08, 0.02, -0.02]       # nine packings seen
+    off = PackingOffsets(dict(enumerate(b, 1)), points=1)
+    p = paired_error(100.0, 1.0, 3, off)
+    sd_b = float(np.std(b, ddof=1))
+    assert p["packing_sd"] == pytest.approx(100 * sd_b)
+    assert p["se"] == pytest.approx(math.hypot(1.0 / math.sqrt(3), 100 * sd_b / 3))
+    assert p["paired_seeds"] == 9 and 3 <= p["effective_seeds"] <= 9      # near 9: the correction is good
+    assert paired_error(100.0, None, 1, off) is None and paired_error(100.0, 1.0, 3, PackingOffsets()) is None
 
 
 def test_no_replicated_point_gives_no_offsets_and_inconsistent_ones_a_residual():

@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from yadecal.stats.desirability import Goal
+from yadecal.calibration.packings import paired_error
 from yadecal.calibration.scaling import ScaledSpace
 from yadecal.calibration.uncertainty import (MAX_EXTRA_SEEDS, resolution,
                                              resolution_warning)
@@ -445,15 +446,12 @@ class Calibrator:
             mean, std, n = means[m.key], stds[m.key], self._last_counts[m.key]
             rel = relative_error(mean, m.value) if mean is not None else None
             se = std / math.sqrt(n) if std is not None and n > 1 else None
-            ref = offsets[m.key].reference_se if paired and m.key in (offsets or {}) else None
+            pair = paired_error(mean, std, n, offsets[m.key]) if paired and m.key in (offsets or {}) else None
             pairing = {}
-            if ref is not None and se is not None and mean is not None:     # std: the packings' scatter
-                seen = len(offsets[m.key].log_offset)
-                se = math.hypot(se, ref * abs(mean))
-                pairing = {"paired_seeds": seen, "effective_seeds": max(n, round(seen * (ref * abs(mean) / se) ** 2)),
-                           "packing_sd": m.to_display(ref * math.sqrt(seen) * abs(mean)),
-                           "corrected_std": m.to_display(std)}
-                std = ref * math.sqrt(seen) * abs(mean)
+            if pair is not None:             # std: the packings' scatter, as for a plain validation
+                pairing = {"paired_seeds": pair["paired_seeds"], "effective_seeds": pair["effective_seeds"],
+                           "packing_sd": m.to_display(pair["packing_sd"]), "corrected_std": m.to_display(std)}
+                se, std = pair["se"], pair["packing_sd"]
             unc = math.hypot(m.std or 0.0, se or 0.0)
             z = (mean - m.value) / unc if mean is not None and unc > 0 else None
             rows.append({"test": m.test, "confining_pressure_MPa": m.confining_pressure / 1e6,

@@ -82,6 +82,21 @@ def packing_offsets(points: list[dict], keys) -> dict[str, PackingOffsets]:
     return out
 
 
+def paired_error(mean: float, corrected_sd: float | None, n: int, offsets: PackingOffsets) -> dict | None:
+    """A paired validation's mean of ``n`` corrected runs (their sd ``corrected_sd``): its
+    standard error (the corrected runs' and the reference's, combined), the packings' own sd,
+    how many packings the reference rests on, and the seeds whose raw scatter would give the
+    same standard error; None without a reference or two runs."""
+    ref = offsets.reference_se
+    if ref is None or corrected_sd is None or n < 2 or mean is None:
+        return None
+    seen = len(offsets.log_offset)
+    packing_sd = ref * math.sqrt(seen) * abs(mean)
+    se = math.hypot(corrected_sd / math.sqrt(n), ref * abs(mean))
+    return {"se": se, "packing_sd": packing_sd, "paired_seeds": seen,
+            "effective_seeds": max(n, round((packing_sd / se) ** 2))}
+
+
 def elsewhere(points: list[dict], factors: dict) -> list[dict]:
     """The points not at ``factors``: offsets for a paired validation there must not rest on
     its own runs."""
