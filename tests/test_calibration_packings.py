@@ -43,6 +43,19 @@ def test_a_paired_mean_carries_the_reference_error_and_the_corrected_scatter():
     assert paired_error(100.0, None, 1, off) is None and paired_error(100.0, 1.0, 3, PackingOffsets()) is None
 
 
+def test_a_paired_mean_of_few_seeds_can_beat_a_plain_mean_of_many_a_lucky_one_cannot():
+    from yadecal.calibration.calibrate import better
+
+    def rows(n, err, se, **kw):
+        return [{"seeds": n, "relative_error": err, "simulated_se": se, "measured": 100.0, **kw}]
+    unresolved = {"k": {"resolved": False}}
+    many = (0.063, {}, rows(11, 0.063, 2.8), unresolved)                      # round 1 of the 1000-sphere twin
+    paired = rows(3, 0.005, 2.9, paired_seeds=11, effective_seeds=9)
+    lucky = rows(3, 0.01, 5.0)                                               # 3 plain seeds: se 5 %
+    assert better(paired, 0.005, many, unresolved)
+    assert not better(lucky, 0.01, (0.03, {}, rows(11, 0.03, 2.8), unresolved), unresolved)
+
+
 def test_no_replicated_point_gives_no_offsets_and_inconsistent_ones_a_residual():
     pts = [point({"kn_ks": k}, 1, 40e6) for k in (1.0, 2.0, 3.0)]
     assert packing_offsets(pts, ["ucs"])["ucs"].log_offset == {}

@@ -637,9 +637,9 @@ def condition_label(c: Condition) -> str:
 def better(rows: list, err: float, best, res: dict | None = None) -> bool:
     """Is this validated point better than ``best`` (err, factors, rows, resolution)?  A
     validation over several seeds beats a one-packing probe; then a resolved match (every
-    seed standard error within the tolerance) beats an unresolved one, however lucky (a mean
-    of 11 seeds is not beaten by a lucky mean of 3); then more seeds of the least replicated
-    quantity; then the lower rms error."""
+    seed standard error within the tolerance) beats an unresolved one, however lucky; between
+    unresolved ones the lower ``trusted_error`` (a mean of 11 seeds is not beaten by a lucky
+    mean of 3, a paired mean of 3 can beat it), else more seeds; then the lower rms error."""
     if best is None:
         return True
 
@@ -651,10 +651,27 @@ def better(rows: list, err: float, best, res: dict | None = None) -> bool:
     new, old = rank(rows, res), rank(best[2], best[3])
     if new != old:
         return new > old
-    n, n_best = row_seeds(rows[0]), row_seeds(best[2][0])
-    if not new[1] and n != n_best:
-        return n > n_best
+    if not new[1]:           # neither resolved: the error each can be trusted to, if known
+        trusted, trusted_best = trusted_error(rows), trusted_error(best[2])
+        if trusted is not None and trusted_best is not None:
+            return trusted < trusted_best
+        n, n_best = row_seeds(rows[0]), row_seeds(best[2][0])
+        if n != n_best:
+            return n > n_best
     return err < best[0]
+
+
+def trusted_error(rows: list) -> float | None:
+    """rms over the quantities of sqrt(error^2 + (standard error / measured)^2): how small the
+    error of a validated mean can be trusted to be - a lucky mean of few seeds has a large
+    standard error, a paired one a small one; None when a standard error is missing."""
+    terms = []
+    for r in rows:
+        e, se, meas = r.get("relative_error"), r.get("simulated_se"), r.get("measured")
+        if e is None or se is None or not meas:
+            return None
+        terms.append(e * e + (se / abs(meas)) ** 2)
+    return math.sqrt(sum(terms) / len(terms)) if terms else None
 
 
 def row_seeds(row: dict) -> int:

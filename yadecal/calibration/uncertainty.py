@@ -34,10 +34,12 @@ def resolution(rows: list, tolerance: float, n_particles: int) -> dict:
                              "seeds_needed": None, "particles_needed": None}
             continue
         se = sd / math.sqrt(n)
-        if r.get("paired_seeds"):       # paired with earlier packings: the rows' own standard error
+        paired = r.get("paired_seeds")
+        if paired:                      # paired with earlier packings: the rows' own standard error
             se, sd = r["simulated_se"], r["packing_sd"]
         need = max(n, math.ceil((sd / tol) ** 2)) if tol > 0 else n
-        out[r["key"]] = {"sd": sd, "se": se, "seeds": n, "tolerance": tol, "resolved": bool(se <= tol),
+        out[r["key"]] = {"sd": sd, "se": se, "seeds": n, "paired_seeds": paired, "tolerance": tol,
+                         "resolved": bool(se <= tol),
                          "seeds_needed": int(need),
                          "particles_needed": int(math.ceil(n_particles * (se / tol) ** 2)) if se > tol else n_particles}
     return out
@@ -48,7 +50,8 @@ def resolution_warning(res: dict, rows: list, tolerance: float, n_particles: int
     bad = [(r, res[r["key"]]) for r in rows if res.get(r["key"], {}).get("resolved") is False]
     if not bad:
         return ""
-    parts = [f"{r['label']} ±{v['sd']:.3g} {r['unit']} over {v['seeds']} seeds (standard error "
+    parts = [f"{r['label']} ±{v['sd']:.3g} {r['unit']} over {v['seeds']} seeds"
+             + (f" paired with {v['paired_seeds']} packings" if v.get("paired_seeds") else "") + " (standard error "
              f"±{v['se']:.3g}, tolerance ±{v['tolerance']:.3g})" for r, v in bad]
     seeds = max(v["seeds_needed"] for _, v in bad)
     spheres = max(v["particles_needed"] for _, v in bad)
