@@ -187,11 +187,15 @@ def compare(work: Path, lab, test: str, n: int, old_scene: Path, repeats: int = 
 
 
 def threads(work: Path, lab, n: int) -> dict:
-    """One ucs run at -j2 vs two -j1 runs of it at the same time (throughput)."""
+    """One ucs run at -j2 vs one at -j1 alone (latency) and two -j1 runs of it at the same
+    time (throughput)."""
     spec = Specimen(n_particles=n)
     base = run_file(lab, "ucs", spec, work / f"threads-{n}" / "j2")
     cmd, env = YadeEngine(threads=2).command(resources.scene("lab.py"), base)
     j2 = measure(cmd, env, base.parent)
+    alone = copy_run(base, work / f"threads-{n}" / "j1-alone")
+    cmd, env = YadeEngine(threads=1).command(resources.scene("lab.py"), alone)
+    j1 = measure(cmd, env, alone.parent)
     runs = [copy_run(base, work / f"threads-{n}" / f"j1-{k}") for k in (0, 1)]
     l0, t0 = load(), time.perf_counter()
     procs = []
@@ -203,6 +207,7 @@ def threads(work: Path, lab, n: int) -> dict:
         p.wait()
     both = time.perf_counter() - t0
     return {"n": n, "j2_wall_s": j2[0], "j2_core_pct": 100 * j2[1] / j2[0], "j2_load": j2[3],
+            "j1_wall_s": j1[0], "j1_core_pct": 100 * j1[1] / j1[0], "j1_load": j1[3],
             "two_j1_wall_s": both, "two_j1_load": (l0 + load()) / 2,
             # runs per second: two -j1 at once vs -j2 one after the other
             "two_j1_over_j2_throughput": (2 * j2[0]) / both}
@@ -214,6 +219,7 @@ def main():
     ap.add_argument("--tests", default="ucs")
     ap.add_argument("--rev", default="4885bdd", help="git revision of the previous scene")
     ap.add_argument("--threads", action="store_true", help="also -j2 vs two -j1 runs")
+    ap.add_argument("--only-threads", action="store_true", help="only -j2 vs -j1 (no old/new/plain rounds)")
     ap.add_argument("--repeats", type=int, default=1, help="rounds of old/new/plain; the fastest of each is kept")
     ap.add_argument("--store", default=None, help="run store (packings are reused from it)")
     ap.add_argument("--json", default=None)
@@ -231,7 +237,7 @@ def main():
           f"library import {s['library']['wall_s']:.2f} s (load {s['library']['load']:.1f})")
     print(f"{'test':21s} {'n':>5s} {'steps':>6s} | {'wall s old/new/plain':>21s} | {'% core old/new/plain':>20s} | "
           f"{'µs/particle-step old/new/plain':>30s} | {'loading µs new/plain':>20s} | same | load")
-    for test in a.tests.split(","):
+    for test in ([] if a.only_threads else a.tests.split(",")):
         for n in map(int, a.sizes.split(",")):
             r = compare(work, lab, test, n, old_scene, a.repeats)
             out["runs"].append(r)
@@ -249,12 +255,13 @@ def main():
                   f"{w['cpu_us_per_particle_step']:.3f}/{p['cpu_us_per_particle_step']:.3f}; wall new/old "
                   f"{w['wall_s'] / o['wall_s']:.2f}x; whole process wall new/plain {w['wall_s'] / p['wall_s']:.2f}x; "
                   f"crack modes (tensile, shear) old {r['modes_old_new'][0]} new {r['modes_old_new'][1]}", flush=True)
-    if a.threads:
+    if a.threads or a.only_threads:
         for n in map(int, a.sizes.split(",")):
             t = threads(work, lab, n)
             out["threads"].append(t)
             print(f"threads, ucs {n} spheres: one -j2 run {t['j2_wall_s']:.1f} s ({t['j2_core_pct']:.0f} % of a core, "
-                  f"load {t['j2_load']:.1f}); two -j1 runs at once {t['two_j1_wall_s']:.1f} s (load {t['two_j1_load']:.1f}); "
+                  f"load {t['j2_load']:.1f}); one -j1 run alone {t['j1_wall_s']:.1f} s ({t['j1_core_pct']:.0f} %, "
+                  f"load {t['j1_load']:.1f}); -j1 / -j2 latency {t['j1_wall_s'] / t['j2_wall_s']:.2f}; two -j1 runs at once {t['two_j1_wall_s']:.1f} s (load {t['two_j1_load']:.1f}); "
                   f"throughput two -j1 / -j2 = {t['two_j1_over_j2_throughput']:.2f}", flush=True)
     print(f"(work files in {work})")
     if a.json:

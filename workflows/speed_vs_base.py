@@ -2,16 +2,19 @@
 calibration and the tests both commits have.
 
     python workflows/speed_vs_base.py [--base-rev 0a806b3] [--base DIR] [--what demo,suite]
-                                      [--particles 300] [--budget 40] [--tests FILE,FILE] [--json OUT]
+                                      [--demo-defaults own|same] [--particles 300] [--budget 40] [--tests FILE,FILE] [--json OUT]
 
 * The base is a git worktree of ``--base-rev`` with its own ``.venv`` (made here when missing,
   in ``--base``: a venv that reads the dependencies this checkout's venv reads, plus
   ``pip install -e . --no-deps``), so each commit runs its own code.
 * ``demo``: what ``bash setup.sh demo`` runs (``yadecal calibrate`` on the red sandstone of
-  yadecal/data), with the same ``--particles`` and ``--budget`` on both commits (their
-  script defaults differ) and ``--workers 1`` (one YADE process at a time), each in a fresh
-  run store: wall time, CPU of the whole process tree, number of DEM runs and wall time per
-  DEM run (the commits' calibration loops may choose different numbers of runs).
+  yadecal/data), with ``--workers 1`` (one YADE process at a time), each in a fresh run store:
+  wall time, CPU of the whole process tree, number of DEM runs and wall time per DEM run (the
+  commits' calibration loops may choose different numbers of runs).  ``--demo-defaults own``
+  (the default) gives each commit the ``--particles`` and ``--budget`` defaults of its own
+  ``workflows/calibrate_red_sandstone.py`` (the job ``bash setup.sh demo`` runs on it; only
+  the workers are forced to 1, 0a806b3's default was 2); ``--demo-defaults same`` gives both
+  ``--particles`` and ``--budget`` (the same job on both).
 * ``suite``: the test ids both commits collect (``--tests`` narrows them to some files), run
   serially (``-n 0``) by each commit's own pytest and code.
 The base runs first, then this checkout; each figure is printed with the load average before
@@ -20,6 +23,7 @@ and after (on a shared machine the ratios of one run are what counts).
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import sysconfig
@@ -76,19 +80,34 @@ def store_runs(store: Path) -> dict:
             "dem_time_s": sum(r.get("dem_time_s", 0.0) for r in results)}
 
 
-def demo(trees: dict, work: Path, particles: int, budget: int) -> dict:
+def demo_defaults(tree: Path) -> dict:
+    """--particles and --budget defaults of a commit's demo script (what `setup.sh demo` runs)."""
+    text = (tree / "workflows/calibrate_red_sandstone.py").read_text()
+    out = {}
+    for name in ("particles", "budget"):
+        m = re.search(r'add_argument\("--%s",[^)]*default=(\d+)' % name, text)
+        if not m:
+            raise SystemExit(f"{tree}: no --{name} default in workflows/calibrate_red_sandstone.py")
+        out[name] = int(m.group(1))
+    return out
+
+
+def demo(trees: dict, work: Path, particles: int | None, budget: int | None) -> dict:
+    """particles/budget None: each commit's own demo defaults."""
     out = {}
     for name, tree in trees.items():
         d = work / f"demo-{name}"
         d.mkdir()
+        own = demo_defaults(tree)
+        n, b = particles or own["particles"], budget or own["budget"]
         cmd = [str(tree / ".venv/bin/yadecal"), "calibrate", "--measurements",
-               str(tree / "yadecal/data/red_sandstone.csv"), "--particles", str(particles),
-               "--budget", str(budget), "--workers", "1", "--out", str(d / "out"), "--store", str(d / "store")]
+               str(tree / "yadecal/data/red_sandstone.csv"), "--particles", str(n),
+               "--budget", str(b), "--workers", "1", "--out", str(d / "out"), "--store", str(d / "store")]
         r = timed(cmd, tree, d / "log.txt")
-        r.update(store_runs(d / "store"))
+        r.update(store_runs(d / "store"), particles=n, budget=b)
         r["wall_per_dem_run_s"] = r["wall_s"] / max(r["dem_runs"], 1)
         out[name] = r
-        print(f"demo {name:5s}: {r['wall_s']:7.1f} s wall, {100 * r['cpu_s'] / r['wall_s']:3.0f} % of a core, "
+        print(f"demo {name:5s} ({n} spheres, budget {b}): {r['wall_s']:7.1f} s wall, {100 * r['cpu_s'] / r['wall_s']:3.0f} % of a core, "
               f"{r['dem_runs']} DEM runs ({r['ok']} ok), {r['wall_per_dem_run_s']:.1f} s wall per run, "
               f"exit {r['returncode']}, load {r['load0']:.1f}-{r['load1']:.1f}", flush=True)
     return out
@@ -126,8 +145,9 @@ def main():
     ap.add_argument("--base-rev", default="0a806b3", help="the commit before the engine-speed work")
     ap.add_argument("--base", default=None, help="its worktree (default: beside this checkout)")
     ap.add_argument("--what", default="demo,suite")
-    ap.add_argument("--particles", type=int, default=300)
-    ap.add_argument("--budget", type=int, default=40)
+    ap.add_argument("--demo-defaults", choices=["own", "same"], default="own")
+    ap.add_argument("--particles", type=int, default=300, help="demo with --demo-defaults same")
+    ap.add_argument("--budget", type=int, default=40, help="demo with --demo-defaults same")
     ap.add_argument("--tests", default="", help="comma-separated test files (default: every common test)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
@@ -141,7 +161,11 @@ def main():
     out = {"base_rev": a.base_rev, "head": head}
     files = [f for f in a.tests.split(",") if f]
     for what in a.what.split(","):
-        out[what] = demo(trees, work, a.particles, a.budget) if what == "demo" else suite(trees, work, files)
+        if what == "demo":
+            same = a.demo_defaults == "same"
+            out[what] = demo(trees, work, a.particles if same else None, a.budget if same else None)
+        else:
+            out[what] = suite(trees, work, files)
         b, h = out[what]["base"], out[what]["head"]
         print(f"{what}: head / base wall {h['wall_s'] / b['wall_s']:.2f}x "
               f"({b['wall_s'] / h['wall_s']:.2f}x faster)" + (

@@ -45,7 +45,7 @@ TEST_DEFAULTS = {
     "direct_shear": {"confining_pressure": 1e6},
 }
 MIN_DISC_PARTICLES = 50     # a coarser Brazilian disc crushes at the platens (39 spheres did)
-DEFAULT_STRAIN_RATE = 0.4   # 1/s: halving it moves the UCS peak by < 2 % (workflows/quasi_static.py)
+DEFAULT_STRAIN_RATE = CONDITIONS["strain_rate"].default   # 1/s; its one home and reason: lab/parameters.py
 
 
 @dataclass(frozen=True)
