@@ -198,7 +198,13 @@ CASES = {
 @pytest.fixture(scope="module")
 def random_runs(lab, tiny):
     path = prepare(tiny, lab.store.root, lab.engine)
-    reqs = {n: lab.request(t, material=m, specimen=tiny) for n, (t, m) in CASES.items()}
+    # 0.4 /s, not the lab's default 0.8 /s: on this 300-sphere specimen with kn/ks = 3, YADE's
+    # UCS peak moved +7.9 % from 0.4 to 0.8 /s while the reference DEM's moved -0.5 % (a
+    # chaotic change of the failure path, not inertia), so at 0.8 /s the two codes differed by
+    # 6.6 % instead of 1.3 %; the plain UCS agreed within 0.1 % at both rates
+    # (workflows/refdem_vs_yade_rate.py).
+    reqs = {n: lab.request(t, material=m, specimen=tiny, conditions={"strain_rate": 0.4})
+            for n, (t, m) in CASES.items()}
     futs = {n: POOL.submit(lab.run, q) for n, q in reqs.items()}
     ref = {n: refdem.run(q.test, path, q.material, q.conditions, q.numerics) for n, q in reqs.items()}
     out = {}

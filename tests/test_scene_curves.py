@@ -40,6 +40,16 @@ def test_elastic_window_recovers_the_moduli_of_a_known_curve():
     assert nu == pytest.approx(0.21, rel=1e-9)
 
 
+def test_tension_modulus_of_a_weak_specimen_that_peaks_within_a_few_samples():
+    rows = [{"axial_strain": e, "axial_stress": s} for e, s in
+            [(1e-4, 2e6), (2e-4, 4e6), (3e-4, 6e6), (4e-4, 8e6), (5e-4, 10e6), (6e-4, 7e6)]]
+    assert curves.tension_modulus(rows, 4, 10e6) == pytest.approx(20e9)       # slope of 3 points
+    few = [{"axial_strain": 5e-5, "axial_stress": 1.4e4}, {"axial_strain": 1e-4, "axial_stress": 5.7e4},
+           {"axial_strain": 1.5e-4, "axial_stress": 6.3e4}]                    # a 300-sphere curve, 40 % unbonded
+    assert curves.tension_modulus(few, 2, 6.3e4) == pytest.approx(1.4e4 / 5e-5)   # its one point's secant
+    assert math.isnan(curves.tension_modulus(few[1:], 1, 6.3e4))                # no point below 60 %
+
+
 def test_tangent_and_secant_differ_on_a_seated_curve():
     """A curve that starts soft (platen seating): the secant at half the peak is below the
     tangent of the 40-60 % window, which sees only the stiff part."""

@@ -1,7 +1,9 @@
 """Is the loading quasi-static?  Run the same UCS (and direct tension) at a series of strain
 rates, side by side, and print how the peak moves as the rate is halved.
 
-    python workflows/quasi_static.py [--particles 500] [--rates 0.4,0.2,0.1,0.05] [--json OUT]
+    python workflows/quasi_static.py [--particles 500] [--rates 1.6,0.8,0.4,0.2,0.1] [--json OUT]
+
+workflows/timestep_choice.py measures the same against the time step too, on several seeds.
 """
 import argparse
 import json
@@ -13,9 +15,9 @@ from yadecal.lab.specimen import Specimen
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--particles", type=int, default=500)
-    ap.add_argument("--rates", default="0.8,0.4,0.2,0.1,0.05")
+    ap.add_argument("--rates", default="1.6,0.8,0.4,0.2,0.1")
     ap.add_argument("--tests", default="ucs,direct_tension")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--store", default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()

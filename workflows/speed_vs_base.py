@@ -130,9 +130,10 @@ def suite(trees: dict, work: Path, files) -> dict:
           flush=True)
     for name, tree in trees.items():
         cmd = [str(tree / ".venv/bin/python"), "-m", "pytest", "-q", "-p", "no:cacheprovider",
-               "-o", "addopts=", "-n", "0"] + ids
+               "-o", "addopts=", "-n", "0", "--durations", "25"] + ids
         r = timed(cmd, tree, work / f"suite-{name}.txt")
-        tail = Path(r["log"]).read_text(errors="replace").strip().splitlines()[-1:]
+        tail = [line for line in Path(r["log"]).read_text(errors="replace").strip().splitlines()
+                if " in " in line and ("passed" in line or "failed" in line)][-1:]
         r["summary"] = tail[0] if tail else ""
         out[name] = r
         print(f"suite {name:5s}: {r['wall_s']:7.1f} s wall, {100 * r['cpu_s'] / r['wall_s']:3.0f} % of a core, "

@@ -75,7 +75,9 @@ MATERIAL = {p.name: p for p in [
 CONDITIONS = {p.name: p for p in [
     _P("confining_pressure", "Pa", 0.0, 0.0, 1e9,
        "lateral stress sigma3 (triaxial), axial stress (extension), normal stress (direct shear)"),
-    _P("strain_rate", "1/s", 0.4, 1e-4, 10.0, "axial strain rate of the loading platens"),
+    # 0.8 /s: the fastest rate at which halving it moves UCS, tension and triaxial peaks by about
+    # the same seed's time-step noise (workflows/timestep_choice.py, README "Quasi-static loading").
+    _P("strain_rate", "1/s", 0.8, 1e-4, 10.0, "axial strain rate of the loading platens"),
     _P("stop_fraction", "-", 0.8, 0.0, 0.99, "stop once the stress has fallen below this fraction of its peak"),
     _P("max_strain", "-", 0.03, 1e-5, 0.5, "stop at this axial strain at the latest"),
     _P("joint_dip", "deg", 0.0, 0.0, 90.0,
@@ -86,6 +88,10 @@ CONDITIONS = {p.name: p for p in [
 ]}
 
 NUMERICS = {p.name: p for p in [
+    # 0.5: 0.7 was as good at the default micro-parameters, but not at a corner of the calibration
+    # ranges (kn/ks = 1, rolling stiffness 2: UCS -4 %, nu +23 %, triaxial -7 % against 0.3), whose
+    # stiffer shear and rolling springs need a smaller step than PWaveTimeStep() (normal stiffness
+    # only) gives; 0.5 moved nothing there beyond 1 % (workflows/timestep_choice.py --material).
     _P("timestep_safety", "-", 0.5, 0.01, 1.0, "time step as a fraction of PWaveTimeStep()"),
     _P("damping", "-", 0.4, 0.0, 0.9, "non-viscous (Cundall) local damping of NewtonIntegrator"),
     _P("record_every", "steps", 100, 1, 100000, "steps between two recorded curve points"),
@@ -93,7 +99,8 @@ NUMERICS = {p.name: p for p in [
        "bond every pair closer than this factor x (R1 + R2) at bonding (1: the packing's contacts only, as "
        "parallel bonds in PFC; larger bonds near neighbours across gaps: stiffer, stronger, lower nu)"),
     _P("clamp_thickness_radii", "-", 3.0, 1.0, 10.0, "thickness of glued end layers, in mean radii"),
-    _P("confining_wall_velocity", "m/s", 0.005, 1e-6, 10.0, "wall speed limit while confining"),
+    # 0.05 m/s: every bond kept and sigma3 held at 10 MPa, a tenth of the confining steps of 0.005.
+    _P("confining_wall_velocity", "m/s", 0.05, 1e-6, 10.0, "wall speed limit while confining"),
     _P("loading_wall_velocity", "m/s", 1.0, 1e-6, 100.0, "lateral servo speed limit while loading"),
 ]}
 

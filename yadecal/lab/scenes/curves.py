@@ -70,8 +70,12 @@ def elastic_properties(rows, ipk):
 
 
 def tension_modulus(rows, ipk, peak):
-    """Young's modulus in tension: slope of the pre-peak points below 60 % of the peak."""
+    """Young's modulus in tension: slope of the pre-peak points below 60 % of the peak.  With
+    only one such point (a weak specimen that peaks within a few samples), its secant from
+    the unloaded start (the glued specimen starts at zero strain and zero load)."""
     sel = [r for r in rows[:ipk + 1] if r["axial_stress"] < 0.6 * peak]
+    if len(sel) == 1 and sel[0]["axial_strain"] > 0:
+        return sel[0]["axial_stress"] / sel[0]["axial_strain"]
     return slope([r["axial_strain"] for r in sel], [r["axial_stress"] for r in sel])
 
 
