@@ -78,6 +78,7 @@ CONDITIONS = {p.name: p for p in [
     _P("strain_rate", "1/s", 0.4, 1e-4, 10.0, "axial strain rate of the loading platens"),
     _P("stop_fraction", "-", 0.8, 0.0, 0.99, "stop once the stress has fallen below this fraction of its peak"),
     _P("max_strain", "-", 0.03, 1e-5, 0.5, "stop at this axial strain at the latest"),
+    _P("jaw_radius_ratio", "-", 0.0, 0.0, 10.0, "Brazilian loading jaws: 0 flat platens, else curved jaws of this x the disc radius (ISRM: 1.5)"),
     _P("joint_dip", "deg", 0.0, 0.0, 90.0,
        "angle between the joint plane and the specimen end faces (0 = perpendicular to the load)"),
     _P("joint_dip_direction", "deg", 0.0, 0.0, 360.0, "dip direction of the joint plane"),

@@ -121,3 +121,44 @@ class StrainGauge:
             num += (c - p[k]) * x
             den += x * x
         return -num / den
+
+
+# The Brazilian test's failure load (ISRM 1978 / ASTM D3967: T = 2 P / (pi D t) at the load at which
+# the disc splits along its loaded diameter).  A bonded disc can go on carrying load after that
+# split, wedged between the loading jaws; the lab reads the splitting load, not that later peak.
+# The split is "through-going" when tensile cracks within SPLIT_BAND x D of the loaded diameter
+# fill each of SPLIT_BINS equal bins of its central SPLIT_SPAN x D (|y - centre| < SPLIT_SPAN D / 2).
+SPLIT_BAND = 0.1
+SPLIT_SPAN = 0.8
+SPLIT_BINS = 8
+
+
+def through_crack_iteration(cracks, centre, diameter):
+    """Iteration of the tensile crack that completes a through-going split along the loaded
+    diameter (the y axis through ``centre`` = (x, y)), or None.  ``cracks``: (iteration, x, y,
+    mode) in any order."""
+    bins, half = set(), 0.5 * SPLIT_SPAN * diameter
+    width = SPLIT_SPAN * diameter / SPLIT_BINS
+    for it, x, y, mode in sorted(cracks, key=lambda c: c[0]):
+        if mode != "tensile" or abs(x - centre[0]) > SPLIT_BAND * diameter or abs(y - centre[1]) >= half:
+            continue
+        bins.add(int((y - centre[1] + half) // width))
+        if len(bins) == SPLIT_BINS:
+            return it
+    return None
+
+
+def first_drop_index(rows, drop_fraction, n_bonds, key="axial_stress"):
+    """Index of the running maximum of ``key`` before the curve first falls below
+    (1 - drop_fraction) x that maximum once bonds have really started to break
+    (``failed_enough``: not the seating of the platens): the first major load drop.  The
+    whole curve's maximum if it never falls that far."""
+    best = 0
+    for k, r in enumerate(rows):
+        v = r[key]
+        if v > rows[best][key]:
+            best = k
+        elif v < (1.0 - drop_fraction) * rows[best][key] and \
+                failed_enough(r["broken_bonds_tensile"] + r["broken_bonds_shear"], n_bonds):
+            return best
+    return best

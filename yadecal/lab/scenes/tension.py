@@ -55,33 +55,96 @@ def direct_tension_test(ctx):
             "youngs_modulus_tension": tension_modulus(rows, ipk, peak.value)}
 
 
+# Each curved jaw spans the disc's rim within JAW_REACH_DEG of the loaded diameter (ISRM: the
+# contact arc at failure is about 10 deg in all): a bonded disc's rim is rough at the scale of
+# its spheres, and a wider jaw touches first a sphere standing out of the rim far from the
+# diameter (at 15 deg the splitting cracks of 10-across discs ran up to 0.25 R beside it).
+JAW_REACH_DEG = 7.5
+JAW_SEGMENTS = 12                     # flat strips (two facets each) along the jaw's arc
+
+
+def add_facet_contacts(ctx):
+    """Let facets touch spheres: their bounding boxes and their geometry functor."""
+    from yade.wrapper import Bo1_Facet_Aabb, InsertionSortCollider, InteractionLoop
+    from yade.wrapper import Ig2_Facet_Sphere_ScGeom, Ig2_Facet_Sphere_ScGeom6D
+    for e in O.engines:
+        if isinstance(e, InsertionSortCollider):
+            e.boundDispatcher.functors = list(e.boundDispatcher.functors) + [Bo1_Facet_Aabb()]
+        elif isinstance(e, InteractionLoop):
+            ig2 = Ig2_Facet_Sphere_ScGeom6D() if ctx.model == "cohfrict" else Ig2_Facet_Sphere_ScGeom()
+            e.geomDispatcher.functors = list(e.geomDispatcher.functors) + [ig2]
+
+
+def curved_jaw(ctx, mat, radius, side, cx, z0, z1):
+    """An ISRM curved jaw: a cylindrical arc of facets (axis z) of the given radius, concave
+    towards the disc, below it (side -1) or above it (side +1), placed as close as it can be
+    without overlapping a sphere.  Returns its body ids."""
+    from yade.utils import facet
+    ids = ctx.sphere_ids
+    d = ctx.dims[AXIS]
+    reach = 0.5 * d * math.sin(math.radians(JAW_REACH_DEG))
+    half_angle = math.asin(reach / radius)
+    # The jaw's axis height yc, as close to the disc as no sphere overlaps the jaw: a sphere
+    # facing the arc must lie inside the jaw circle (distance from the axis + its radius <= jaw
+    # radius); one beside the arc must not hold the arc's edge line.
+    edge = radius * math.cos(half_angle)
+    bound = []
+    for i in ids:
+        b = O.bodies[i]
+        x, y, r = abs(b.state.pos[0] - cx), b.state.pos[AXIS], b.shape.radius
+        if x <= (radius - r) * math.sin(half_angle):
+            bound.append(y - side * math.sqrt((radius - r) ** 2 - x * x))
+        elif x - reach < r:
+            bound.append(y + side * math.sqrt(r * r - min(r, x - reach) ** 2 if x > reach else r * r) - side * edge)
+    yc = min(bound) if side < 0 else max(bound)
+    pts = []
+    for k in range(JAW_SEGMENTS + 1):
+        a = half_angle * (2.0 * k / JAW_SEGMENTS - 1.0)
+        pts.append((cx + radius * math.sin(a), yc + side * radius * math.cos(a)))
+    out = []
+    for (xa, ya), (xb, yb) in zip(pts, pts[1:]):
+        a0, a1, b0, b1 = Vector3(xa, ya, z0), Vector3(xa, ya, z1), Vector3(xb, yb, z0), Vector3(xb, yb, z1)
+        out += [O.bodies.append(facet([a0, b0, b1], fixed=True, material=mat)),
+                O.bodies.append(facet([a0, b1, a1], fixed=True, material=mat))]
+    return out
+
+
 def brazilian_test(ctx):
-    """A disc (axis z, diameter in x-y) squeezed between two rigid platens along y:
-    tensile strength = 2 F / (pi D t) at the peak load."""
+    """A disc (axis z, diameter in x-y) squeezed along y between two rigid platens
+    (jaw_radius_ratio 0) or two ISRM curved jaws of radius jaw_radius_ratio x the disc's
+    radius (ISRM 1978: 1.5)."""
     cond = ctx.cond
     rate = float(cond["strain_rate"])
     stop_fraction = float(cond["stop_fraction"])
+    jaw_ratio = float(cond["jaw_radius_ratio"])
     d, t = ctx.dims[AXIS], ctx.dims[2]
     box_min, box_max = ctx.box_min, ctx.box_max
     cx, cz = 0.5 * (box_min[0] + box_max[0]), 0.5 * (box_min[2] + box_max[2])
-    ext = Vector3(d, 0, t)
-    # Platens touching the disc's outermost spheres, with the grains' friction: frictionless
-    # platens let a coarse disc slide out sideways instead of splitting.
-    ids = ctx.sphere_ids
-    lo = min(O.bodies[i].state.pos[AXIS] - O.bodies[i].shape.radius for i in ids)
-    hi = max(O.bodies[i].state.pos[AXIS] + O.bodies[i].shape.radius for i in ids)
+    # Platens and jaws have the grains' friction: frictionless platens let a coarse disc slide
+    # out sideways instead of splitting.
     mat = platen_material(ctx, ctx.mat["friction_angle"])
     O.materials.append(mat)
-    bottom = O.bodies.append(box((cx, lo, cz), ext, fixed=True, material=mat))
-    top = O.bodies.append(box((cx, hi, cz), ext, fixed=True, material=mat))
+    ids = ctx.sphere_ids
+    if jaw_ratio > 0:
+        add_facet_contacts(ctx)
+        z0, z1 = box_min[2] - 0.1 * t, box_max[2] + 0.1 * t
+        bottom = curved_jaw(ctx, mat, 0.5 * jaw_ratio * d, -1, cx, z0, z1)
+        top = curved_jaw(ctx, mat, 0.5 * jaw_ratio * d, +1, cx, z0, z1)
+    else:                              # flat platens touching the disc's outermost spheres
+        lo = min(O.bodies[i].state.pos[AXIS] - O.bodies[i].shape.radius for i in ids)
+        hi = max(O.bodies[i].state.pos[AXIS] + O.bodies[i].shape.radius for i in ids)
+        ext = Vector3(d, 0, t)
+        bottom = [O.bodies.append(box((cx, lo, cz), ext, fixed=True, material=mat))]
+        top = [O.bodies.append(box((cx, hi, cz), ext, fixed=True, material=mat))]
     v = rate * d
-    O.bodies[top].state.vel = Vector3(0, -v, 0)
+    for i in top:
+        O.bodies[i].state.vel = Vector3(0, -v, 0)
     peak, n_max = Peak(floor=0.0), steps_for(float(cond["max_strain"]), rate)
     rows, cracks, record = ctx.results.rows, ctx.cracks, ctx.results.record
 
     def tick(it, time):
         cracks.update(it, len(rows))
-        force = 0.5 * (O.forces.f(top)[AXIS] - O.forces.f(bottom)[AXIS])
+        force = 0.5 * (sum(O.forces.f(i)[AXIS] for i in top) - sum(O.forces.f(i)[AXIS] for i in bottom))
         stress = 2.0 * force / (math.pi * d * t)
         record(axial_strain=v * time / d, axial_stress=stress, platen_force=force)
         peak.update(stress, len(rows) - 1)
