@@ -28,3 +28,55 @@ def test_a_through_crack_needs_every_bin_of_the_loaded_diameter():
     assert through_crack_iteration(line[:-1] + [(999, 0.8, ys[-1], "tensile")], centre, d) is None
     # order by iteration, not by list position
     assert through_crack_iteration(list(reversed(line)), centre, d) == 100 + SPLIT_BINS - 1
+
+
+# --- on YADE: a 170-sphere disc (6 spheres across), a few seconds each -------------------------
+
+BONDS = {"bond_tensile_strength": 20e6, "bond_shear_strength": 200e6, "contact_modulus": 250e9,
+         "stiffness_ratio": 2.0, "friction_angle": 30.0}
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    from yadecal.lab.laboratory import Laboratory
+    return Laboratory(tmp_path_factory.mktemp("store"))
+
+
+def _disc():
+    from yadecal.lab.specimen import Specimen
+    return Specimen(n_particles=500).like("disc", 0.06, 0.03)
+
+
+def _curve(path):
+    import csv
+    return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(open(path))]
+
+
+@pytest.mark.parametrize("jaws", [0.0, 1.5])
+def test_the_disc_reports_the_load_at_which_it_failed_at_its_centre(lab, jaws):
+    import json
+    from pathlib import Path
+    from yadecal.lab.scenes.curves import brazilian_failure
+    r = lab.run(lab.request("brazilian", material=BONDS, specimen=_disc(), conditions={"jaw_radius_ratio": jaws}))
+    assert r.ok, r.message
+    p = r.properties
+    assert 0 < p["tensile_strength"] <= p["tensile_strength_peak"]
+    assert p["strain_at_failure"] <= p["strain_at_peak"]
+    assert p["brazilian_valid"] in (0.0, 1.0) and p["centre_zone_bonds"] > 0 and p["jaw_zone_bonds"] > 0
+    # the same rule, applied again to the run's own crack log, finds the same load
+    rows = _curve(r.curve)
+    run_dir = Path(r.curve).parent
+    spec = json.loads(Path(json.loads((run_dir / "run.json").read_text())["specimen"]).read_text())
+    lo, hi = spec["box_min"], spec["box_max"]
+    import csv
+    cracks = [(int(c["iteration"]), float(c["x"]), float(c["y"]), c["mode"]) for c in csv.DictReader(open(run_dir / "cracks.csv"))]
+    it, valid = brazilian_failure(cracks, {"centre": p["centre_zone_bonds"], "jaw": p["jaw_zone_bonds"]},
+                                  (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])), hi[1] - lo[1])
+    assert it is not None and float(valid) == p["brazilian_valid"]
+    strain = next(float(c["axial_strain"]) for c in csv.DictReader(open(run_dir / "cracks.csv")) if int(c["iteration"]) == it)
+    assert min(rows, key=lambda row: abs(row["axial_strain"] - strain))["axial_stress"] == pytest.approx(p["tensile_strength"])
+    # the jaws start at the disc, without overlapping it: no load spike at the first step, and
+    # the first load within a hundredth of a sphere radius of travel
+    assert rows[0]["axial_stress"] < 0.05 * p["tensile_strength_peak"]
+    first = next(row for row in rows if row["axial_stress"] > 0)
+    assert first["axial_strain"] * (hi[1] - lo[1]) < 0.01 * p["mean_radius"]

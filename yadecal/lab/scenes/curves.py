@@ -123,10 +123,54 @@ class StrainGauge:
         return -num / den
 
 
-# The Brazilian test's failure load (ISRM 1978 / ASTM D3967: T = 2 P / (pi D t) at the load at which
-# the disc splits along its loaded diameter).  A bonded disc can go on carrying load after that
-# split, wedged between the loading jaws; the lab reads the splitting load, not that later peak.
-# The split is "through-going" when tensile cracks within SPLIT_BAND x D of the loaded diameter
+# The Brazilian test's failure load (ISRM 1978; ASTM D3967): T = 2 P / (pi D t), P the load at
+# which the disc fails, and the test counts only if it failed at its centre, where the tensile
+# stress is uniform, not under a loading jaw.  A brittle rock splits at once from there and the
+# load drops; a bonded-sphere disc starts cracking at its centre at about the direct tensile
+# strength and can then carry several times that load, crushed between the jaws
+# (workflows/disc_resolution.py, docs/diagnosis.md).  So the lab reads P when the disc has
+# failed at its centre: when the tensile bonds broken within CENTRE_ZONE x D of the centre reach
+# ZONE_FAILURE of the bonds there.  The test is valid if that happens before either loading
+# zone (within CENTRE_ZONE x D of a jaw's contact point) has lost ZONE_FAILURE of its bonds,
+# in any mode.  A disc that never fails at its centre reports its peak, marked invalid.
+CENTRE_ZONE = 0.2
+ZONE_FAILURE = 0.01
+
+
+def zone_of(x, y, centre, diameter):
+    """'centre', 'jaw' (near either loading point on the y axis) or None."""
+    r = CENTRE_ZONE * diameter
+    dx, dy = x - centre[0], y - centre[1]
+    if dx * dx + dy * dy < r * r:
+        return "centre"
+    if dx * dx + (abs(dy) - 0.5 * diameter) ** 2 < r * r:
+        return "jaw"
+    return None
+
+
+def brazilian_failure(cracks, zone_bonds, centre, diameter):
+    """(iteration at which the disc failed at its centre or None, valid).  ``cracks``:
+    (iteration, x, y, mode); ``zone_bonds``: {"centre": bonds initially in the central zone,
+    "jaw": in the two loading zones together}."""
+    need = {z: max(1, math.ceil(ZONE_FAILURE * n)) for z, n in zone_bonds.items()}
+    need["jaw"] = max(1, math.ceil(ZONE_FAILURE * zone_bonds["jaw"] / 2))     # either jaw
+    count = {"centre": 0, "jaw_lo": 0, "jaw_hi": 0}
+    jaw_failed = False
+    for it, x, y, mode in sorted(cracks, key=lambda c: c[0]):
+        zone = zone_of(x, y, centre, diameter)
+        if zone == "centre" and mode == "tensile":
+            count["centre"] += 1
+            if count["centre"] >= need["centre"]:
+                return it, not jaw_failed
+        elif zone == "jaw":
+            side = "jaw_lo" if y < centre[1] else "jaw_hi"
+            count[side] += 1
+            jaw_failed = jaw_failed or count[side] >= need["jaw"]
+    return None, False
+
+
+# A second reading, measured beside it (workflows/disc_resolution.py), not what the lab reports:
+# the split is "through-going" when tensile cracks within SPLIT_BAND x D of the loaded diameter
 # fill each of SPLIT_BINS equal bins of its central SPLIT_SPAN x D (|y - centre| < SPLIT_SPAN D / 2).
 SPLIT_BAND = 0.1
 SPLIT_SPAN = 0.8

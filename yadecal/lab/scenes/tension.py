@@ -1,4 +1,10 @@
 # Tensile tests: direct tension between glued end layers, and the Brazilian disc.
+#
+# The Brazilian test reports T = 2 P / (pi D t) with P the load at which the disc failed at its
+# centre (curves.brazilian_failure: the tensile bonds broken within D/5 of the centre reach 1 %
+# of the bonds there), "brazilian_valid" 1 when that came before either loading zone failed,
+# and the peak of the whole curve as "tensile_strength_peak" (what it reported before issue 15).
+import bisect
 import math
 
 from yade.wrapper import O
@@ -7,7 +13,7 @@ from yade.minieigenHP import Vector3
 
 import grains
 from compression import steps_for
-from curves import Peak, cross_section_area, tension_modulus
+from curves import Peak, brazilian_failure, cross_section_area, tension_modulus, zone_of
 from materials import platen_material
 
 AXIS = 1
@@ -97,16 +103,51 @@ def curved_jaw(ctx, mat, radius, side, cx, z0, z1):
         elif x - reach < r:
             bound.append(y + side * math.sqrt(r * r - min(r, x - reach) ** 2 if x > reach else r * r) - side * edge)
     yc = min(bound) if side < 0 else max(bound)
-    pts = []
+    # vertices just outside the circle, so that the flat strips touch it (a chord of the circle
+    # itself would stand inside it, overlapping a sphere that touches the arc: with E_c 250 GPa
+    # even 5 um overlap is a kN load at the first step)
+    pts, out_r = [], radius / math.cos(half_angle / JAW_SEGMENTS)
     for k in range(JAW_SEGMENTS + 1):
         a = half_angle * (2.0 * k / JAW_SEGMENTS - 1.0)
-        pts.append((cx + radius * math.sin(a), yc + side * radius * math.cos(a)))
+        pts.append((cx + out_r * math.sin(a), yc + side * out_r * math.cos(a)))
     out = []
     for (xa, ya), (xb, yb) in zip(pts, pts[1:]):
         a0, a1, b0, b1 = Vector3(xa, ya, z0), Vector3(xa, ya, z1), Vector3(xb, yb, z0), Vector3(xb, yb, z1)
         out += [O.bodies.append(facet([a0, b0, b1], fixed=True, material=mat)),
                 O.bodies.append(facet([a0, b1, a1], fixed=True, material=mat))]
     return out
+
+
+def zone_bonds(ctx, centre, diameter):
+    """Intact bonds whose contact point lies in the disc's central zone and its two loading
+    zones (curves.zone_of), before loading."""
+    from yade.wrapper import Sphere
+    counts = {"centre": 0, "jaw": 0}
+    for i in O.interactions:
+        if not i.isReal:
+            continue
+        bonded = (not i.phys.cohesionBroken) if ctx.model == "cohfrict" else i.phys.isCohesive
+        b1, b2 = O.bodies[i.id1], O.bodies[i.id2]
+        if not bonded or not isinstance(b1.shape, Sphere) or not isinstance(b2.shape, Sphere):
+            continue
+        r1, r2 = b1.shape.radius, b2.shape.radius
+        x = b1.state.pos + (b2.state.pos - b1.state.pos) * (r1 / (r1 + r2))
+        zone = zone_of(x[0], x[AXIS], centre, diameter)
+        if zone:
+            counts[zone] += 1
+    return counts
+
+
+def failure_at_centre(ctx, rows, centre, diameter, bonds):
+    """(curve row at which the disc failed at its centre or None, valid)."""
+    cracks = ctx.cracks
+    events = cracks.events if ctx.model == "cohfrict" else cracks.jcfpm_events()
+    it, valid = brazilian_failure([(e[0], e[1], e[AXIS + 1], e[4]) for e in events], bonds, centre, diameter)
+    if it is None or not rows:
+        return None, False
+    its = [s[0] for s in cracks.samples]
+    k = min(bisect.bisect_left(its, it), len(its) - 1)      # the sample that found it ...
+    return min(cracks.samples[k][1], len(rows) - 1), valid   # ... and the row recorded after it
 
 
 def brazilian_test(ctx):
@@ -120,6 +161,8 @@ def brazilian_test(ctx):
     d, t = ctx.dims[AXIS], ctx.dims[2]
     box_min, box_max = ctx.box_min, ctx.box_max
     cx, cz = 0.5 * (box_min[0] + box_max[0]), 0.5 * (box_min[2] + box_max[2])
+    centre = (cx, 0.5 * (box_min[AXIS] + box_max[AXIS]))
+    bonds = zone_bonds(ctx, centre, d)
     # Platens and jaws have the grains' friction: frictionless platens let a coarse disc slide
     # out sideways instead of splitting.
     mat = platen_material(ctx, ctx.mat["friction_angle"])
@@ -152,4 +195,10 @@ def brazilian_test(ctx):
 
     if O.iter < n_max:
         ctx.loop.run(tick, ctx.num["record_every"])
-    return {"tensile_strength": peak.value, "strain_at_peak": rows[peak.index]["axial_strain"]}
+    k, valid = failure_at_centre(ctx, rows, centre, d, bonds)
+    if k is None:
+        k = peak.index
+    return {"tensile_strength": rows[k]["axial_stress"], "strain_at_failure": rows[k]["axial_strain"],
+            "brazilian_valid": 1.0 if valid else 0.0, "tensile_strength_peak": peak.value,
+            "strain_at_peak": rows[peak.index]["axial_strain"],
+            "centre_zone_bonds": float(bonds["centre"]), "jaw_zone_bonds": float(bonds["jaw"])}
