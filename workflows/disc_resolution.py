@@ -31,7 +31,7 @@ import numpy as np
 
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import NUMERICS
-from yadecal.lab.scenes.curves import (CENTRE_ZONE, brazilian_failure, first_drop_index, through_crack_iteration,
+from yadecal.lab.scenes.curves import (SPLIT_BAND, brazilian_failure, first_drop_index, through_crack_iteration,
                                        zone_of)
 from yadecal.lab.specimen import Specimen, bond_coordination_number
 
@@ -86,6 +86,8 @@ def definitions(curve_path, props):
     it = through_crack_iteration([c[:4] for c in cracks], (cx, cy), d)
     strain = next((c[4] for c in cracks if c[0] == it), None) if it is not None else None
     out["split"] = stress_at(rows, strain) if strain is not None else float("nan")
+    on_diameter = [c for c in cracks if c[3] == "tensile" and abs(c[1] - cx) < SPLIT_BAND * d]
+    out["first_crack_offsets"] = [abs(c[2] - cy) / d for c in sorted(on_diameter)[:5]]   # |y| / D
     if "centre_zone_bonds" in props:
         zb = {"centre": props["centre_zone_bonds"], "jaw": props["jaw_zone_bonds"]}
     else:
@@ -132,7 +134,8 @@ def reanalyse(store, out):
     lines = ["500-sphere prism: UCS " + ", ".join(f"{v:.1f}" for v in prisms.get("ucs", [])) + " MPa; direct tension "
              + ", ".join(f"{v:.1f}" for v in prisms.get("direct_tension", [])) + " MPa", "",
              "| spheres across (stored radius) | disc spheres | jaws | " + " | ".join(f"T {n} (cv), UCS/T" for n in DEFINITIONS)
-             + " | valid | cracks near the jaws to the split |", "|---:|---:|---|" + "---|" * (len(DEFINITIONS) + 2)]
+             + " | valid | cracks near the jaws to the split | first 5 tensile cracks on the diameter, |y|/D, per seed |",
+             "|---:|---:|---|" + "---|" * (len(DEFINITIONS) + 3)]
     table = []
     for (across, jaw), runs in sorted(groups.items()):
         cells, row = [], {"spheres_across": across, "jaw_radius_ratio": jaw, "disc_spheres": [n for n, _ in runs]}
@@ -141,10 +144,12 @@ def reanalyse(store, out):
             row[name] = [p[name] / 1e6 for _, p in runs]
             cells.append(f"{mean:.1f} ({100 * cv:.0f} %, n={n}), {ucs / mean:.1f}")
         row["valid"] = [p["valid"] for _, p in runs]
+        row["first_crack_offsets"] = [p["first_crack_offsets"] for _, p in runs]
         table.append(row)
         lines.append(f"| {across} | {'/'.join(str(n) for n, _ in runs)} | {'flat' if jaw == 0 else 'curved %.1f R' % jaw} | "
                      + " | ".join(cells) + f" | {int(sum(row['valid']))}/{len(runs)} | "
-                     + f"{100 * np.nanmean([p['near_jaw_fraction'] for _, p in runs]):.0f} % |")
+                     + f"{100 * np.nanmean([p['near_jaw_fraction'] for _, p in runs]):.0f} % | "
+                     + "; ".join(" ".join(f"{v:.2f}" for v in p["first_crack_offsets"]) for _, p in runs) + " |")
     out.mkdir(parents=True, exist_ok=True)
     (out / "disc_resolution.json").write_text(json.dumps({"prisms": prisms, "discs": table}, indent=1))
     (out / "disc_resolution.md").write_text("\n".join(lines) + "\n")

@@ -226,9 +226,11 @@ class Specimen:
         return asdict(self)
 
 
-# A Brazilian disc resolves its own test only with enough spheres across its diameter: the
-# tensile strength's seed-to-seed scatter against spheres across, measured by
-# workflows/disc_resolution.py (docs/diagnosis.md), falls to ~15 % at this many.
+# A Brazilian disc resolves its own test only with enough spheres across its diameter
+# (workflows/disc_resolution.py, docs/diagnosis.md).  The peak of plain-sphere discs scattered
+# 19-24 % below this many, 5 % at it.  T at the central failure (the lab's reading since
+# issue 15) was 35.7 / 27.9 / 30.0 MPa at 7 / 10 / 14 across for a densely bonded clump disc
+# (seed cv 7-13 %): within 7 % of 14 across at 10, 19-28 % high at 7.
 DISC_SPHERES_ACROSS_FOR_CALIBRATION = 10.0
 
 
