@@ -3,9 +3,9 @@ runs, before any diagnosis: each case is one micro-parameter set (effects switch
 parameters), run as UCS, direct tension and (with --brazilian) a Brazilian test on the disc
 enlarged to 10 spheres across, on one packing.  Prints UCS, T, UCS/T, E, nu, the bond
 coordination number (bonds per sphere) and the porosity of each specimen.  For the Brazilian
-test it also prints T at the first central crack (T_c): the nominal stress 2F/(pi D t) when the
-third tensile bond break within D/5 of the disc's centre happened (from the run's cracks.csv),
-beside the peak (T_br) that the lab reports.
+test it prints the lab's T_br (the load at which the disc failed at its centre,
+curves.brazilian_failure, since session 4) beside the peak of the whole curve (T_pk,
+tensile_strength_peak: what the lab reported before).
 
     python workflows/granite_explore.py [--particles 500] [--seed 1] [--brazilian] [--store DIR]
         [--case "label:bond_detection_factor=1.4,unbonded_fraction=0.3"] ...
@@ -56,26 +56,6 @@ def parse_case(text):
     return label, values
 
 
-def central_crack_stress(curve_path, n_cracks=3, radius_fraction=0.2):
-    """Nominal Brazilian stress (Pa) when the n-th tensile crack within radius_fraction x D of
-    the disc's centre formed; NaN if there is no such crack."""
-    import csv
-    import math
-    run_dir = Path(curve_path).parent
-    spec = json.loads((run_dir / "run.json").read_text())["specimen"]
-    disc = json.loads(Path(spec).read_text())
-    lo, hi = disc["box_min"], disc["box_max"]
-    cx, cy, d = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), hi[0] - lo[0]
-    cracks = [r for r in csv.DictReader(open(run_dir / "cracks.csv")) if r["mode"] == "tensile"
-              and math.hypot(float(r["x"]) - cx, float(r["y"]) - cy) < radius_fraction * d]
-    if len(cracks) < n_cracks:
-        return float("nan")
-    strain = float(cracks[n_cracks - 1]["axial_strain"])
-    rows = list(csv.DictReader(open(curve_path)))
-    row = min(rows, key=lambda r: abs(float(r["axial_strain"]) - strain))
-    return float(row["axial_stress"])
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", type=int, default=500)
@@ -90,7 +70,7 @@ def main():
     tests = a.tests.split(",") + (["brazilian"] if a.brazilian else [])
     rows = []
     print(f"{'case':34s} {'UCS MPa':>8s} {'T_dt':>6s} {'T_br':>6s} {'UCS/Tdt':>7s} {'UCS/Tbr':>7s} "
-          f"{'T_c':>6s} {'UCS/T_c':>7s} {'E GPa':>6s} {'nu':>5s} {'bonds/sph':>9s} {'porosity':>8s}", flush=True)
+          f"{'T_pk':>6s} {'UCS/T_pk':>8s} {'E GPa':>6s} {'nu':>5s} {'bonds/sph':>9s} {'porosity':>8s}", flush=True)
     for text in (a.case or CASES):
         label, over = parse_case(text)
         spec = Specimen(n_particles=a.particles, seed=a.seed,
@@ -102,22 +82,20 @@ def main():
             s = disc_resolution(spec)[0] if test == "brazilian" else spec
             r = lab.run(lab.request(test, material=material, specimen=s, numerics=numerics))
             res[test] = dict(r.properties) if r.ok else {"failed": r.message}
-            if test == "brazilian" and r.ok and r.curve:
-                res[test]["central_crack_stress"] = central_crack_stress(r.curve)
         u, dt, br = res.get("ucs", {}), res.get("direct_tension", {}), res.get("brazilian", {})
 
         def mpa(d, k):
             return d.get(k) / 1e6 if isinstance(d.get(k), (int, float)) else float("nan")
         ucs, tdt, tbr = mpa(u, "peak_stress"), mpa(dt, "tensile_strength"), mpa(br, "tensile_strength")
-        tc = mpa(br, "central_crack_stress")
+        tc = mpa(br, "tensile_strength_peak")
         cn = bond_coordination_number(u.get("n_bonds"), u.get("n_particles"))
         row = {"case": label, "overrides": over, "ucs_MPa": ucs, "direct_tension_MPa": tdt,
-               "brazilian_MPa": tbr, "brazilian_central_crack_MPa": tc, "youngs_modulus_GPa": mpa(u, "youngs_modulus") / 1e3,
+               "brazilian_MPa": tbr, "brazilian_peak_MPa": tc, "brazilian_valid": br.get("brazilian_valid"), "youngs_modulus_GPa": mpa(u, "youngs_modulus") / 1e3,
                "poissons_ratio": u.get("poissons_ratio"), "bond_coordination_number": cn,
                "porosity": u.get("porosity"), "failed": {t: d["failed"] for t, d in res.items() if "failed" in d}}
         rows.append(row)
         print(f"{label:34s} {ucs:8.1f} {tdt:6.1f} {tbr:6.1f} {ucs / tdt:7.1f} {ucs / tbr:7.1f} "
-              f"{tc:6.1f} {ucs / tc:7.1f} "
+              f"{tc:6.1f} {ucs / tc:8.1f} "
               f"{row['youngs_modulus_GPa']:6.1f} {row['poissons_ratio'] or float('nan'):5.2f} "
               f"{cn or float('nan'):9.2f} {row['porosity'] or float('nan'):8.3f}"
               + (f"  failed: {row['failed']}" if row["failed"] else ""), flush=True)
