@@ -67,6 +67,7 @@ EXPLAINS = 0.5          # an explanation at least halves the error (or fits ever
 LEVELS = (1 / 3, 2 / 3, 1.0)
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
+POISSON_MAX = 0.5       # a screened level with a larger Poisson's ratio is not physical
 ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
 
 
@@ -268,6 +269,13 @@ class Diagnoser:
         return best, rbest
 
     # -- the screen -----------------------------------------------------------------------------
+    def _physical(self, r: np.ndarray) -> bool:
+        """False when a run gave a Poisson's ratio above 0.5: no elastic solid has one; the
+        lateral gauge saw the specimen dilate (bonds across gaps at 1.6 gave 1.48 on the
+        granite).  Such a level is dropped from the screen like a failed run."""
+        values = self.meas + r * np.abs(self.meas)
+        return not any(k.endswith("poissons_ratio") and v > POISSON_MAX for k, v in zip(self.keys, values))
+
     def applicable(self, name: str) -> tuple[bool, str]:
         e = get(name)
         if e.needs_joint_dip and not any(m.joint_dip is not None for m in self.measurements):
@@ -297,7 +305,7 @@ class Diagnoser:
             pts = [{**base_point, **e.value_at(t)} for t in LEVELS]
             rs = self._rel(proj, pts, f"screen: {name}")
             fin = np.isfinite(r_base)
-            ran = [bool(np.all(np.isfinite(r[fin]))) for r in rs]
+            ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
             levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
             if len(levels) == 1:
                 c.evidence.append(f"not screened: its runs at {_fmt(e.value_at(LEVELS[0]))} failed")
@@ -319,7 +327,7 @@ class Diagnoser:
             failed = [t for t, k in zip(LEVELS, ran) if not k]
             if failed:
                 c.evidence.append("the runs at " + ", ".join(_fmt(e.value_at(t)) for t in failed)
-                                  + f" failed, so it was screened only up to {_fmt(e.value_at(levels[-1]))}")
+                                  + f" failed (or gave a Poisson's ratio above {POISSON_MAX:g}), so it was screened only up to {_fmt(e.value_at(levels[-1]))}")
         return cands
 
     def pair_candidates(self, singles: list[Candidate], base_point, r_base, J) -> list[Candidate]:
