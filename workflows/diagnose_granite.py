@@ -78,7 +78,7 @@ def check(lab, meas, project, start, text, budget, out):
     (Path(out) / "check.md").write_text("\n".join(comp.markdown()) + "\n")
     print("\n".join(comp.markdown()))
     print(f"point {point} (effects {', '.join(effects) or 'none'}): rms error {100 * comp.error:.1f} %, "
-          f"{len(comp.failing())} of {len(meas)} quantities fail; {diag.dem_runs} new DEM runs; wrote {out}/check.md")
+          f"{len(comp.failing)} of {len(meas)} quantities fail; {diag.dem_runs} new DEM runs; wrote {out}/check.md")
 
 
 if __name__ == "__main__":
