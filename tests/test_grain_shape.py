@@ -76,3 +76,15 @@ def test_clumps_with_the_jcfpm_model_are_refused_before_any_run(tmp_path):
     with pytest.raises(ParameterError, match="grain shape .* needs the cohfrict model"):
         lab.request("ucs", model="jcfpm", specimen=Specimen(n_particles=200, clump_aspect=1.6))
     assert lab.request("ucs", specimen=Specimen(n_particles=200, clump_aspect=1.6)).model == "cohfrict"
+
+
+def test_a_clump_packing_depends_only_on_its_seed(lab, tmp_path):
+    """The grains' orientations come from the packing's seed, not from YADE's unseeded random
+    generator: the same specimen made twice, in two stores and after other work in the same
+    engine process, is the same packing (before, seeds 1-3 gave UCS 463/475/462 MPa in one
+    store and 337/530/438 MPa in another)."""
+    spec = Specimen(n_particles=120, clump_aspect=1.6, seed=5)
+    first = json.loads(specimens.prepare(spec, tmp_path / "a", lab.engine).read_text())
+    specimens.prepare(Specimen(n_particles=120, clump_aspect=1.3, seed=6), tmp_path / "c", lab.engine)
+    again = json.loads(specimens.prepare(spec, tmp_path / "b", lab.engine).read_text())
+    assert first["spheres"] == again["spheres"] and first["clumps"] == again["clumps"]

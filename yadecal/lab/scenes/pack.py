@@ -8,7 +8,7 @@
 #
 # Grain shape (clump_spheres >= 2 and clump_aspect > 1): every grain of the cloud is replaced,
 # before compaction, by a rigid YADE clump of clump_spheres equal overlapping spheres in a row
-# (tip-to-tip length / width = clump_aspect, randomly oriented, the sphere's volume kept), and
+# (tip-to-tip length / width = clump_aspect, oriented at random from the seed, the sphere's volume kept), and
 # the clumps are compacted as clumps.  The cloud then holds n_particles / clump_spheres grains,
 # so that the specimen has about n_particles spheres.  The output gives each sphere its grain
 # ("clumps": grain index per sphere, -1 for a lone sphere) and each grain its volume (overlaps
@@ -65,14 +65,30 @@ else:
          else math.log(s) / math.log(ratio) for s in sizes]
     sp.makeCloud(mn, mx, -1, 0, n, False, 0.95, psdSizes=sizes, psdCumm=w, distributeMass=True,
                  seed=int(params["seed"]))
-O.bodies.append([sphere(c, r, material="grains") for c, r in sp])
-if clumped:
-    from yade.utils import clumpTemplate
-    # k equal spheres of radius 1 in a row, centres spaced so that the row is clump_aspect x 2 long
+if not clumped:
+    O.bodies.append([sphere(c, r, material="grains") for c, r in sp])
+else:
+    # k equal spheres in a row, centres `step` member radii apart, so that the row is
+    # clump_aspect times as long as it is wide; scaled to the cloud sphere's volume and turned
+    # to an orientation drawn from the packing's seed.  (O.bodies.replaceByClumps would do the
+    # same with YADE's own unseeded random generator: a packing would then depend on what the
+    # process ran before.)
+    import random
     step = 2.0 * (clump_aspect - 1.0) / (clump_spheres - 1)
-    row = [Vector3(-0.5 * step * (clump_spheres - 1) + j * step, 0, 0) for j in range(clump_spheres)]
-    O.bodies.replaceByClumps([clumpTemplate(relRadii=[1.0] * clump_spheres, relPositions=row)], [1.0],
-                             discretization=10)
+    offsets = [-0.5 * step * (clump_spheres - 1) + j * step for j in range(clump_spheres)]
+    # volume of the row of unit spheres, overlaps counted once: a solid of revolution about
+    # the row whose radius at x is that of the widest sphere there
+    m = 20000
+    dx = (offsets[-1] - offsets[0] + 2.0) / m
+    xs = (offsets[0] - 1.0 + dx * (i + 0.5) for i in range(m))
+    row_volume = sum(math.pi * max(0.0, max(1.0 - (x - o) ** 2 for o in offsets)) for x in xs) * dx
+    rng = random.Random(int(params["seed"]))
+    for c, r in sp:
+        a = r * (4.0 / 3.0 * math.pi / row_volume) ** (1.0 / 3.0)      # member radius
+        axis = Vector3(rng.gauss(0, 1), rng.gauss(0, 1), rng.gauss(0, 1))
+        axis.normalize()
+        O.bodies.appendClumped([sphere(c + axis * (o * a), a, material="grains") for o in offsets],
+                               discretization=10)
 
 triax = TriaxialStressController(maxMultiplier=1.004, finalMaxMultiplier=1.0004,
                                  thickness=0, stressMask=7, internalCompaction=True)
