@@ -1,11 +1,13 @@
 """The YADE virtual laboratory on tiny specimens, for real: properties, trends, the store."""
 import json
 import math
+import shutil
 
 import pytest
 
 from yadecal.lab.laboratory import Laboratory, parse_result
 from yadecal.lab.parameters import ParameterError
+from yadecal.lab.engines import yade as yade_engine
 from yadecal.lab.engines.yade import Outcome, YadeEngine
 from yadecal.lab.specimen import Specimen, load, prepare
 
@@ -108,10 +110,14 @@ def test_bad_parameters_are_rejected_before_yade_starts(lab, tiny):
         lab.request("triaxial_compression", conditions={"confining_pressure": float("nan")})
 
 
-def test_hung_run_is_killed_and_recorded_and_the_batch_goes_on(tmp_path, yade_available, tiny):
+def test_hung_run_is_killed_and_recorded_and_the_batch_goes_on(tmp_path, yade_available, tiny, lab,
+                                                              monkeypatch):
+    packing = prepare(tiny, lab.store.root, lab.engine)      # the session's packing: not timed out
+    (tmp_path / "specimens").mkdir()
+    shutil.copy(packing, tmp_path / "specimens" / packing.name)
+    monkeypatch.setattr(yade_engine, "POLL_S", 1.0)         # the timeout is seen within a second
     lab = Laboratory(tmp_path, YadeEngine(timeout=3))
     slow = lab.request("ucs", conditions={"strain_rate": 0.001}, specimen=tiny)
-    prepare(tiny, lab.store.root, YadeEngine())         # the packing itself is not timed out
     fast_lab = Laboratory(tmp_path)
     good = fast_lab.request("direct_tension", specimen=tiny)
     res = lab.run_many([slow], progress=False) + fast_lab.run_many([good], progress=False)

@@ -19,7 +19,7 @@ rounds of old/new/plain and keeps the fastest of each (the round least disturbed
 (scenes/cracks.py; the number of broken bonds is the same).
 
     python workflows/engine_benchmark.py [--sizes 300,1000,4000] [--tests ucs,triaxial_compression]
-                                         [--rev 4885bdd] [--repeats 1] [--threads] [--store DIR] [--json OUT]
+                                         [--rev 4885bdd] [--repeats 1] [--threads | --only-threads] [--store DIR] [--json OUT]
 """
 import argparse
 import json
