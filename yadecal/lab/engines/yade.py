@@ -14,7 +14,9 @@ laboratory).  Measured with ``workflows/engine_benchmark.py --threads`` on the s
 machines: ``-j2`` changes the results (another peak and step count for the same seed: a
 stored run would no longer be reproducible), and its speed could not be told from the load
 (two ``-j1`` runs at once vs one ``-j2`` run after the other: 1.09x the throughput at 300
-spheres, 0.51x and 0.61x at 1000, at load averages 4-6); so the laboratory never uses ``-j2``.
+spheres, 0.51x and 0.61x at 1000, at load averages 4-6; at 4000 spheres two ``-j1`` runs at once
+gave 1.46x the throughput of ``-j2`` runs in turn, and one ``-j1`` run alone took 0.60x the wall of
+one ``-j2`` run, load 3); so the laboratory never uses ``-j2``.
 
 ``persistent=True`` (the default) runs yadecal's scenes that define ``main(params)``
 (scenes/lab.py) in long-lived workers (scenes/worker.py): a run leases an idle worker (or
