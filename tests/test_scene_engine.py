@@ -94,7 +94,9 @@ def test_the_lab_scene_listens_on_nothing_and_logs_no_secret(lab, tiny, yade_ava
     """A real laboratory run, watched from a thread while it runs: its engine process holds
     no listening port; nothing secret in its log or its store record."""
     prepare(tiny, lab.store.root, lab.engine)
-    req = lab.request("direct_tension", specimen=tiny, material={"bond_tensile_strength": 11.1e6})
+    # a slow rate, so that the run lasts long enough to be watched (about 1 s at the default)
+    req = lab.request("direct_tension", specimen=tiny, material={"bond_tensile_strength": 11.1e6},
+                      conditions={"strain_rate": 0.1})
     samples, done = [], threading.Event()
 
     def watch():
@@ -104,7 +106,7 @@ def test_the_lab_scene_listens_on_nothing_and_logs_no_secret(lab, tiny, yade_ava
                     samples.append(listening_ports(pid))
                 except OSError:
                     pass
-            time.sleep(0.5)
+            time.sleep(0.1)
     t = threading.Thread(target=watch)
     t.start()
     try:
