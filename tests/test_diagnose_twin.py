@@ -24,7 +24,10 @@ SMALL = dict(particles=150, calibrate_base=False, confirm=1, log=print, quantiti
 
 
 def test_hidden_interaction_range_is_found_confirmed_and_halves_the_error(lab, tmp_path):
-    diag, _, _ = twin_diagnosis(lab, "interaction_range", tmp_path, **SMALL)
+    # The two best screened candidates are confirmed: at 150 spheres and 0.8 /s the linear
+    # screen ranks rolling resistance first (projected 23.1 % against 32.1 %), and only the
+    # confirmation re-fits tell them apart (rolling 35.3 %, interaction range 11.7 %).
+    diag, _, _ = twin_diagnosis(lab, "interaction_range", tmp_path, **{**SMALL, "confirm": 2})
     assert diag.complete
     assert diag.baseline_error > 0.10                 # the base model cannot fit it
     assert diag.verdict == "effect_missing", diag.explanation
