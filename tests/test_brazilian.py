@@ -17,6 +17,15 @@ def test_first_drop_is_the_maximum_before_the_first_major_fall_once_bonds_break(
     assert first_drop_index(rows[:7], 0.5, n_bonds=100) == 6  # never falls: the maximum
 
 
+def test_a_jaw_narrower_than_the_disc_is_refused_before_any_run(tmp_path):
+    from yadecal.lab.laboratory import Laboratory
+    from yadecal.lab.parameters import ParameterError
+    lab = Laboratory(tmp_path)
+    with pytest.raises(ParameterError, match="jaw_radius_ratio = 0.8"):
+        lab.request("brazilian", conditions={"jaw_radius_ratio": 0.8})
+    assert lab.request("brazilian", conditions={"jaw_radius_ratio": 1.5}).conditions["jaw_radius_ratio"] == 1.5
+
+
 def test_a_through_crack_needs_every_bin_of_the_loaded_diameter():
     d, centre = 1.0, (0.5, 0.5)
     width = SPLIT_SPAN * d / SPLIT_BINS

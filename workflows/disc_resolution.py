@@ -7,7 +7,7 @@ definition of the failure load, read from each run's curve and crack log:
 - ``drop10``: the load before the first 10 % load drop (``curves.first_drop_index``);
 - ``centre3``: the load at the third tensile crack within D/5 of the disc's centre;
 - ``split``: the load at which tensile cracks first run along the loaded diameter through its
-  central 80 % (``curves.through_crack_iteration``), one crack in each tenth of it;
+  central 80 % (``curves.through_crack_iteration``), one crack in each of its SPLIT_BINS parts;
 - ``centre``: the load at which the disc failed at its centre (``curves.brazilian_failure``: 1 %
   of the bonds within D/5 of the centre broken in tension), the lab's rule since issue 15, and
   whether that came before a loading zone failed (a valid test);

@@ -163,6 +163,10 @@ def validate_conditions(test: str, values: Mapping[str, float]) -> dict:
         if name not in CONDITIONS:
             raise ParameterError(f"unknown test condition {name!r}; known: {', '.join(CONDITIONS)}")
         out[name] = CONDITIONS[name].check(v)
+    jaw = out.get("jaw_radius_ratio", 0.0)
+    if 0.0 < jaw <= 1.0:
+        raise ParameterError(f"jaw_radius_ratio = {jaw:g}: a curved jaw must be wider than the disc "
+                             "(a ratio above 1; ISRM: 1.5), or 0 for flat platens")
     return out
 
 
