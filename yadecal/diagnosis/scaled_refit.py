@@ -1,0 +1,288 @@
+"""A candidate re-fitted by the runs-per-answer method: closed-form scales, Gauss-Newton on the
+dimensionless factors.
+
+At fixed dimensionless factors (kn/ks, friction, shear/tensile bond strength, an effect's
+parameters) a bonded-sphere model's stresses scale with the bond strength and its moduli with
+the contact modulus (``calibration/scaling.py``).  So the two scales need no run: from the runs
+of one point, :func:`rescaled_runs` gives what the same point would give at other scales -
+unconfined strengths times the strength factor, moduli times the modulus factor, and a
+triaxial peak at the confinement s3 read from the point's own peaks at s3 / f (the
+confinement that is the same fraction of the bond strength), times f.  :func:`best_scales`
+fits the two factors to the measurements, and :class:`ScaledRefit` takes Gauss-Newton steps
+on the dimensionless factors only (finite differences, one run set per factor), with the
+scales' columns of the Jacobian in closed form.  A base whose UCS is 9x too low is one scale
+away from its optimum, not a linear step; that is what a linear re-tune around it missed.
+
+>>> refit = ScaledRefit(project, measurements, run_points, log=print)     # doctest: +SKIP
+>>> result = refit.run(start)                # result.point, result.error, result.history
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import least_squares, lsq_linear
+
+from yadecal.calibration.calibrate import simulated_value
+from yadecal.calibration.scaling import CONFINED, MODULUS, SHEAR, STRENGTH, dimension
+
+STEP = 0.1          # finite-difference step of a dimensionless factor, fraction of its range
+TRUST = 0.35        # largest step of a dimensionless factor, fraction of its range
+SCALE_TRUST = 1.0   # largest step of a scale in one Gauss-Newton step, in ln (a factor of e)
+SCALE_STEP = 0.05   # a closed-form scale change below this (relative) is not run separately
+RATIO = "bond_strength_ratio"
+# kn/ks is freed by the re-fit when the project fixes it and a Poisson's ratio is measured: at a
+# fixed kn/ks the effects that add bonds or interlocking move nu, and nothing else can undo it
+STIFFNESS_RATIO = "stiffness_ratio"
+STIFFNESS_RANGE = (1.0, 4.0)
+
+
+# ------------------------------------------------------------------------------------------
+# The scaling law applied to one point's runs (pure)
+# ------------------------------------------------------------------------------------------
+def _peaks(runs: dict) -> list[tuple[float, float]]:
+    """(confining pressure, peak) of the point's triaxial runs, with the UCS at 0."""
+    pts = []
+    for c, r in runs.items():
+        if r is None or not r.ok or "peak_stress" not in r.properties or c[2] is not None:
+            continue
+        if c[0] == "ucs":
+            pts.append((0.0, float(r.properties["peak_stress"])))
+        elif c[0] == "triaxial_compression":
+            pts.append((float(r.properties.get("confining_pressure", c[1])), float(r.properties["peak_stress"])))
+    return sorted(pts)
+
+
+def _interpolate(pts, x: float) -> float:
+    """Piecewise-linear through ``pts``, continued linearly by the end segments."""
+    xs, ys = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+    if len(xs) == 1:
+        return float(ys[0])
+    if x <= xs[0]:
+        return float(ys[0] + (ys[1] - ys[0]) / (xs[1] - xs[0]) * (x - xs[0]))
+    if x >= xs[-1]:
+        return float(ys[-1] + (ys[-1] - ys[-2]) / (xs[-1] - xs[-2]) * (x - xs[-1]))
+    return float(np.interp(x, xs, ys))
+
+
+def rescaled_runs(runs: dict, strength_factor: float, modulus_factor: float) -> dict:
+    """What the runs of one point would give with every bond strength times ``strength_factor``
+    and the contact modulus times ``modulus_factor``, at the same confining pressures.
+
+    A property of dimension strength^a modulus^b is multiplied by f_s^a f_m^b; a confined peak
+    at s3 is f_s times the point's own peak curve at s3 / f_s (the UCS at 0, linear between and
+    beyond the confinements run).  Returns run-like objects (``ok``, ``properties``) for
+    ``simulated_value``."""
+    fs, fm = float(strength_factor), float(modulus_factor)
+    peaks = _peaks(runs)
+    out = {}
+    for c, r in runs.items():
+        if r is None or not r.ok:
+            out[c] = SimpleNamespace(ok=False, properties={})
+            continue
+        props = {}
+        for k, v in r.properties.items():
+            if k == "confining_pressure" or not isinstance(v, (int, float)):
+                props[k] = v
+                continue
+            a, b = dimension(k)
+            props[k] = v * fs ** a * fm ** b
+        if c[0] == "triaxial_compression" and c[2] is None and len(peaks) >= 2 and "peak_stress" in r.properties:
+            s3 = float(r.properties.get("confining_pressure", c[1]))
+            props["peak_stress"] = fs * _interpolate(peaks, s3 / fs)
+        out[c] = SimpleNamespace(ok=True, properties=props)
+    return out
+
+
+def relative_residuals(measurements, runs: dict) -> np.ndarray:
+    """(simulated - measured) / |measured| of every measured quantity; NaN where it is missing."""
+    return np.array([(simulated_value(m, runs) - m.value) / abs(m.value) for m in measurements], dtype=float)
+
+
+def rms(r) -> float:
+    r = np.asarray(r, dtype=float)
+    r = r[np.isfinite(r)]
+    return float(np.sqrt(np.mean(r ** 2))) if len(r) else float("inf")
+
+
+def best_scales(measurements, runs: dict, bounds=((1e-3, 1e3), (1e-3, 1e3))) -> tuple[float, float, np.ndarray]:
+    """The strength and modulus factors that minimise the rms relative error of one point's
+    runs, rescaled (``rescaled_runs``); (f_s, f_m, residuals there)."""
+    r0 = relative_residuals(measurements, runs)
+    if not np.any(np.isfinite(r0)):
+        return 1.0, 1.0, r0
+    (ls_lo, ls_hi), (lm_lo, lm_hi) = [(math.log(lo), math.log(hi)) for lo, hi in bounds]
+
+    def fun(x):
+        r = relative_residuals(measurements, rescaled_runs(runs, math.exp(x[0]), math.exp(x[1])))
+        return np.nan_to_num(r, nan=0.0)
+
+    # the peaks are piecewise linear in the strength factor: start from the best of a grid
+    grid = np.linspace(ls_lo, ls_hi, 61)
+    m0 = min(max(0.0, lm_lo), lm_hi)
+    x0 = min((np.array([g, m0]) for g in grid), key=lambda x: float(np.sum(fun(x) ** 2)))
+    best = least_squares(fun, x0, bounds=([ls_lo, lm_lo], [ls_hi, lm_hi]), diff_step=1e-4)
+    fs, fm = math.exp(best.x[0]), math.exp(best.x[1])
+    return fs, fm, relative_residuals(measurements, rescaled_runs(runs, fs, fm))
+
+
+# ------------------------------------------------------------------------------------------
+# The re-fit
+# ------------------------------------------------------------------------------------------
+@dataclass
+class RefitResult:
+    point: dict                 # the best point run (free values)
+    error: float                # its rms relative error on the re-fit's packing (real runs)
+    start_error: float          # at the start point
+    residual: np.ndarray
+    history: list = field(default_factory=list)    # one sentence per step
+    runs_used: int = 0          # parameter points run (each one run per measured test)
+
+
+class ScaledRefit:
+    """Gauss-Newton on the dimensionless factors of ``project`` with the scales in closed form.
+
+    ``run_points(points, desc)`` runs every point on the re-fit's packing and returns each
+    point's runs ({condition: RunResult}); it may raise BudgetExhausted.  The project's free
+    parameters are the coordinates: ``bond_tensile_strength`` and ``contact_modulus`` are the
+    scales (``bond_shear_strength`` follows the tensile strength, its ratio is a dimensionless
+    factor), the rest are dimensionless factors over their ranges."""
+
+    def __init__(self, project, measurements, run_points: Callable, log: Callable[[str], None] = print,
+                 iterations: int = 1, hold: tuple = ()):
+        if STRENGTH not in project.free or MODULUS not in project.free:
+            raise ValueError("the scaled re-fit needs bond_tensile_strength and contact_modulus free")
+        self.project, self.measurements, self.run_points, self.log = project, list(measurements), run_points, log
+        self.iterations, self.hold = int(iterations), tuple(hold)
+        self.shape = [RATIO if n == SHEAR else n for n in project.free
+                      if n not in (STRENGTH, MODULUS) and n not in self.hold]
+        self.points_run = 0
+
+    # coordinates -------------------------------------------------------------------------
+    def _bounds(self, name):
+        if name == RATIO:
+            (slo, shi), (tlo, thi) = self.project.free[SHEAR], self.project.free[STRENGTH]
+            return math.log(max(0.5, slo / thi)), math.log(min(50.0, shi / tlo))
+        return tuple(map(float, self.project.free[name]))
+
+    def _coords(self, point: dict) -> np.ndarray:
+        u = []
+        for n in self.shape:
+            lo, hi = self._bounds(n)
+            v = math.log(point[SHEAR] / point[STRENGTH]) if n == RATIO else point[n]
+            u.append((v - lo) / (hi - lo))
+        return np.array(u)
+
+    def _point(self, base: dict, u, strength: float, modulus: float) -> dict:
+        out = dict(base)
+        ratio = base[SHEAR] / base[STRENGTH] if SHEAR in base else None
+        for n, v in zip(self.shape, u):
+            lo, hi = self._bounds(n)
+            x = lo + float(np.clip(v, 0.0, 1.0)) * (hi - lo)
+            if n == RATIO:
+                ratio = math.exp(x)
+            else:
+                out[n] = float(x)
+        out[STRENGTH], out[MODULUS] = float(strength), float(modulus)
+        if ratio is not None:
+            out[SHEAR] = float(ratio * strength)
+        return out
+
+    def _run(self, points, desc):
+        runs = self.run_points(points, desc)
+        self.points_run += len(points)
+        return runs
+
+    def _scale_bounds(self, point):
+        """Bounds of the scale factors: a scale may leave the base project's box (an effect
+        changes the bond strength it needs, e.g. 3x more bonds per sphere) but stays within
+        three orders of magnitude of it."""
+        (tlo, thi), (mlo, mhi) = self.project.free[STRENGTH], self.project.free[MODULUS]
+        return ((tlo / 30 / point[STRENGTH], thi * 30 / point[STRENGTH]),
+                (mlo / 30 / point[MODULUS], mhi * 30 / point[MODULUS]))
+
+    def _rescaled_point(self, point, runs):
+        fs, fm, r = best_scales(self.measurements, runs, self._scale_bounds(point))
+        new = dict(point)
+        new[STRENGTH], new[MODULUS] = point[STRENGTH] * fs, point[MODULUS] * fm
+        if SHEAR in point:
+            new[SHEAR] = point[SHEAR] * fs
+        return new, fs, fm, r
+
+    # the loop ----------------------------------------------------------------------------
+    def run(self, start: dict) -> RefitResult:
+        start = {k: float(v) for k, v in start.items()}
+        runs = self._run([start], "scaled re-fit: start")[0]
+        r = relative_residuals(self.measurements, runs)
+        history = [f"start: rms error {100 * rms(r):.1f} % ({_fmt(start)})"]
+        self.log(history[-1])
+        start_error = rms(r)
+        point = start
+        # 1. the scales in closed form from the start's runs (no run), then run there
+        new, fs, fm, r_pred = self._rescaled_point(point, runs)
+        if max(abs(fs - 1), abs(fm - 1)) > SCALE_STEP and rms(r_pred) < rms(r):
+            runs_new = self._run([new], "scaled re-fit: the scales in closed form")[0]
+            r_new = relative_residuals(self.measurements, runs_new)
+            history.append(f"scales in closed form: bond strengths x{fs:.3g}, contact modulus x{fm:.3g}: "
+                           f"predicted {100 * rms(r_pred):.1f} %, run {100 * rms(r_new):.1f} %")
+            self.log(history[-1])
+            if rms(r_new) < rms(r):
+                point, runs, r = new, runs_new, r_new
+        # 2. Gauss-Newton on the dimensionless factors and the two scales
+        for it in range(1, self.iterations + 1):
+            if not self.shape:
+                break
+            u0 = self._coords(point)
+            pts, signs = [], []
+            for j, n in enumerate(self.shape):
+                sign = 1.0 if u0[j] + STEP <= 1.0 else -1.0
+                du = np.zeros(len(u0))
+                du[j] = sign * STEP
+                pts.append(self._point(point, u0 + du, point[STRENGTH], point[MODULUS]))
+                signs.append(sign)
+            fd = self._run(pts, f"scaled re-fit: Jacobian {it}")
+            ok = np.isfinite(r)
+            cols = [np.nan_to_num((relative_residuals(self.measurements, fr) - r) / (s * STEP))
+                    for fr, s in zip(fd, signs)]
+            h = 0.01
+            for fs_, fm_ in ((math.exp(h), 1.0), (1.0, math.exp(h))):
+                cols.append(np.nan_to_num((relative_residuals(self.measurements, rescaled_runs(runs, fs_, fm_)) - r)
+                                          / h))
+            J = np.column_stack(cols)
+            accepted = False
+            for trust in (TRUST, TRUST / 2):
+                lb = np.concatenate([np.maximum(-u0, -trust), [-SCALE_TRUST, -SCALE_TRUST]])
+                ub = np.concatenate([np.minimum(1 - u0, trust), [SCALE_TRUST, SCALE_TRUST]])
+                lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+                ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
+                x = lsq_linear(J[ok], -r[ok], bounds=(lb, ub)).x
+                du, dls, dlm = x[:-2], x[-2], x[-1]
+                new = self._point(point, u0 + du, point[STRENGTH] * math.exp(dls), point[MODULUS] * math.exp(dlm))
+                predicted = rms(r[ok] + J[ok] @ x)
+                runs_new = self._run([new], f"scaled re-fit: step {it}")[0]
+                r_new = relative_residuals(self.measurements, runs_new)
+                history.append(f"step {it} (trust {trust:.2f}): predicted {100 * predicted:.1f} %, run "
+                               f"{100 * rms(r_new):.1f} % ({_fmt(new)})")
+                self.log(history[-1])
+                if rms(r_new) < rms(r):
+                    point, runs, r, accepted = new, runs_new, r_new, True
+                    break
+            if not accepted:
+                break
+        return RefitResult(point, rms(r), start_error, r, history, self.points_run)
+
+
+def with_free_stiffness_ratio(project, measurements):
+    """The project with kn/ks free over STIFFNESS_RANGE when it is fixed (or defaulted) and a
+    Poisson's ratio is measured; otherwise the project itself."""
+    if STIFFNESS_RATIO in project.free or not any(m.property == "poissons_ratio" for m in measurements):
+        return project
+    fixed = {k: v for k, v in project.fixed.items() if k != STIFFNESS_RATIO}
+    return replace(project, free={**project.free, STIFFNESS_RATIO: STIFFNESS_RANGE}, fixed=fixed)
+
+
+def _fmt(point: dict) -> str:
+    return ", ".join(f"{k} {v:.3g}" for k, v in point.items())
