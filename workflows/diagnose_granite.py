@@ -13,6 +13,18 @@ parameters and effect parameters; bond_detection_factor switches interaction_ran
 clump_aspect grain_shape) on the validation packings and prints the comparison, e.g. a point
 scaled by hand from workflows/granite_explore.py, to see whether a pair can fit at all.
 
+With ``--confirm-by scaled`` each candidate is re-fitted by the runs-per-answer method
+(yadecal/diagnosis/scaled_refit.py: scales in closed form, Gauss-Newton on the dimensionless
+factors, kn/ks free), and the base as hard.  ``--confirm-from "a + b:name=value,..."`` starts
+that candidate's re-fit at the given point instead of the screen's optimum, and
+``--confirm-only "a + b"`` confirms that one candidate without a screen (baseline, re-fit,
+the base re-fitted the same way, the switched-off control, verdict):
+
+    python workflows/diagnose_granite.py --start refit500 --confirm-by scaled --budget 120 \
+        --confirm-only "interaction_range + grain_shape" --confirm-from "interaction_range + grain_shape:\
+    bond_tensile_strength=5.6e6,bond_shear_strength=56e6,contact_modulus=76e9,friction_angle=30,\
+    bond_detection_factor=1.4,clump_aspect=1.9" --store DIR --out out/granite500s5
+
 The budget bounds the new DEM runs: when it runs out, diagnosis.json is written marked
 incomplete with what was reached.  The previous session's calibrate-compare-diagnose script
 at 300 spheres (``workflows/granite/project.yaml``) is ``git show 4885bdd:workflows/diagnose_granite.py``.
@@ -43,7 +55,11 @@ def main():
     ap.add_argument("--out", default="out/granite500")
     ap.add_argument("--budget", type=int, default=120)
     ap.add_argument("--confirm", type=int, default=1)
-    ap.add_argument("--confirm-by", choices=["refit", "screened_optimum", "recalibration"], default="refit")
+    ap.add_argument("--confirm-by", choices=["refit", "screened_optimum", "recalibration", "scaled"], default="refit")
+    ap.add_argument("--confirm-from", action="append", default=[],
+                    help='"effect + effect:name=value,...": where that candidate\'s scaled re-fit starts')
+    ap.add_argument("--confirm-only", default=None, help='"effect + effect": confirm this candidate, no screen')
+    ap.add_argument("--refit-iterations", type=int, default=1, help="Gauss-Newton steps of each scaled re-fit")
     ap.add_argument("--effects", default="interaction_range,grain_shape")
     ap.add_argument("--start", choices=["optimum300", "refit500"], default="optimum300",
                     help="the base point to start from: the 300-sphere optimum or the 500-sphere re-fit")
@@ -61,12 +77,22 @@ def main():
     start = REFIT_500 if a.start == "refit500" else START
     if a.check:
         return check(lab, meas, project, start, a.check, a.budget, a.out)
-    diag = Diagnoser(lab, meas, project, start, effects=a.effects.split(","), budget=a.budget,
-                     confirm=a.confirm, confirm_by=a.confirm_by, progress=False, log=print).run()
+    starts = dict(parse_start(text) for text in a.confirm_from)
+    effects = a.confirm_only.split(" + ") if a.confirm_only else a.effects.split(",")
+    diagnoser = Diagnoser(lab, meas, project, start, effects=effects, budget=a.budget, confirm=a.confirm,
+                          confirm_by=a.confirm_by, progress=False, log=print, confirm_from=starts,
+                          refit_iterations=a.refit_iterations)
+    diag = diagnoser.confirm_only(tuple(effects)) if a.confirm_only else diagnoser.run()
     write_diagnosis(diag, meas, a.out)
     print("\n".join(diag.explanation))
     print(f"verdict: {diag.verdict}{'' if diag.complete else ' (incomplete)'}; missing: {diag.missing_effect}; "
           f"{diag.dem_runs} new DEM runs; wrote {a.out}/diagnosis.json")
+
+
+def parse_start(text):
+    """'a + b:name=value,...' -> ('a + b', {name: value})."""
+    label, _, body = text.partition(":")
+    return label.strip(), {k.strip(): float(v) for k, v in (item.split("=") for item in body.split(",") if item.strip())}
 
 
 def check(lab, meas, project, start, text, budget, out):

@@ -25,7 +25,12 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
      screen's optimum, with a fresh Jacobian there, then the validation seeds at the better
      point -- a cheap recalibration per candidate;
    - ``screened_optimum``: the validation seeds at the screen's optimum only;
-   - ``recalibration``: a full calibration (design, surfaces, validation) with the effect.
+   - ``recalibration``: a full calibration (design, surfaces, validation) with the effect;
+   - ``scaled``: the runs-per-answer re-fit (``scaled_refit.py``): the bond-strength and
+     contact-modulus scales in closed form, Gauss-Newton steps on the dimensionless factors
+     only (shear/tensile bond strength, friction, the effect's parameters, and kn/ks, freed
+     when a Poisson's ratio is measured), from the screen's optimum or from a start point
+     given for the candidate (``confirm_from``); the base gets the same re-fit, once.
    The re-fitted base is confirmed on the validation seeds too, and so is the control of
    every confirmed candidate (its base parameters with the effect switched off): every
    candidate is judged against the best base version, fitted as hard as it was.  The best pair is confirmed when no
@@ -58,10 +63,12 @@ from yadecal.calibration.measurements import Measurements
 from yadecal.calibration.project import Project
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
+from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
 from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.parameters import MATERIAL
 from yadecal.lab.specimen import bond_coordination_number, disc_resolution
 
-CONFIRM_BY = ("refit", "screened_optimum", "recalibration")
+CONFIRM_BY = ("refit", "screened_optimum", "recalibration", "scaled")
 VERDICTS = ("base_fits", "effect_missing", "unexplained", "undecided")
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
 LEVELS = (1 / 3, 2 / 3, 1.0)
@@ -170,7 +177,8 @@ class Diagnosis:
 class Diagnoser:
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
-                 pairs: bool = True, progress: bool = True, log=print):
+                 pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
+                 refit_iterations: int = 1):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
@@ -178,6 +186,10 @@ class Diagnoser:
         for name in self.effects:
             get(name)                                    # an unknown name: one sentence, no run
         self.confirm_by, self.pairs = confirm_by, pairs
+        # confirm_by "scaled": a start point per candidate ("a + b" -> free values), e.g. from an
+        # exploration, instead of the screen's optimum; Gauss-Newton iterations of each re-fit
+        self.confirm_from = {k: dict(v) for k, v in (confirm_from or {}).items()}
+        self.refit_iterations = int(refit_iterations)
         self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
         self.dem_runs = 0
         self.keys = [m.key for m in measurements]
@@ -417,6 +429,11 @@ class Diagnoser:
             how = "recalibrated with the effect"
         elif self.confirm_by == "refit":
             point, how = self.refit(c), "re-fitted"
+        elif self.confirm_by == "scaled":
+            proj = with_free_stiffness_ratio(proj, self.measurements)
+            point = self.scaled_refit(c.effect, proj, self._scaled_start(c, proj), c.evidence)
+            self.scaled_base()                    # the base re-fitted as hard, once
+            how = "re-fitted by the scaled method"
         else:
             point, how = c.screened_point, "at the screen's optimum"
         comp = self.model_comparison(proj, point, f"confirm {c.effect}")
@@ -427,12 +444,64 @@ class Diagnoser:
         if self.confirm_by != "recalibration":
             self.switched_off(c)
 
+    # -- the scaled re-fit (confirm_by "scaled") ---------------------------------------------
+    def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
+        """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
+        cal = self._calibrator(project)
+        try:
+            cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
+
+    def _scaled_start(self, c: Candidate, project: Project) -> dict:
+        """Where a candidate's scaled re-fit starts: the point given for it (``confirm_from``),
+        else the screen's optimum; kn/ks at its fixed value when the re-fit frees it."""
+        given = self.confirm_from.get(c.effect)
+        start = {**(self.factors if given else {}), **(given or c.screened_point or self.factors)}
+        for name in project.free:
+            if name not in start:         # kn/ks freed by the re-fit starts where it was fixed
+                if name not in MATERIAL:
+                    raise ValueError(f"the scaled re-fit of {c.effect or 'the base'} has no start value for {name}")
+                start[name] = float(self.project.fixed.get(name, MATERIAL[name].default))
+        return {k: float(v) for k, v in start.items() if k in project.free}
+
+    def scaled_refit(self, label: str, project: Project, start: dict, evidence: list | None = None) -> dict:
+        """The runs-per-answer re-fit of ``project`` from ``start`` (``scaled_refit.py``); the
+        best point run.  Its steps go to the log and, with the rms errors, to ``evidence``."""
+        refit = ScaledRefit(project, self.measurements, lambda pts, desc: self._runs(project, pts, f"{label}: {desc}"),
+                            log=lambda line: self.log(f"{label}: {line}"), iterations=self.refit_iterations)
+        result = refit.run(start)
+        if evidence is not None:
+            evidence.append(f"re-fitted by the scaled method on one packing (scales in closed form, Gauss-Newton "
+                            f"on {', '.join(refit.shape)}): rms error {100 * result.start_error:.1f} % at the start, "
+                            f"{100 * result.error:.1f} % after {result.runs_used} points")
+        return result.point
+
+    def scaled_base(self):
+        """The base re-fitted by the same scaled method (kn/ks freed too), from the best base
+        point so far, confirmed on the validation packings; the reference if it fits better.
+        Run once, before the first scaled confirmation: a candidate is judged against a base
+        fitted as hard as it was."""
+        s = self._state
+        if s.get("scaled_base_done"):
+            return
+        s["scaled_base_done"] = True
+        proj = with_free_stiffness_ratio(self.project, self.measurements)
+        start = self._scaled_start(Candidate((), [], screened_point=s["base_refit"] or self.factors), proj)
+        point = self.scaled_refit("base", proj, start)
+        comp = self.model_comparison(proj, point, "confirm the base re-fitted by the scaled method")
+        self.log(f"base re-fitted by the scaled method, on the validation packings: rms error {100 * comp.error:.1f} %")
+        if comp.error < s["reference"].error:
+            s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-fitted by the scaled method", point
+
     def switched_off(self, c: Candidate):
         """The control: the confirmed point's base parameters with the effect(s) switched off, on
         the same validation packings.  If the base fits as well there, the re-tuned base, not the
         effect, lowered the error; it becomes the reference every candidate is judged against."""
         s = self._state
-        point = {k: c.confirmed_point[k] for k in self.project.free}
+        effect_params = {k for e in c.effects for k in get(e).free}
+        point = {k: v for k, v in c.confirmed_point.items() if k not in effect_params}
         comp = self.model_comparison(self.project, point, f"control: {c.effect} switched off")
         c.evidence.append(f"control, the same base parameters with {c.effect} switched off: rms error "
                           f"{100 * comp.error:.1f} %, {len(comp.failing)} of {len(comp.rows)} quantities fail")
@@ -441,6 +510,31 @@ class Diagnoser:
             s["base_refit"] = point
             self.log(f"the base at {c.effect}'s re-fitted point, effect off: rms error {100 * comp.error:.1f} % "
                      "(the new reference)")
+
+    def confirm_only(self, effects: tuple) -> Diagnosis:
+        """Confirm one candidate without a screen: the baseline, then the candidate re-fitted from
+        its ``confirm_from`` start (with the base re-fitted as hard, and the switched-off control),
+        judged and given a verdict like any confirmed candidate.  For a candidate an exploration
+        found (e.g. ``workflows/granite_explore.py``) where the screen around a poor base cannot."""
+        c = Candidate(tuple(effects), [k for e in effects for k in get(e).free])
+        if c.effect not in self.confirm_from:
+            raise ValueError(f"confirm_only needs a start point for {c.effect} (confirm_from)")
+        self._state = {"baseline": None, "reference": None, "reference_name": "base as given",
+                       "cands": [c], "base_refit": None}
+        complete, stopped = True, None
+        try:
+            s = self._state
+            s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
+            self.log(f"baseline: rms error {100 * s['baseline'].error:.1f} %")
+            c.screened_point = dict(self.confirm_from[c.effect])
+            c.evidence.append(f"start given ({_fmt(c.screened_point)}), not screened")
+            self.log(f"confirming {c.effect} from the given start")
+            self.confirm_candidate(c)
+            self._judge(c)
+        except BudgetExhausted as exc:
+            complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
+            self.log(f"diagnosis incomplete: {stopped}")
+        return self._verdict(complete, stopped)
 
     # -- the diagnosis --------------------------------------------------------------------------
     def run(self, base: Comparison | None = None) -> Diagnosis:

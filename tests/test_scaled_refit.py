@@ -1,0 +1,114 @@
+"""The scaled re-fit of a diagnosis candidate (yadecal/diagnosis/scaled_refit.py), without DEM:
+a synthetic bonded model that obeys the scaling law exactly (stresses = bond strength x a
+function of the confinement over the bond strength; moduli = contact modulus x a function of
+the dimensionless factors) stands in for the runs."""
+from dataclasses import replace
+from types import SimpleNamespace
+
+import pytest
+
+from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.project import Project
+from yadecal.calibration.calibrate import simulated_value
+from yadecal.diagnosis.scaled_refit import (ScaledRefit, best_scales, relative_residuals, rescaled_runs, rms,
+                                            with_free_stiffness_ratio)
+from yadecal.lab.specimen import Specimen
+
+CONDITIONS = [("ucs", 0.0, None), ("triaxial_compression", 10e6, None), ("triaxial_compression", 17.5e6, None),
+              ("triaxial_compression", 25e6, None), ("brazilian", 0.0, None)]
+
+
+def synthetic_runs(p: dict) -> dict:
+    """A scale-invariant 'model': peaks s q(x), x = s3 / s, q concave; T = s t; E = M e; nu(kn/ks)."""
+    s, M = p["bond_tensile_strength"], p["contact_modulus"]
+    ratio, phi, kr = p["bond_shear_strength"] / s, p["friction_angle"], p.get("stiffness_ratio", 2.0)
+    a = 2.0 + 0.9 * ratio                           # UCS / s
+    k = 2.0 + 0.08 * phi                            # slope of the peaks at low confinement
+
+    def q(x):
+        return a + k * x - 0.02 * x ** 2            # concave envelope: friction falls with s3 / s
+
+    out = {}
+    for c in CONDITIONS:
+        x = c[1] / s
+        props = {"confining_pressure": c[1]} if c[0] == "triaxial_compression" else {}
+        if c[0] == "brazilian":
+            props["tensile_strength"] = s * (1.0 + 0.01 * phi)
+        else:
+            props["peak_stress"] = s * q(x)
+            props["youngs_modulus"] = M * (0.3 + 0.05 * kr)
+            props["poissons_ratio"] = 0.05 + 0.07 * kr
+        out[c] = SimpleNamespace(ok=True, properties=props)
+    return out
+
+
+def at(measurements, runs):
+    """The measurements with their values replaced by the synthetic model's."""
+    return replace(measurements, rows=[replace(m, value=simulated_value(m, runs)) for m in measurements.rows])
+
+
+@pytest.fixture
+def granite(tmp_path):
+    rows = ["rock,source,test,confining_pressure_MPa,property,value,unit",
+            "g,x,ucs,0,youngs_modulus,55.23,GPa", "g,x,ucs,0,poissons_ratio,0.183,-",
+            "g,x,ucs,0,peak_stress,125.71,MPa", "g,x,triaxial_compression,10-25,cohesion,12.35,MPa",
+            "g,x,triaxial_compression,10-25,friction_angle,41.51,deg", "g,x,brazilian,0,tensile_strength,6.65,MPa"]
+    path = tmp_path / "m.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return load_measurements(path)
+
+
+def test_rescaled_runs_follow_the_scaling_law():
+    p = {"bond_tensile_strength": 10e6, "bond_shear_strength": 50e6, "contact_modulus": 100e9, "friction_angle": 30}
+    runs = synthetic_runs(p)
+    for f in (0.7, 1.0, 1.6):
+        want = synthetic_runs({**p, "bond_tensile_strength": f * 10e6, "bond_shear_strength": f * 50e6,
+                               "contact_modulus": 2 * 100e9})
+        got = rescaled_runs(runs, f, 2.0)
+        for c in CONDITIONS:
+            for k, v in want[c].properties.items():
+                # the peaks at s3 / f come from the point's own peaks, linear between them: the
+                # concave curve is read within 2 %
+                assert got[c].properties[k] == pytest.approx(v, rel=0.02), (f, c, k)
+        assert got[("ucs", 0.0, None)].properties["poissons_ratio"] == runs[("ucs", 0.0, None)].properties["poissons_ratio"]
+
+
+def test_best_scales_recover_the_data_scales(granite):
+    truth = {"bond_tensile_strength": 6e6, "bond_shear_strength": 30e6, "contact_modulus": 80e9, "friction_angle": 30}
+    data = synthetic_runs(truth)
+    granite = at(granite, data)                     # the 'measurements' are the model at the truth
+    start = {**truth, "bond_tensile_strength": 18e6, "bond_shear_strength": 90e6, "contact_modulus": 300e9}
+    r0 = relative_residuals(granite, synthetic_runs(start))
+    fs, fm, r = best_scales(granite, synthetic_runs(start))
+    assert rms(r0) > 0.5
+    assert fs == pytest.approx(1 / 3, rel=0.03) and fm == pytest.approx(80 / 300, rel=1e-3)
+    assert rms(r) < 0.02
+
+
+def test_refit_reaches_a_point_far_from_its_start(granite):
+    """Data from the synthetic model at one point; the re-fit starts with strengths 3x too
+    high, the modulus 4x, the friction and the shear/tensile ratio off, and kn/ks free."""
+    truth = {"bond_tensile_strength": 6e6, "bond_shear_strength": 42e6, "contact_modulus": 80e9,
+             "friction_angle": 35.0, "stiffness_ratio": 1.6}
+    data = synthetic_runs(truth)
+    granite = at(granite, data)
+    project = Project(free={"bond_tensile_strength": (10e6, 150e6), "bond_shear_strength": (50e6, 800e6),
+                            "contact_modulus": (100e9, 400e9), "friction_angle": (10, 50)},
+                      fixed={"stiffness_ratio": 2.0}, specimen=Specimen(n_particles=200))
+    project = with_free_stiffness_ratio(project, granite)
+    assert project.free["stiffness_ratio"] == (1.0, 4.0) and "stiffness_ratio" not in project.fixed
+    calls = []
+
+    def run_points(points, desc):
+        calls.append(desc)
+        return [synthetic_runs(p) for p in points]
+
+    start = {"bond_tensile_strength": 18e6, "bond_shear_strength": 90e6, "contact_modulus": 320e9,
+             "friction_angle": 25.0, "stiffness_ratio": 2.0}
+    result = ScaledRefit(project, granite, run_points, log=lambda s: None, iterations=2).run(start)
+    assert result.start_error > 0.4
+    assert result.error < 0.03           # from 171 % (0.5 % at this writing)
+    # points run: start, the scales, and per iteration 3 finite differences and a step (or two)
+    assert result.runs_used <= 2 + 2 * (3 + 2)
+    assert result.point["contact_modulus"] == pytest.approx(80e9, rel=0.05)
+    assert any("closed form" in line for line in result.history)
