@@ -89,3 +89,25 @@ def test_the_disc_reports_the_load_at_which_it_failed_at_its_centre(lab, jaws):
     assert rows[0]["axial_stress"] < 0.05 * p["tensile_strength_peak"]
     first = next(row for row in rows if row["axial_stress"] > 0)
     assert first["axial_strain"] * (hi[1] - lo[1]) < 0.01 * p["mean_radius"]
+
+
+def test_measurements_may_name_the_brazilian_peak_and_only_for_the_brazilian(tmp_path):
+    """tensile_strength is the load at which the disc failed at its centre; the peak of the
+    whole curve is tensile_strength_peak, a Brazilian property only, in stress units."""
+    from yadecal.calibration.calibrate import simulated_value
+    from yadecal.calibration.measurements import MeasurementError, load_measurements
+    from yadecal.calibration.scaling import dimension
+    from types import SimpleNamespace
+    head = "test,confining_pressure_MPa,property,value,unit\n"
+    ok = tmp_path / "ok.csv"
+    ok.write_text(head + "brazilian,0,tensile_strength,6.65,MPa\nbrazilian,0,tensile_strength_peak,9.1,MPa\n")
+    m = load_measurements(ok)
+    assert [x.property for x in m] == ["tensile_strength", "tensile_strength_peak"]
+    assert m.rows[1].value == pytest.approx(9.1e6) and m.conditions() == [("brazilian", 0.0, None)]
+    run = SimpleNamespace(ok=True, properties={"tensile_strength": 6e6, "tensile_strength_peak": 9e6})
+    assert simulated_value(m.rows[1], {("brazilian", 0.0, None): run}) == 9e6
+    assert dimension("tensile_strength_peak") == (1, 0)          # scales with the bond strength
+    bad = tmp_path / "bad.csv"
+    bad.write_text(head + "direct_tension,0,tensile_strength_peak,9.1,MPa\n")
+    with pytest.raises(MeasurementError, match="direct_tension test does not give tensile_strength_peak"):
+        load_measurements(bad)

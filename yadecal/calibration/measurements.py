@@ -32,6 +32,9 @@ PROPERTIES = {   # property -> allowed units -> factor to SI
     "friction_angle_peak": {"deg": 1.0}, "porosity": {"-": 1.0, "": 1.0},
     # axial strain at the peak (compression shortening or tension elongation, positive)
     "strain_at_peak": {"-": 1.0, "": 1.0, "%": 0.01, "permille": 1e-3},
+    # Brazilian: 2P/(pi D t) at the peak of the whole curve, where tensile_strength is read at
+    # the load at which the disc failed at its centre (scenes/curves.py, brazilian_failure)
+    "tensile_strength_peak": STRESS_UNITS,
 }
 ALIASES = {"joint_cohesion": "cohesion", "joint_friction_angle": "friction_angle"}
 ALLOWED = {   # which properties each test can yield
@@ -41,7 +44,7 @@ ALLOWED = {   # which properties each test can yield
                              "friction_angle_peak", "porosity"},
     "triaxial_extension": {"peak_stress", "cohesion", "friction_angle"},
     "direct_tension": {"tensile_strength", "strain_at_peak"},
-    "brazilian": {"tensile_strength"},
+    "brazilian": {"tensile_strength", "tensile_strength_peak"},
     "uniaxial_strain": {"youngs_modulus", "poissons_ratio"},
     "direct_shear": {"peak_shear_stress", "residual_shear_stress", "cohesion", "friction_angle"},
 }
@@ -50,11 +53,13 @@ ALLOWED = {   # which properties each test can yield
 # errors.  (Angles, Poisson's ratio and porosity have their bounds by definition, below.)
 PLAUSIBLE = {
     "peak_stress": (1e3, 5e9), "youngs_modulus": (1e6, 1e12), "tensile_strength": (1e2, 1e9),
+    "tensile_strength_peak": (1e2, 1e9),
     "peak_shear_stress": (1e2, 2e9), "residual_shear_stress": (1e2, 2e9), "cohesion": (1e2, 2e9),
     "strain_at_peak": (1e-6, 0.5),
 }
 DENSITY_UNITS = {"kg/m3": 1.0, "": 1.0}
 DISPLAY_UNIT = {"peak_stress": "MPa", "youngs_modulus": "GPa", "tensile_strength": "MPa",
+                "tensile_strength_peak": "MPa",
                 "peak_shear_stress": "MPa", "residual_shear_stress": "MPa", "cohesion": "MPa",
                 "poissons_ratio": "-", "friction_angle": "deg", "friction_angle_peak": "deg", "porosity": "-",
                 "strain_at_peak": "permille"}

@@ -29,14 +29,15 @@ from yadecal.stats.problem import Factor, Problem
 
 REFERENCE = {"contact_modulus": 20e9, "stiffness_ratio": 2.0, "friction_angle": 30.0,
              "bond_tensile_strength": 20e6, "bond_shear_strength": 20e6}
-STRENGTHS = {"peak_stress", "tensile_strength", "cohesion", "peak_shear_stress", "residual_shear_stress"}
+STRENGTHS = {"peak_stress", "tensile_strength", "tensile_strength_peak", "cohesion", "peak_shear_stress",
+             "residual_shear_stress"}
 
 
 def free_parameter_names(measurements: Measurements) -> list[str]:
     """The micro-parameters the measurements can calibrate (see the module docstring)."""
     props = {m.property for m in measurements}
     compressive = any(m.property in ("peak_stress", "cohesion") for m in measurements)
-    tensile = any(m.property == "tensile_strength" for m in measurements)
+    tensile = any(m.property in ("tensile_strength", "tensile_strength_peak") for m in measurements)
     triaxial = any(m.test.startswith("triaxial") for m in measurements) or "friction_angle" in props
     free_names = []
     if props & STRENGTHS:

@@ -32,7 +32,8 @@ from yadecal.stats.problem import Factor, Problem
 
 STRENGTH, MODULUS, SHEAR, RATIO = ("bond_tensile_strength", "contact_modulus", "bond_shear_strength",
                                    "bond_strength_ratio")
-STRESSES = {"peak_stress", "tensile_strength", "cohesion", "peak_shear_stress", "residual_shear_stress"}
+STRESSES = {"peak_stress", "tensile_strength", "tensile_strength_peak", "cohesion", "peak_shear_stress",
+            "residual_shear_stress"}
 # property -> exponents (a, b): the response scales as strength^a x modulus^b
 DIMENSION = {**{p: (1, 0) for p in STRESSES}, "youngs_modulus": (0, 1), "strain_at_peak": (1, -1)}
 CONFINED = ("triaxial_compression", "triaxial_extension", "direct_shear")
