@@ -217,7 +217,7 @@ class ScaledRefit:
         start = {k: float(v) for k, v in start.items()}
         runs = self._run([start], "scaled re-fit: start")[0]
         r = relative_residuals(self.measurements, runs)
-        history = [f"start: rms error {100 * rms(r):.1f} % ({_fmt(start)})"]
+        history = [f"start: rms error {100 * rms(r):.1f} % [{_residuals(self.measurements, r)}] ({_fmt(start)})"]
         self.log(history[-1])
         start_error = rms(r)
         point = start
@@ -227,7 +227,8 @@ class ScaledRefit:
             runs_new = self._run([new], "scaled re-fit: the scales in closed form")[0]
             r_new = relative_residuals(self.measurements, runs_new)
             history.append(f"scales in closed form: bond strengths x{fs:.3g}, contact modulus x{fm:.3g}: "
-                           f"predicted {100 * rms(r_pred):.1f} %, run {100 * rms(r_new):.1f} %")
+                           f"predicted {100 * rms(r_pred):.1f} %, run {100 * rms(r_new):.1f} % "
+                           f"[{_residuals(self.measurements, r_new)}]")
             self.log(history[-1])
             if rms(r_new) < rms(r):
                 point, runs, r = new, runs_new, r_new
@@ -265,7 +266,7 @@ class ScaledRefit:
                 runs_new = self._run([new], f"scaled re-fit: step {it}")[0]
                 r_new = relative_residuals(self.measurements, runs_new)
                 history.append(f"step {it} (trust {trust:.2f}): predicted {100 * predicted:.1f} %, run "
-                               f"{100 * rms(r_new):.1f} % ({_fmt(new)})")
+                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({_fmt(new)})")
                 self.log(history[-1])
                 if rms(r_new) < rms(r):
                     point, runs, r, accepted = new, runs_new, r_new, True
@@ -282,6 +283,15 @@ def with_free_stiffness_ratio(project, measurements):
         return project
     fixed = {k: v for k, v in project.fixed.items() if k != STIFFNESS_RATIO}
     return replace(project, free={**project.free, STIFFNESS_RATIO: STIFFNESS_RANGE}, fixed=fixed)
+
+
+SHORT = {"youngs_modulus": "E", "poissons_ratio": "nu", "peak_stress": "UCS", "cohesion": "c",
+         "friction_angle": "phi", "tensile_strength": "T"}
+
+
+def _residuals(measurements, r) -> str:
+    """'E +3.3 %, nu +26.4 %, ...': each quantity's relative error."""
+    return ", ".join(f"{SHORT.get(m.property, m.key)} {100 * v:+.1f} %" for m, v in zip(measurements, r))
 
 
 def _fmt(point: dict) -> str:
