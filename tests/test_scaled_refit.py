@@ -108,7 +108,7 @@ def test_refit_reaches_a_point_far_from_its_start(granite):
     result = ScaledRefit(project, granite, run_points, log=lambda s: None, iterations=2).run(start)
     assert result.start_error > 0.4
     assert result.error < 0.03           # from 171 % (0.5 % at this writing)
-    # points run: start, the scales, and per iteration 3 finite differences and a step (or two)
-    assert result.runs_used <= 2 + 2 * (3 + 2)
+    # points run: start, the scales, and per iteration 3 finite differences and up to 3 steps
+    assert result.runs_used <= 2 + 2 * (3 + 3)
     assert result.point["contact_modulus"] == pytest.approx(80e9, rel=0.05)
     assert any("closed form" in line for line in result.history)

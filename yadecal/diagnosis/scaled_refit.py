@@ -254,7 +254,7 @@ class ScaledRefit:
                                           / h))
             J = np.column_stack(cols)
             accepted = False
-            for trust in (TRUST, TRUST / 2):
+            for trust in (TRUST, TRUST / 2, TRUST / 4):     # the responses are far from linear
                 lb = np.concatenate([np.maximum(-u0, -trust), [-SCALE_TRUST, -SCALE_TRUST]])
                 ub = np.concatenate([np.minimum(1 - u0, trust), [SCALE_TRUST, SCALE_TRUST]])
                 lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
