@@ -253,13 +253,16 @@ class ScaledRefit:
                 cols.append(np.nan_to_num((relative_residuals(self.measurements, rescaled_runs(runs, fs_, fm_)) - r)
                                           / h))
             J = np.column_stack(cols)
-            accepted = False
+            accepted, last = False, None
             for trust in (TRUST, TRUST / 2, TRUST / 4):     # the responses are far from linear
                 lb = np.concatenate([np.maximum(-u0, -trust), [-SCALE_TRUST, -SCALE_TRUST]])
                 ub = np.concatenate([np.minimum(1 - u0, trust), [SCALE_TRUST, SCALE_TRUST]])
                 lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
                 ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
                 x = lsq_linear(J[ok], -r[ok], bounds=(lb, ub)).x
+                if last is not None and np.allclose(x, last, atol=1e-6):
+                    x = 0.5 * last                  # the region no longer binds: half the step
+                last = x
                 du, dls, dlm = x[:-2], x[-2], x[-1]
                 new = self._point(point, u0 + du, point[STRENGTH] * math.exp(dls), point[MODULUS] * math.exp(dlm))
                 predicted = rms(r[ok] + J[ok] @ x)
