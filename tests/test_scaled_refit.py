@@ -112,3 +112,47 @@ def test_refit_reaches_a_point_far_from_its_start(granite):
     assert result.runs_used <= 2 + 2 * (3 + 3)
     assert result.point["contact_modulus"] == pytest.approx(80e9, rel=0.05)
     assert any("closed form" in line for line in result.history)
+
+
+def test_the_diagnosis_confirms_a_given_candidate_by_the_scaled_refit(granite):
+    """Diagnoser(confirm_by="scaled").confirm_only on the synthetic model, where bonds across gaps
+    (bond_detection_factor) raise UCS/T: the pair of base re-fit and candidate re-fit, the
+    switched-off control and the verdict, every DEM run replaced by the synthetic model."""
+    from yadecal.diagnosis.compare import compare
+    from yadecal.diagnosis.diagnose import Diagnoser
+
+    def model(p):
+        runs = synthetic_runs(p)
+        gain = 1.0 + 4.0 * (p.get("bond_detection_factor", 1.0) - 1.0)    # compression only
+        for c, r in runs.items():
+            if "peak_stress" in r.properties:
+                r.properties["peak_stress"] *= gain
+        return runs
+
+    truth = {"bond_tensile_strength": 6e6, "bond_shear_strength": 42e6, "contact_modulus": 80e9,
+             "friction_angle": 35.0, "stiffness_ratio": 1.6, "bond_detection_factor": 1.3}
+    granite = at(granite, model(truth))
+
+    class Synthetic(Diagnoser):
+        def _runs(self, project, points, desc):
+            self.dem_runs += len(points) * 5
+            return [model(p) for p in points]
+
+        def model_comparison(self, project, factors, desc):
+            values = {m.key: simulated_value(m, model({**project.fixed, **factors})) for m in self.measurements}
+            return compare(self.measurements, values, {})
+
+    project = Project(free={"bond_tensile_strength": (10e6, 150e6), "bond_shear_strength": (50e6, 800e6),
+                            "contact_modulus": (100e9, 400e9), "friction_angle": (10, 50)},
+                      fixed={"stiffness_ratio": 2.0}, specimen=Specimen(n_particles=200), validation_seeds=1)
+    base = {"bond_tensile_strength": 18e6, "bond_shear_strength": 200e6, "contact_modulus": 300e9, "friction_angle": 25.0}
+    start = {**base, "bond_detection_factor": 1.4}
+    d = Synthetic(None, granite, project, base, effects=["interaction_range"], budget=1000, confirm_by="scaled",
+                  confirm_from={"interaction_range": start}, refit_iterations=2, progress=False,
+                  log=lambda s: None).confirm_only(("interaction_range",))
+    cand = d.ranking[0] if d.ranking[0].effect == "interaction_range" else d.ranking[1]
+    assert d.reference_name == "base re-fitted by the scaled method"
+    assert d.reference_error < d.baseline_error
+    assert cand.confirmed_error < 0.5 * d.reference_error and cand.confirmed_point["stiffness_ratio"] != 2.0
+    assert d.verdict == "effect_missing" and d.missing_effect == "interaction_range"
+    assert any("switched off" in e for e in cand.evidence) and any("scaled method" in e for e in cand.evidence)
