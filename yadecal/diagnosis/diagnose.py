@@ -481,7 +481,7 @@ class Diagnoser:
     def scaled_base(self):
         """The base re-fitted by the same scaled method (kn/ks freed too), from the best base
         point so far, confirmed on the validation packings; the reference if it fits better.
-        Run once, before the first scaled confirmation: a candidate is judged against a base
+        Run once, with the first scaled confirmation: a candidate is judged against a base
         fitted as hard as it was."""
         s = self._state
         if s.get("scaled_base_done"):
