@@ -156,3 +156,11 @@ def test_the_diagnosis_confirms_a_given_candidate_by_the_scaled_refit(granite):
     assert cand.confirmed_error < 0.5 * d.reference_error and cand.confirmed_point["stiffness_ratio"] != 2.0
     assert d.verdict == "effect_missing" and d.missing_effect == "interaction_range"
     assert any("switched off" in e for e in cand.evidence) and any("scaled method" in e for e in cand.evidence)
+
+
+def test_the_scaled_confirmation_refuses_a_project_without_both_scales_before_any_run(granite):
+    from yadecal.diagnosis.diagnose import Diagnoser
+    project = Project(free={"bond_tensile_strength": (10e6, 150e6), "friction_angle": (10, 50)},
+                      specimen=Specimen(n_particles=200))
+    with pytest.raises(ValueError, match="needs contact_modulus free"):
+        Diagnoser(None, granite, project, {"bond_tensile_strength": 20e6, "friction_angle": 30}, confirm_by="scaled")

@@ -186,6 +186,10 @@ class Diagnoser:
         for name in self.effects:
             get(name)                                    # an unknown name: one sentence, no run
         self.confirm_by, self.pairs = confirm_by, pairs
+        missing = [n for n in ("bond_tensile_strength", "contact_modulus") if n not in project.free]
+        if confirm_by == "scaled" and missing:           # known before any run
+            raise ValueError(f"confirm_by 'scaled' needs {' and '.join(missing)} free in the project "
+                             "(they are the scales it fits in closed form)")
         # confirm_by "scaled": a start point per candidate ("a + b" -> free values), e.g. from an
         # exploration, instead of the screen's optimum; Gauss-Newton iterations of each re-fit
         self.confirm_from = {k: dict(v) for k, v in (confirm_from or {}).items()}
