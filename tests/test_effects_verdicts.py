@@ -120,14 +120,15 @@ def test_the_budget_stops_gracefully_and_marks_the_diagnosis_incomplete(tmp_path
 
 
 def test_a_base_the_screen_re_tunes_to_a_fit_says_so(tmp_path):
-    # nothing hidden, the base started far off: one trust-region step cannot reach the truth,
-    # the screen's projection can, with every effect off; that base point is confirmed, and
-    # the verdict is that the base fits once re-tuned, not that nothing explains the misfit
+    # nothing hidden, the base started far off: one trust-region step cannot reach the truth;
+    # the base's quasi-Newton steps in the check (or the screen's projection, with every effect
+    # off) can; that base point is confirmed, and the verdict is that the base fits once
+    # re-tuned, not that nothing explains the misfit
     meas = twin(tmp_path, {"bond_tensile_strength": 38e6, "contact_modulus": 38e9}, ())
     diag = StandIn(None, meas, base_project(150), BASE, effects=["interaction_range", "rolling_resistance"],
                    budget=2000, confirm=2, confirm_by="screened_optimum", log=lambda s: None).run()
     assert diag.baseline.failing and not diag.reference.failing, diag.explanation
-    assert diag.reference_name == "base re-tuned by the screen"
+    assert diag.reference_name in ("base re-fitted", "base re-tuned by the screen")
     assert diag.verdict == "base_fits" and diag.missing_effect is None, diag.explanation
     assert "fits once re-tuned" in diag.explanation[0]
 

@@ -88,7 +88,8 @@ def default_project(measurements: Measurements, lab: Laboratory, specimen: Speci
     # the pilot: one point at the reference values, every test of the measurements
     pilot_free = {n: REFERENCE[n] for n in free_names}
     pilot_project = Project(free={n: (0.5 * v, 1.5 * v) for n, v in pilot_free.items()},
-                            fixed=fixed, tied=tied, specimen=specimen, ranges_from="pilot")
+                            fixed=fixed, tied=tied, specimen=specimen, ranges_from="pilot",
+                            **({"workers": overrides["workers"]} if "workers" in overrides else {}))
     pilot = Calibrator(lab, pilot_project, measurements, progress=progress, log=lambda s: None)
     (responses,), failed = pilot.evaluate([(pilot_free, specimen.seed)], "pilot run")
     if not any(math.isfinite(v) for v in responses.values()):

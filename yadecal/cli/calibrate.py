@@ -47,7 +47,8 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
             if particles is not None:
                 over["specimen"] = replace(project.specimen, n_particles=particles)
             return catalogue.apply_effects(replace(project, **over), names or project.effects)
-        project = default_project(meas, lab, default_specimen(particles), progress=progress)   # a pilot run
+        project = default_project(meas, lab, default_specimen(particles), progress=progress,   # a pilot run
+                                  **({"workers": workers} if workers is not None else {}))
         return catalogue.apply_effects(replace(project, **over), names)
     except (ParameterError, ValueError) as exc:
         raise click.UsageError(str(exc)) from None

@@ -87,10 +87,11 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
               show_default=True, help="Re-fit every parameter by a Gauss-Newton step from the screen's optimum, "
                                       "only run the validation seeds there, or recalibrate with the effect.")
 @particles_option(default=None, help="Sphere count when the base model is calibrated here.")
+@setting_option("workers", type=int, default=None, help="YADE processes side by side on this machine (default 2).")
 @store_option
 @out_dir_option(help="Output folder: diagnosis.json, report.md, report.html.")
 @click.option("--quiet", is_flag=True)
-def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, store,
+def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, workers, store,
                  out_dir, quiet):
     """Which physical effect is missing?  Screen each candidate effect with a few DEM runs
     (its parameter's effect on the failing quantities, projected on the residual with the base
@@ -110,6 +111,9 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
     if calibration:
         cal = _load_calibration(calibration)
         project, factors = cal["project"], cal["factors"]
+        if workers is not None:
+            from dataclasses import replace
+            project = replace(project, workers=workers)
     else:
         # the base calibration is a phase of this budget: at most BASE_SHARE of it, and it
         # stops as soon as it finds quantities out of the base model's reach
@@ -122,7 +126,7 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
                                    f"a pilot and one validation round ({4 * tests}); give --budget at least "
                                    f"{math.ceil(4 * tests / BASE_SHARE)}, or a base --calibration")
         share = f"the base calibration's share of --budget {budget} ({base_budget} runs)"
-        project, pilot_runs = plan_and_build(meas, lab, None, particles, base_budget, None, None, None, None, None,
+        project, pilot_runs = plan_and_build(meas, lab, None, particles, base_budget, workers, None, None, None, None,
                                              progress=not quiet, log=click.echo, budget_name=share)
         base = run_calibration(lab, project, meas, out, progress=not quiet, pilot_runs=pilot_runs,
                                name="base_calibration.json", report=False, fail=False)

@@ -68,6 +68,8 @@ LEVELS = (1 / 3, 2 / 3, 1.0)
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
 POISSON_MAX = 0.5       # a screened level with a larger Poisson's ratio is not physical
+CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
+CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
 ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
 
 
@@ -103,10 +105,22 @@ class Candidate:
     explains: bool | None = None
     response: dict | None = None         # screen: levels and responses (for pairs)
     judgement: str = ""                  # earns its penalty / explains, against the final reference
+    curves: list | None = None           # screen responses (levels, shift) of each effect
+    thetas: list | None = None           # the screen's optimum along each effect's path
+    checked_error: float | None = None   # run (one packing) at the screen's optimum, then re-fitted
 
     @property
     def effect(self) -> str:
         return " + ".join(self.effects)
+
+    @property
+    def ranked_error(self) -> float | None:
+        """The error the screen ranks by: run and re-tuned on one packing if checked, else projected."""
+        return self.checked_error if self.checked_error is not None else self.screened_error
+
+    def rank_key(self):
+        """Checked candidates before those only projected, then by the penalised score."""
+        return (self.checked_error is None, self.score if self.score is not None else math.inf)
 
     @property
     def is_pair(self) -> bool:
@@ -114,7 +128,8 @@ class Candidate:
 
     def to_json(self) -> dict:
         return {"effect": self.effect, "effects": list(self.effects), "parameters": self.parameters,
-                "screened_error": self.screened_error, "confirmed_error": self.confirmed_error,
+                "screened_error": self.screened_error, "checked_error": self.checked_error,
+                "confirmed_error": self.confirmed_error,
                 "score": self.score, "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
@@ -180,6 +195,7 @@ class Diagnoser:
         self.confirm_by, self.pairs = confirm_by, pairs
         self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
         self.dem_runs = 0
+        self.checked, self.check_steps = CHECKED, CHECK_STEPS
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
@@ -317,6 +333,7 @@ class Diagnoser:
             c.score = penalised(best["error"], k_base + len(c.parameters), n)
             c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
                                 **e.value_at(best["theta"][0])}
+            c.curves, c.thetas = [(levels, g)], list(best["theta"])
             top = np.nan_to_num(g[-1])
             moved = sorted(zip(self.keys, top), key=lambda t: -abs(t[1]))[:3]
             c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
@@ -346,37 +363,91 @@ class Diagnoser:
             c.screened_error = best["error"]
             c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
                                 **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
+            c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
+                                  (b.response["levels"], b.response["shift"])], list(best["theta"])
             c.evidence.append(f"pair projected from the two single screens (responses added, no new run): "
                               f"rms error {100 * best['error']:.1f} %")
             out.append(c)
         return out
 
     @staticmethod
-    def project_residual(r0, J, u0, effects) -> dict:
+    def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
         """min over theta (one per effect, in [0, top level that ran]) and the base change du of
         |r0 + J du + sum g_i(theta_i)|, each g_i the PCHIP through its screen levels.  Quantities
         the base could not simulate (NaN) are left out."""
         ok = np.isfinite(r0)
-        curves, grids = [], []
-        for levels, shift in effects:
-            shift = np.nan_to_num(np.asarray(shift)[:, ok])
-            if len(levels) == 2:
-                f = (lambda s0, s1, t1: lambda th: s0 + (s1 - s0) * th / t1)(shift[0], shift[1], levels[1])
-            else:
-                f = PchipInterpolator(levels, shift, axis=0)
-            curves.append(f)
-            grids.append(np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9))
+        curves = [_curve(levels, np.asarray(shift)[:, ok]) for levels, shift in effects]
+        grids = [np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9) for levels, _ in effects]
         best = None
         for thetas in itertools.product(*grids) if grids else [()]:
             shift = sum((f(th) for f, th in zip(curves, thetas)), np.zeros(int(ok.sum())))
             r = r0[ok] + shift
-            du = Diagnoser._step(r, J[ok], u0, trust=1.0) if J.size else np.zeros(len(u0))
+            du = Diagnoser._step(r, J[ok], u0, trust=trust) if J.size else np.zeros(len(u0))
             res = r + (J[ok] @ du if J.size else 0.0)
             err = float(np.sqrt(np.mean(res ** 2)))
             if best is None or err < best["error"]:
                 full = np.full(ok.shape, np.nan)
                 full[ok] = res
                 best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
+        return best
+
+    # -- the check: rank only after a cheap re-fit -----------------------------------------------
+    def to_check(self, singles: list[Candidate], pairs: list[Candidate]) -> list[Candidate]:
+        """The best ``checked`` singles by projected score whose optimum switches them on, and
+        the best such pair (if pairs are screened)."""
+        on = [c for c in singles if c.response is not None and self._on(c)]
+        out = sorted(on, key=lambda c: c.score)[: self.checked]
+        out += sorted([c for c in pairs if self._on(c)], key=lambda c: c.score)[:1]
+        return out
+
+    def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
+              steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
+        """Run the screen's optimum of ``c`` (None: the base re-tuned, no effect) on the screen
+        packing, then ``steps`` trust-region steps on a surrogate that passes through the last
+        run: residual = r_k + J_k (u - u_k) + sum g_i(theta_i) - g_i(theta_i,k), the base
+        Jacobian J_k corrected after every run by Broyden's rank-one update (no new Jacobian
+        runs), the effects' responses the screen's curves.  The linear projection from a base
+        far from its optimum is 8-40x too optimistic (docs/diagnosis.md); this is the real
+        error one packing gives, after the projection's own steps.  Returns the best point and
+        its residual; for a candidate, sets checked_error and moves screened_point there."""
+        names = list(self.project.free)
+        proj = self._project_with(c) if c is not None else self.project
+        effects = [get(e) for e in c.effects] if c is not None else []
+        curves = [(lv, np.asarray(sh)) for lv, sh in (c.curves or [])] if c is not None else []
+        fns = [_curve(lv, sh) for lv, sh in curves]
+        g = (lambda th: sum((f(t) for f, t in zip(fns, th)), np.zeros(len(r_base))))
+        u = self._u(self.project, base_point, names)      # a candidate's: its screened point
+        theta = list(c.thetas) if c is not None else []
+        point = c.screened_point if c is not None else base_point
+        label = c.effect if c is not None else "the base"
+        r = self._rel(proj, [point], f"check {label}: the screen's optimum")[0] if c is not None else r_base
+        first = _rms(r)
+        Jk, trust = np.array(J, dtype=float), TRUST
+        best = (point, r)
+        for _ in range(steps):
+            if not np.isfinite(_rms(r)):
+                break
+            fit = self.project_residual(r - g(theta), Jk, u, curves, trust=trust)
+            du, th_new = np.asarray(fit["du"]), fit["theta"]
+            if max(np.max(np.abs(du), initial=0.0), *(abs(a - b) for a, b in zip(th_new, theta)), 0.0) < 1e-3:
+                break
+            new = self._at(self.project, point, names, u + du)
+            for e, t in zip(effects, th_new):
+                new.update(e.value_at(t))
+            r_new = self._rel(proj, [new], f"check {label}: step")[0]
+            ok = np.isfinite(r_new) & np.isfinite(r)
+            if du @ du > 1e-12 and ok.any():       # Broyden: the model's change the curves did not explain
+                delta = (r_new - r) - (g(th_new) - g(theta))
+                Jk[ok] += np.outer(delta[ok] - Jk[ok] @ du, du) / (du @ du)
+            if _rms(r_new) < _rms(r):
+                point, r, u, theta, best = new, r_new, u + du, list(th_new), (new, r_new)
+            else:
+                trust /= 2
+        if c is not None:
+            c.checked_error, c.screened_point, c.thetas = _rms(best[1]), best[0], theta
+            c.evidence.append(f"checked on one packing: rms error {100 * first:.1f} % at the screen's optimum "
+                              f"(projected {100 * c.screened_error:.1f} %), {100 * c.checked_error:.1f} % after "
+                              f"{steps} quasi-Newton step(s) ({_fmt({k: v for k, v in best[0].items() if k not in names})})")
         return best
 
     # -- confirmation -----------------------------------------------------------------------------
@@ -442,6 +513,42 @@ class Diagnoser:
             self.log(f"the base at {c.effect}'s re-fitted point, effect off: rms error {100 * comp.error:.1f} % "
                      "(the new reference)")
 
+    # -- the budget plan ------------------------------------------------------------------------
+    def plan(self) -> dict:
+        """New DEM runs per phase at most (a point = every test once; the validation seeds for
+        every comparison).  What does not fit the budget is shrunk, in this order: fewer
+        quasi-Newton steps in the check, fewer candidates checked, fewer confirmed; the plan
+        is said before the screen."""
+        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
+        k = len(self.project.free)
+        screened = [e for e in self.effects if self.applicable(e)[0]]
+        m = max([len(get(e).free) for e in screened], default=1)
+
+        def phases():
+            return {"baseline": v * tests if self._state["baseline"] is None else 0, "base re-fit (Jacobian, step)": (1 + k + 2) * tests,
+                    "screen": len(LEVELS) * len(screened) * tests,
+                    "check": (self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)) * tests
+                    if self.confirm else 0,
+                    "re-tuned base on the validation packings": 2 * v * tests if self.confirm else 0,
+                    "confirmations": self.confirm * ((1 + k + m + 2) * tests + 2 * v * tests)
+                    if self.confirm_by == "refit" else self.confirm * 2 * v * tests}
+        shrunk = []
+        while sum(phases().values()) > self.budget - self.dem_runs:
+            if self.check_steps > 1:
+                self.check_steps -= 1
+            elif self.checked > 1:
+                self.checked -= 1
+            elif self.confirm > 1:
+                self.confirm -= 1
+            else:
+                break
+            shrunk.append(f"{self.checked} checked with {self.check_steps} step(s), {self.confirm} confirmed")
+        plan = phases()
+        self.log(f"diagnosis plan ({self.budget} new DEM runs, {tests} tests per point, {v} validation packings): "
+                 + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
+                 + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
+        return plan
+
     # -- the diagnosis --------------------------------------------------------------------------
     def run(self, base: Comparison | None = None) -> Diagnosis:
         self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
@@ -459,6 +566,7 @@ class Diagnoser:
     def _run(self):
         s = self._state
         n = len(self.measurements)
+        self.plan()
         if s["baseline"] is None:
             s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
         base = s["baseline"]
@@ -487,15 +595,19 @@ class Diagnoser:
         for c in s["cands"]:
             if c.screened_error is not None:
                 c.score = penalised(c.screened_error, k_base + len(c.parameters), n)
-        if self.confirm_by == "refit" and self.confirm > 0:
-            # a candidate's re-fit is a second Gauss-Newton step (fresh Jacobian at the screen's
-            # optimum): the base gets one as well, so that both are fitted as hard
-            J2 = self._jacobian(self.project, refit, names, r_base, "re-fit the base: second Jacobian")
-            refit2, r2 = self.gauss_newton(self.project, refit, names, r_base, J2, "re-fit the base: second step")
+        if self.confirm > 0 and self.check_steps > 0:
+            # rank only after a cheap re-fit: the base, the best singles and the best pair are run
+            # at their screened optimum and moved by quasi-Newton steps (one packing)
+            refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
             if refit2 is not refit:
-                self.log(f"base re-fitted again: rms error {100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % "
-                         f"on one packing ({_fmt(refit2)})")
-                refit, moved, s["base_refit"] = refit2, True, refit2
+                self.log(f"base re-tuned by {self.check_steps} quasi-Newton step(s): rms error "
+                         f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
+                refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
+            for c in self.to_check(singles, pairs):
+                self.check(c, c.screened_point, r_base, J, self.check_steps)
+                c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
+                self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
+                         f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
         if moved and self.confirm > 0:
             comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
             self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
@@ -514,19 +626,21 @@ class Diagnoser:
                 if comp.error < s["reference"].error:
                     s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
         ref_err = s["reference"].error
-        for c in sorted(singles, key=lambda c: c.score)[: self.confirm]:
-            if c.screened_error < ref_err and c.response is not None and self._on(c):
-                self.log(f"confirming {c.effect} (projected rms error {100 * c.screened_error:.1f} %)")
+        for c in sorted(singles, key=Candidate.rank_key)[: self.confirm]:
+            if c.ranked_error < ref_err and c.response is not None and self._on(c):
+                self.log(f"confirming {c.effect} ({'checked' if c.checked_error is not None else 'projected'} "
+                         f"rms error {100 * c.ranked_error:.1f} %)")
                 self.confirm_candidate(c)
                 self._judge(c)
         if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
             tried = 0
-            for c in sorted(pairs, key=lambda c: c.score):
+            for c in sorted(pairs, key=Candidate.rank_key):
                 if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
                     break                        # a pair that stayed a pair after its re-fit
-                if c.screened_error < ref_err and self._on(c):
+                if c.ranked_error < ref_err and self._on(c):
                     self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
-                             f"(projected rms error {100 * c.screened_error:.1f} %)")
+                             f"({'checked' if c.checked_error is not None else 'projected'} rms error "
+                             f"{100 * c.ranked_error:.1f} %)")
                     self.confirm_candidate(c)
                     self._judge(c)
                     tried += 1
@@ -576,7 +690,7 @@ class Diagnoser:
         for c in cands:                      # every one against the final reference
             if c.confirmed_error is not None:
                 self._judge(c)
-        ranking = sorted(cands, key=lambda c: (c.confirmed_error is None, c.score is None,
+        ranking = sorted(cands, key=lambda c: (c.confirmed_error is None, c.checked_error is None, c.score is None,
                                                c.score if c.score is not None else 0.0))
         confirmed = [c for c in ranking if c.confirmed_error is not None]
         base, ref = s["baseline"], s["reference"]
@@ -617,7 +731,7 @@ class Diagnoser:
                                      for c in sorted(confirmed, key=lambda c: c.confirmed_error)))
         else:
             verdict = "undecided" if (not complete or self.confirm == 0) else "unexplained"
-            screened = sorted([c for c in cands if c.screened_error is not None], key=lambda c: c.score)
+            screened = sorted([c for c in cands if c.screened_error is not None], key=Candidate.rank_key)
             if verdict == "unexplained":
                 words.append("the base does not fit and no candidate projects below the base's error: nothing in "
                              "the catalogue explains it")
@@ -627,13 +741,24 @@ class Diagnoser:
             if screened:
                 partial = [c.effect for c in screened[:3]]
                 words.append("the screen's best: " + ", ".join(
-                    f"{c.effect} ({100 * c.screened_error:.1f} % projected)" for c in screened[:3]))
+                    f"{c.effect} ({100 * c.ranked_error:.1f} % "
+                    f"{'checked on one packing' if c.checked_error is not None else 'projected'})"
+                    for c in screened[:3]))
         if not complete:
             words.append(f"incomplete: {stopped}")
         for c in ranking:
             words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
+
+
+def _curve(levels, shift):
+    """An effect's screened response as a function of its level: linear through two levels,
+    a monotone cubic (PCHIP) through more."""
+    shift = np.nan_to_num(np.asarray(shift, dtype=float))
+    if len(levels) == 2:
+        return lambda th: shift[0] + (shift[1] - shift[0]) * th / levels[1]
+    return PchipInterpolator(levels, shift, axis=0)
 
 
 def _rms(r) -> float:

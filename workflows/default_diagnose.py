@@ -1,0 +1,73 @@
+"""The default diagnose path (issue 13, target 3): `yadecal diagnose --measurements m.csv --out d`
+with no other option, on a dataset of the realistic kind (UCS peak, E, nu, direct tension,
+triaxial peaks at 5, 10 and 20 MPa) that hides an effect, made unlike the model:
+
+- cylinders of H/D 2.5 (the calibration's default: D x 2D), the same sphere size;
+- packings 101-103 (the calibration's: 1, 2, 3, ...);
+- glued end layers 2 radii thick (default 3), 2 % noise
+  (yadecal.calibration.twin_data.honest_twin).
+
+    python workflows/default_diagnose.py --effect interaction_range [--particles 500] [--out out/default_diag]
+        [--workers 1] [--make-only]
+
+``--particles`` is the sphere count of the default D x 2D specimen whose sphere size the twin
+keeps (500 is the default of `yadecal diagnose`).  The diagnose command runs with the default
+budget (400) and the default specimen; ``--workers 1`` is added (machine rule: one engine
+process at a time), which changes the wall time only.  Set YADECAL_STORE to keep the runs.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from yadecal.calibration.twin_data import FULL_QUANTITIES, TWIN_NUMERICS, honest_twin
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.parameters import NUMERICS
+
+# the base micro-parameters of the twin (as workflows/twin_calibration.py --problem full)
+TRUTH = {"bond_tensile_strength": 40e6, "bond_shear_strength": 60e6, "contact_modulus": 30e9,
+         "stiffness_ratio": 2.5, "friction_angle": 35.0}
+
+
+def main():
+    from yadecal.diagnosis.twin import HIDDEN
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--effect", default="interaction_range", help="hidden effect(s), 'a+b' for a pair, or 'none'")
+    ap.add_argument("--particles", type=int, default=500)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", default="out/default_diag")
+    ap.add_argument("--make-only", action="store_true", help="write the measurements and stop")
+    a = ap.parse_args()
+    out = Path(a.out) / a.effect
+    out.mkdir(parents=True, exist_ok=True)
+    truth, numerics = dict(TRUTH), dict(TWIN_NUMERICS)
+    for name in ([] if a.effect == "none" else a.effect.split("+")):
+        for k, v in HIDDEN[name].items():
+            (numerics if k in NUMERICS else truth)[k] = v
+    t0 = time.perf_counter()
+    path = honest_twin(Laboratory(), truth, out / "measurements.csv", quantities=FULL_QUANTITIES,
+                       particles=a.particles, numerics=numerics, progress=False)
+    print(f"twin measurements: {path} ({time.perf_counter() - t0:.0f} s); hidden {a.effect}: {truth} {numerics}")
+    if a.make_only:
+        return
+    cmd = [str(Path(sys.executable).with_name("yadecal")), "diagnose", "--measurements", str(path),
+           "--out", str(out / "diagnosis"), "--workers", str(a.workers), "--quiet"]
+    print("$ " + " ".join(cmd), f"(load {os.getloadavg()[0]:.2f})", flush=True)
+    t0 = time.perf_counter()
+    rc = subprocess.call(cmd)
+    wall = time.perf_counter() - t0
+    diag_path = out / "diagnosis" / "diagnosis.json"
+    d = json.loads(diag_path.read_text()) if diag_path.exists() else {}
+    summary = {"hidden": a.effect, "exit_code": rc, "wall_s": wall, "load_end": os.getloadavg()[0],
+               "verdict": d.get("verdict"), "missing_effect": d.get("missing_effect"),
+               "complete": d.get("complete"), "dem_runs_diagnosis": d.get("dem_runs"),
+               "baseline_error": d.get("baseline_error"), "reference_error": d.get("reference_error")}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()
