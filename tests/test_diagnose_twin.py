@@ -1,12 +1,13 @@
-"""Twin diagnoses on real YADE, small enough for CI (150-sphere prisms, unconfined tests:
-UCS peak, E, nu and direct tension).  The twins differ from the model that diagnoses them
-(yadecal.diagnosis.twin): they are measured on cylinders, not prisms, with thicker glued
-platens in direct tension, on their own packings (seeds 101-103), with 2 % noise and the std
-column filled.  Each starts from the twin's own base parameters (``calibrate_base=False``;
+"""Twin diagnoses on real YADE, small enough for CI (150-sphere D x 2D cylinders, the
+calibration's default specimen; unconfined tests: UCS peak, E, nu and direct tension).  The
+twins differ from the model that diagnoses them (yadecal.diagnosis.twin): they are measured on
+cylinders of H/D 2.5 (same sphere size), with thinner glued platens in direct tension, on
+their own packings (seeds 101-103), with 2 % noise and the std column filled.  Each starts from the twin's own base parameters (``calibrate_base=False``;
 the calibration itself is tested in test_calibrate.py); the diagnosis re-fits them.
 
-- a hidden interaction range (bond_detection_factor 1.3) must be found, confirmed by a
-  re-fit, and at least halve the error;
+- a hidden interaction range (bond_detection_factor 1.3) must be ranked first by the check
+  (each candidate run at its screened optimum and re-tuned, one packing), found with ONE
+  candidate confirmed by a re-fit, and at least halve the error;
 - the negative control (the base model itself, measured unlike the model) must not report
   a missing effect.
 
@@ -24,11 +25,13 @@ SMALL = dict(particles=150, calibrate_base=False, confirm=1, log=print, quantiti
 
 
 def test_hidden_interaction_range_is_found_confirmed_and_halves_the_error(lab, tmp_path):
-    # The two best screened candidates are confirmed: at 150 spheres and 0.8 /s the linear
-    # screen ranks rolling resistance first (projected 23.1 % against 32.1 %), and only the
-    # confirmation re-fits tell them apart (rolling 35.3 %, interaction range 11.7 %).
-    diag, _, _ = twin_diagnosis(lab, "interaction_range", tmp_path, **{**SMALL, "confirm": 2})
+    # At 150 spheres and 0.8 /s the linear projection alone ranked rolling resistance first
+    # (projected 23.1 % against 32.1 %, session 4); the check runs each of the best projected
+    # candidates and re-tunes it, so one confirmation is enough.
+    diag, _, _ = twin_diagnosis(lab, "interaction_range", tmp_path, **SMALL)
     assert diag.complete
+    checked = {c.effect: c.checked_error for c in diag.ranking if c.checked_error is not None}
+    assert checked.get("interaction_range") == min(checked.values()), checked
     assert diag.baseline_error > 0.10                 # the base model cannot fit it
     assert diag.verdict == "effect_missing", diag.explanation
     assert diag.missing_effect == "interaction_range", diag.explanation

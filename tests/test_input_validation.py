@@ -215,6 +215,7 @@ def test_output_folder_must_be_creatable_and_writable(tmp_path, files):
     (["diagnose", "--measurements", "M", "--budget", "0", "--out", "O"], "--budget", "outside its valid range"),
     (["diagnose", "--measurements", "M", "--confirm", "-1", "--out", "O"], "--confirm", "-1"),
     (["diagnose", "--measurements", "M", "--effects", "joints", "--out", "O"], "--effects", "unknown effect 'joints'"),
+    (["diagnose", "--measurements", "M", "--workers", "0", "--out", "O"], "--workers", "outside its valid range"),
 ])
 def test_run_and_diagnose_options(tmp_path, files, args, option, reason):
     m, _ = files

@@ -11,7 +11,7 @@ triaxial peaks at 5, 10 and 20 MPa) that hides an effect, made unlike the model:
         [--workers 1] [--make-only]
 
 ``--particles`` is the sphere count of the default D x 2D specimen whose sphere size the twin
-keeps (500 is the default of `yadecal diagnose`).  The diagnose command runs with the default
+keeps (500 is the default of `yadecal diagnose`; another count is passed to it as --particles).  The diagnose command runs with the default
 budget (400) and the default specimen; ``--workers 1`` is added (machine rule: one engine
 process at a time), which changes the wall time only.  Set YADECAL_STORE to keep the runs.
 """
@@ -55,6 +55,8 @@ def main():
         return
     cmd = [str(Path(sys.executable).with_name("yadecal")), "diagnose", "--measurements", str(path),
            "--out", str(out / "diagnosis"), "--workers", str(a.workers), "--quiet"]
+    if a.particles != 500:              # the default specimen's sphere count; say when it is not
+        cmd += ["--particles", str(a.particles)]
     print("$ " + " ".join(cmd), f"(load {os.getloadavg()[0]:.2f})", flush=True)
     t0 = time.perf_counter()
     rc = subprocess.call(cmd)

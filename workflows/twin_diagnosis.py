@@ -6,8 +6,9 @@ first, and does adding it lower the error?  `--effect none` is the negative cont
     python workflows/twin_diagnosis.py --effect interaction_range+rolling_resistance   # a pair hidden at once
     python workflows/twin_diagnosis.py --effect all      # every effect and the control, one table
 
-The twin is measured on cylinders with thicker glued platens (yadecal.diagnosis.twin.TWIN_SHAPE,
-TWIN_NUMERICS) unless --like-model.
+The diagnosis runs on the calibration's default specimen (D x 2D cylinders); the twin is measured
+on cylinders of H/D 2.5 (same sphere size) with 2-radii glued platens and packings 101-103
+(yadecal.diagnosis.twin.twin_specimen_like, yadecal.calibration.twin_data) unless --like-model.
 """
 import argparse
 import json
@@ -15,7 +16,7 @@ import time
 from pathlib import Path
 
 from yadecal.lab.laboratory import Laboratory
-from yadecal.diagnosis.twin import HIDDEN, UNCONFINED_QUANTITIES, twin_diagnosis
+from yadecal.diagnosis.twin import FULL_QUANTITIES, HIDDEN, UNCONFINED_QUANTITIES, twin_diagnosis
 
 
 def main():
@@ -30,8 +31,9 @@ def main():
     ap.add_argument("--like-model", action="store_true", help="measure the twin on the model's own prisms and platens")
     ap.add_argument("--known-base", action="store_true",
                     help="start from the twin's base parameters instead of calibrating them first")
-    ap.add_argument("--quantities", choices=["default", "unconfined"], default="default",
-                    help="unconfined: UCS peak, E, nu and direct tension only (no triaxial)")
+    ap.add_argument("--quantities", choices=["default", "unconfined", "full"], default="default",
+                    help="default: UCS peak, E, nu, direct tension, triaxial 5 MPa; unconfined: no triaxial; "
+                         "full: triaxials at 5, 10 and 20 MPa")
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="out/twin")
     ap.add_argument("--json", default=None)
@@ -47,12 +49,15 @@ def main():
                                        effects=a.effects.split(",") if a.effects else None,
                                        unlike=not a.like_model,
                                        calibrate_base=not a.known_base, confirm_by=a.confirm_by,
-                                       quantities=UNCONFINED_QUANTITIES if a.quantities == "unconfined" else None)
+                                       quantities={"unconfined": UNCONFINED_QUANTITIES, "full": FULL_QUANTITIES,
+                                                   "default": None}[a.quantities])
         first = diag.ranking[0] if diag.ranking else None
         confirmed = next((c for c in diag.ranking if c.confirmed_error is not None), None)
         rows.append({"hidden": name, "missing_effect": diag.missing_effect, "verdict": diag.verdict,
                      "complete": diag.complete, "reference_error": diag.reference_error,
                      "ranked_first": first.effect if first else None,
+                     "checked": {c.effect: c.checked_error for c in diag.ranking if c.checked_error is not None},
+                     "screened": {c.effect: c.screened_error for c in diag.ranking if c.screened_error is not None},
                      "baseline_error": diag.baseline_error,
                      "confirmed_effect": confirmed.effect if confirmed else None,
                      "confirmed_error": confirmed.confirmed_error if confirmed else None,

@@ -10,6 +10,7 @@ import numpy as np
 
 from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES, write_measurements
 from yadecal.calibration.project import SPECIMEN_FACTORS, Project
+from yadecal.calibration.twin_data import TWIN_HEIGHT_RATIO, TWIN_NUMERICS, TWIN_SEEDS, TWIN_SHAPE
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import NUMERICS
 
@@ -20,12 +21,13 @@ DEFAULT_QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "you
 
 
 def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantities=None,
-              noise: float = 0.02, seeds=(101, 102, 103), rng_seed: int = 0, progress: bool = False,
+              noise: float = 0.02, seeds=TWIN_SEEDS, rng_seed: int = 0, progress: bool = False,
               specimen=None, numerics: dict | None = None) -> Path:
     """Run the model at ``parameters`` (full micro-parameter set incl. any effect; numerical
     settings such as bond_detection_factor go to the scene's numerics) on ``seeds`` (packings
     not used by the calibration), average, add ``noise`` (relative, normal) and write a
-    measurements CSV whose std column holds noise and seed scatter combined.  ``specimen``
+    measurements CSV whose std column holds the noise and the standard error of the seeds'
+    mean combined (the rule of yadecal.calibration.twin_data).  ``specimen``
     and ``numerics`` let the twin differ from the model that will diagnose it (another
     shape, thicker glued platens)."""
     quantities = quantities or DEFAULT_QUANTITIES
@@ -56,7 +58,7 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
         value = mean * (1 + noise * rng.standard_normal())
         unit = DISPLAY_UNIT[prop]
         f = PROPERTIES[prop][unit]
-        std = float(np.hypot(noise * mean, sd))
+        std = float(np.hypot(noise * mean, sd / np.sqrt(len(vals))))     # of the mean, as twin_data
         rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
                      "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
                      "joint_dip_deg": "" if dip is None else f"{dip:g}"})
@@ -77,26 +79,33 @@ HIDDEN = {"interaction_range": {"bond_detection_factor": 1.3},
 TWIN_QUANTITIES = DEFAULT_QUANTITIES + [("ucs", 0.0, None, "poissons_ratio")]
 # Unconfined only (UCS peak, E, nu and direct tension): the cheap set the CI twins use.
 UNCONFINED_QUANTITIES = [q for q in TWIN_QUANTITIES if q[0] != "triaxial_compression"]
+# The realistic set (issue 13): UCS peak, E, nu, direct tension, triaxial peaks at 5, 10, 20 MPa.
+FULL_QUANTITIES = UNCONFINED_QUANTITIES + [("triaxial_compression", p, None, "peak_stress") for p in (5e6, 10e6, 20e6)]
 JOINT_QUANTITIES = [("ucs", 0.0, d, "peak_stress") for d in (0.0, 30.0, 60.0, 90.0)] + \
                    [("ucs", 0.0, 0.0, "youngs_modulus")]
 
 
 def base_project(particles: int = 150, **kw) -> Project:
-    """The base model a twin diagnosis starts from: bond strength and contact modulus free."""
-    from yadecal.lab.specimen import Specimen
+    """The base model a twin diagnosis starts from: bond strength and contact modulus free, on
+    the calibration's default specimen (the ISRM D x 2D cylinder, as `yadecal diagnose` uses)."""
+    from yadecal.calibration.settings import default_specimen
     opts = dict(free={"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9)},
                 fixed={"stiffness_ratio": 2.0, "friction_angle": 30.0},
                 tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
-                specimen=Specimen(n_particles=particles), design="central_composite",
+                specimen=default_specimen(particles), design="central_composite",
                 max_iterations=1, ranges_from="twin experiment", workers=1)
     opts.update(kw)
     return Project(**opts)
 
 
-# How a twin differs from the model that diagnoses it: the "lab" tests cylinders, not prisms,
-# glues thicker end layers in direct tension, and uses its own packings (seeds 101-103).
-TWIN_SHAPE = "cylinder"
-TWIN_NUMERICS = {"clamp_thickness_radii": 4.0}
+# How a twin differs from the model that diagnoses it, the same rule as the calibration's twins
+# (yadecal.calibration.twin_data): the model tests D x 2D cylinders, the "lab" cylinders of H/D
+# 2.5 of the same sphere size, glues end layers 2 radii thick in direct tension (the model 3),
+# and uses its own packings (seeds 101-103, the model's 1, 2, 3, ...).
+def twin_specimen_like(model_specimen):
+    """The twin's specimen: TWIN_SHAPE of H/D TWIN_HEIGHT_RATIO, the model's width and sphere size."""
+    w = model_specimen.width
+    return model_specimen.like(TWIN_SHAPE, w, TWIN_HEIGHT_RATIO * w)
 
 
 def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int = 150, noise: float = 0.02,
@@ -105,8 +114,8 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
                    unlike: bool = True, pairs: bool = True):
     """Measurements made with ``hidden`` switched on (None: the base model itself; "a+b": two
     effects at once) -> base calibration -> diagnosis.  Returns (diagnosis, base calibration,
-    measurements path).  ``unlike``: the twin is made on cylinders with thicker glued platens
-    (TWIN_SHAPE, TWIN_NUMERICS), the diagnosis runs on prisms.
+    measurements path).  ``unlike``: the twin is made on cylinders of H/D 2.5 with thinner glued
+    platens (twin_specimen_like, TWIN_NUMERICS), the diagnosis runs on D x 2D cylinders.
 
     ``calibrate_base=False`` starts the diagnosis from the twin's own base parameters
     (TWIN_BASE) instead of calibrating them first (base calibration is then None): the
@@ -135,7 +144,7 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
         truth.update({k: v for k, v in values.items() if k not in over})
     spec = truth_project.specimen
     if unlike:
-        spec = spec.like(TWIN_SHAPE, spec.width, spec.height)
+        spec = twin_specimen_like(spec)
     if spec_overrides:
         spec = _replace(spec, **spec_overrides)
     path = make_twin(lab, truth_project, truth, out / "measurements.csv", quantities=quantities, noise=noise,
