@@ -34,17 +34,21 @@ def write_diagnosis(diag, measurements, out_dir) -> Path:
     n = diag.n_quantities
     ref = diag.reference
     md += ["", "## Ranking (one measure: the rms relative error over the validation packings)", "",
-           "| model version | parameters | projected error | confirmed error | needed to earn its penalty | "
-           "penalised score |", "|---|---|---:|---:|---:|---:|",
-           f"| base as given | | | {100 * diag.baseline.error:.2f} % | | |"]
+           "Projected: the screen's linear projection; checked: run at the screen's optimum and "
+           "re-tuned by quasi-Newton steps on one packing (what the ranking uses); confirmed: re-fitted "
+           "and run on the validation packings.", "",
+           "| model version | parameters | projected error | checked error | confirmed error | "
+           "needed to earn its penalty | penalised score |", "|---|---|---:|---:|---:|---:|---:|",
+           f"| base as given | | | | {100 * diag.baseline.error:.2f} % | | |"]
     if diag.reference_name != "base as given":
-        md.append(f"| {diag.reference_name} | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
+        md.append(f"| {diag.reference_name} | | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
     for c in diag.ranking:
         s = "-" if c.screened_error is None else f"{100 * c.screened_error:.2f} %"
+        ch = "-" if c.checked_error is None else f"{100 * c.checked_error:.2f} %"
         k = "-" if c.confirmed_error is None else f"{100 * c.confirmed_error:.2f} %"
         need = f"{100 * required_error(ref.error, len(c.parameters), n):.2f} %"
         b = "-" if c.score is None else f"{c.score:.1f}"
-        md.append(f"| {c.effect} | {', '.join(c.parameters)} | {s} | {k} | {need} | {b} |")
+        md.append(f"| {c.effect} | {', '.join(c.parameters)} | {s} | {ch} | {k} | {need} | {b} |")
     versions = {"base": diag.baseline}
     if diag.reference_name != "base as given":
         versions[diag.reference_name] = ref
