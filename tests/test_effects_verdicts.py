@@ -141,3 +141,18 @@ def test_a_screened_level_with_a_poisson_ratio_above_one_half_is_not_physical():
     assert d._physical(np.array([(0.40 - 0.183) / 0.183, 0.5]))
     assert not d._physical(np.array([(1.475 - 0.183) / 0.183, 0.5]))
     assert d._physical(np.array([np.nan, 0.5]))          # a failed run is judged elsewhere
+
+
+def test_the_plan_is_said_first_and_shrinks_confirmations_before_the_check(tmp_path):
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    said = []
+    effects = ["interaction_range", "rolling_resistance", "strength_heterogeneity"]
+    full = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=10_000, log=said.append)
+    full._state = {"baseline": None}
+    need = sum(full.plan().values())
+    assert (full.confirm, full.checked, full.check_steps) == (2, 3, 2) and said[0].startswith("diagnosis plan")
+    tight = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=need - 1, log=said.append)
+    tight._state = {"baseline": None}
+    assert sum(tight.plan().values()) <= need - 1
+    assert (tight.confirm, tight.checked, tight.check_steps) == (1, 3, 2), said[-1]
+    assert "shrunk to fit" in said[-1]

@@ -517,7 +517,8 @@ class Diagnoser:
     def plan(self) -> dict:
         """New DEM runs per phase at most (a point = every test once; the validation seeds for
         every comparison).  What does not fit the budget is shrunk, in this order: fewer
-        quasi-Newton steps in the check, fewer candidates checked, fewer confirmed; the plan
+        candidates confirmed (down to one), fewer quasi-Newton steps in the check, fewer
+        candidates checked; the plan
         is said before the screen."""
         tests, v = len(self.measurements.conditions()), self.project.validation_seeds
         k = len(self.project.free)
@@ -534,12 +535,12 @@ class Diagnoser:
                     if self.confirm_by == "refit" else self.confirm * 2 * v * tests}
         shrunk = []
         while sum(phases().values()) > self.budget - self.dem_runs:
-            if self.check_steps > 1:
+            if self.confirm > 1:          # the check ranks by real runs: one confirmation suffices
+                self.confirm -= 1
+            elif self.check_steps > 1:
                 self.check_steps -= 1
             elif self.checked > 1:
                 self.checked -= 1
-            elif self.confirm > 1:
-                self.confirm -= 1
             else:
                 break
             shrunk.append(f"{self.checked} checked with {self.check_steps} step(s), {self.confirm} confirmed")
