@@ -133,7 +133,8 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
         if base is None:
             raise click.ClickException(f"the base calibration produced nothing to diagnose; see "
                                        f"{out / 'base_calibration.json'}")
-        spent = pilot_runs + base.dem_runs
+        # the runs behind the base (new or served by the store): a rerun plans as the first run did
+        spent = pilot_runs + max(base.dem_runs, base.runs_used)
         if base.verdict:
             click.echo(f"base calibration: {base.verdict}")
         elif not base.validated:

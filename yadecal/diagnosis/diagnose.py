@@ -392,13 +392,19 @@ class Diagnoser:
         return best
 
     # -- the check: rank only after a cheap re-fit -----------------------------------------------
-    def to_check(self, singles: list[Candidate], pairs: list[Candidate]) -> list[Candidate]:
-        """The best ``checked`` singles by projected score whose optimum switches them on, and
-        the best such pair (if pairs are screened)."""
+    def to_check(self, singles: list[Candidate]) -> list[Candidate]:
+        """The best ``checked`` singles by projected score whose optimum switches them on."""
         on = [c for c in singles if c.response is not None and self._on(c)]
-        out = sorted(on, key=lambda c: c.score)[: self.checked]
-        out += sorted([c for c in pairs if self._on(c)], key=lambda c: c.score)[:1]
-        return out
+        return sorted(on, key=lambda c: c.score)[: self.checked]
+
+    def pair_to_check(self, singles: list[Candidate], pairs: list[Candidate]) -> list[Candidate]:
+        """The pair of the two best checked singles (the pairs' projections add two optimistic
+        ones: 1.5 % projected gave 25.9 % run on the default path), else the best projected."""
+        done = sorted([c for c in singles if c.checked_error is not None], key=Candidate.rank_key)
+        top = {c.effects[0] for c in done[:2]}
+        on = [c for c in pairs if self._on(c)]
+        pick = [c for c in on if set(c.effects) == top] if len(top) == 2 else []
+        return (pick or sorted(on, key=lambda c: c.score))[:1]
 
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
@@ -550,6 +556,13 @@ class Diagnoser:
                  + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
         return plan
 
+    def confirmation_cost(self, c: Candidate) -> int:
+        """New DEM runs one confirmation needs at most (the plan's rule)."""
+        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
+        if self.confirm_by != "refit":
+            return 2 * v * tests
+        return (1 + len(self.project.free) + len(c.parameters) + 2) * tests + 2 * v * tests
+
     # -- the diagnosis --------------------------------------------------------------------------
     def run(self, base: Comparison | None = None) -> Diagnosis:
         self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
@@ -604,7 +617,7 @@ class Diagnoser:
                 self.log(f"base re-tuned by {self.check_steps} quasi-Newton step(s): rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
-            for c in self.to_check(singles, pairs):
+            for c in self.to_check(singles) + self.pair_to_check(singles, pairs):
                 self.check(c, c.screened_point, r_base, J, self.check_steps)
                 c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
                 self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
@@ -635,9 +648,18 @@ class Diagnoser:
                 self._judge(c)
         if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
             tried = 0
+            best_single = min((c.checked_error for c in singles
+                               if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
             for c in sorted(pairs, key=Candidate.rank_key):
                 if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
                     break                        # a pair that stayed a pair after its re-fit
+                if c.checked_error is not None and c.checked_error >= best_single:
+                    continue                     # run on one packing, it does no better than a single
+                if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
+                    c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
+                                      f"runs, {self.budget - self.dem_runs} left in the budget")
+                    self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+                    break
                 if c.ranked_error < ref_err and self._on(c):
                     self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
                              f"({'checked' if c.checked_error is not None else 'projected'} rms error "
