@@ -11,8 +11,7 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    every |z| <= 2 the verdict is ``base_fits`` and no run is spent.
 2. Re-fit the base: finite differences of the base parameters (10 % of each range, one
    packing) give the Jacobian; a bounded Gauss-Newton step (a trust region in the range-
-   normalised box) is run and kept if it lowers the error.  With ``refit`` confirmation the
-   base gets a second step (fresh Jacobian) after the screen, as every confirmed candidate does.  The candidates are screened
+   normalised box) is run and kept if it lowers the error.  The candidates are screened
    around this re-fitted base, not around a base that may sit far from its own optimum.
 3. Screen (one packing): each effect at three levels (1/3, 2/3 and all of the way from 'off'
    to the top of its range; every parameter of a multi-parameter effect together).  Each
@@ -20,6 +19,13 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change db -> the
    projected error.  Pairs of effects are projected from their single screens (responses
    added, no new run).
+3b. Check, then rank: the projection only orders what to run (from a base far from its
+   optimum it is 8-40x too optimistic).  The best ``CHECKED`` singles, the pair of the two
+   best checked singles and the base are run at their screened optimum (one packing) and
+   moved by ``CHECK_STEPS`` quasi-Newton steps (Broyden-corrected base Jacobian, the
+   screen's curves for the effects; one point per step).  Candidates are ranked by the
+   penalised score of this checked error.  The budget plan (``plan``) is said before the
+   first run and shrinks confirmations, then steps, then checked candidates to fit.
 4. Re-fit and confirm the best candidates (``confirm_by``):
    - ``refit`` (default): a Gauss-Newton step on every parameter (base and effect) from the
      screen's optimum, with a fresh Jacobian there, then the validation seeds at the better
