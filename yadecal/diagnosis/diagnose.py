@@ -656,7 +656,8 @@ class Diagnoser:
             tried = 0
             best_single = min((c.checked_error for c in singles
                                if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
-            for c in sorted(pairs, key=Candidate.rank_key):
+            checked_pairs = [c for c in pairs if c.checked_error is not None]
+            for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
                 if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
                     break                        # a pair that stayed a pair after its re-fit
                 if c.checked_error is not None and c.checked_error >= best_single:
