@@ -14,7 +14,7 @@ import numpy as np
 from yadecal.calibration.calibrate import BudgetExhausted
 from yadecal.calibration.measurements import load_measurements
 from yadecal.diagnosis.compare import compare
-from yadecal.diagnosis.diagnose import Diagnoser
+from yadecal.diagnosis.diagnose import Diagnoser, penalised
 from yadecal.diagnosis.report import write_diagnosis
 from yadecal.diagnosis.twin import base_project
 
@@ -156,3 +156,22 @@ def test_the_plan_is_said_first_and_shrinks_confirmations_before_the_check(tmp_p
     assert sum(tight.plan().values()) <= need - 1
     assert (tight.confirm, tight.checked, tight.check_steps) == (1, 3, 2), said[-1]
     assert "shrunk to fit" in said[-1]
+
+
+def test_the_pair_checked_is_made_of_the_two_best_checked_singles(tmp_path):
+    truth = {**BASE, "bond_detection_factor": 1.3, "rolling_strength": 0.4, "rolling_stiffness": 1.0}
+    meas = twin(tmp_path, truth, ("interaction_range", "rolling_resistance"))
+    seen = []
+
+    class Watched(StandIn):
+        def pair_to_check(self, singles, pairs):
+            seen.append(sum(c.checked_error is not None for c in singles))   # checked before the pair is chosen
+            return super().pair_to_check(singles, pairs)
+
+    diag = Watched(None, meas, base_project(150), BASE, effects=["interaction_range", "rolling_resistance",
+                   "strength_heterogeneity"], budget=2000, confirm=2, log=lambda s: None).run()
+    assert seen and seen[0] >= 2
+    singles = sorted([c for c in diag.ranking if not c.is_pair and c.checked_error is not None],
+                     key=lambda c: penalised(c.checked_error, 2 + len(c.parameters), 4))
+    pairs = [c for c in diag.ranking if c.is_pair and c.checked_error is not None]
+    assert len(pairs) == 1 and set(pairs[0].effects) == {c.effects[0] for c in singles[:2]}, diag.explanation

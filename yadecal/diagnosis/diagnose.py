@@ -623,11 +623,12 @@ class Diagnoser:
                 self.log(f"base re-tuned by {self.check_steps} quasi-Newton step(s): rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
-            for c in self.to_check(singles) + self.pair_to_check(singles, pairs):
-                self.check(c, c.screened_point, r_base, J, self.check_steps)
-                c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
-                self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
-                         f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
+            for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
+                for c in group():           # the pair is chosen once the singles have been checked
+                    self.check(c, c.screened_point, r_base, J, self.check_steps)
+                    c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
+                    self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
+                             f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
         if moved and self.confirm > 0:
             comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
             self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
