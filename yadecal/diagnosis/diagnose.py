@@ -407,10 +407,22 @@ class Diagnoser:
         """The pair of the two best checked singles (the pairs' projections add two optimistic
         ones: 1.5 % projected gave 25.9 % run on the default path), else the best projected."""
         done = sorted([c for c in singles if c.checked_error is not None], key=Candidate.rank_key)
-        top = {c.effects[0] for c in done[:2]}
         on = [c for c in pairs if self._on(c)]
-        pick = [c for c in on if set(c.effects) == top] if len(top) == 2 else []
-        return (pick or sorted(on, key=lambda c: c.score))[:1]
+        if len(done) < 2:
+            return sorted(on, key=lambda c: c.score)[:1]
+        a, b = done[:2]
+        pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
+        if pick is None:
+            return sorted(on, key=lambda c: c.score)[:1]
+        if not self._on(pick):
+            # the pair's projection switched one effect off: start it where the two were
+            # checked instead (the better one's base point, each effect at its checked value)
+            names = set(self.project.free)
+            pick.screened_point = {**a.screened_point,
+                                   **{k: v for k, v in b.screened_point.items() if k not in names}}
+            pick.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pick.effects]
+            pick.evidence.append("its projection left one effect off: checked from the two singles' checked points")
+        return [pick]
 
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
