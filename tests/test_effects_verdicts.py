@@ -14,7 +14,7 @@ import numpy as np
 from yadecal.calibration.calibrate import BudgetExhausted
 from yadecal.calibration.measurements import load_measurements
 from yadecal.diagnosis.compare import compare
-from yadecal.diagnosis.diagnose import Diagnoser
+from yadecal.diagnosis.diagnose import Diagnoser, penalised
 from yadecal.diagnosis.report import write_diagnosis
 from yadecal.diagnosis.twin import base_project
 
@@ -120,14 +120,15 @@ def test_the_budget_stops_gracefully_and_marks_the_diagnosis_incomplete(tmp_path
 
 
 def test_a_base_the_screen_re_tunes_to_a_fit_says_so(tmp_path):
-    # nothing hidden, the base started far off: one trust-region step cannot reach the truth,
-    # the screen's projection can, with every effect off; that base point is confirmed, and
-    # the verdict is that the base fits once re-tuned, not that nothing explains the misfit
+    # nothing hidden, the base started far off: one trust-region step cannot reach the truth;
+    # the base's quasi-Newton steps in the check (or the screen's projection, with every effect
+    # off) can; that base point is confirmed, and the verdict is that the base fits once
+    # re-tuned, not that nothing explains the misfit
     meas = twin(tmp_path, {"bond_tensile_strength": 38e6, "contact_modulus": 38e9}, ())
     diag = StandIn(None, meas, base_project(150), BASE, effects=["interaction_range", "rolling_resistance"],
                    budget=2000, confirm=2, confirm_by="screened_optimum", log=lambda s: None).run()
     assert diag.baseline.failing and not diag.reference.failing, diag.explanation
-    assert diag.reference_name == "base re-tuned by the screen"
+    assert diag.reference_name in ("base re-fitted", "base re-tuned by the screen")
     assert diag.verdict == "base_fits" and diag.missing_effect is None, diag.explanation
     assert "fits once re-tuned" in diag.explanation[0]
 
@@ -140,3 +141,37 @@ def test_a_screened_level_with_a_poisson_ratio_above_one_half_is_not_physical():
     assert d._physical(np.array([(0.40 - 0.183) / 0.183, 0.5]))
     assert not d._physical(np.array([(1.475 - 0.183) / 0.183, 0.5]))
     assert d._physical(np.array([np.nan, 0.5]))          # a failed run is judged elsewhere
+
+
+def test_the_plan_is_said_first_and_shrinks_confirmations_before_the_check(tmp_path):
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    said = []
+    effects = ["interaction_range", "rolling_resistance", "strength_heterogeneity"]
+    full = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=10_000, log=said.append)
+    full._state = {"baseline": None}
+    need = sum(full.plan().values())
+    assert (full.confirm, full.checked, full.check_steps) == (2, 3, 2) and said[0].startswith("diagnosis plan")
+    tight = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=need - 1, log=said.append)
+    tight._state = {"baseline": None}
+    assert sum(tight.plan().values()) <= need - 1
+    assert (tight.confirm, tight.checked, tight.check_steps) == (1, 3, 2), said[-1]
+    assert "shrunk to fit" in said[-1]
+
+
+def test_the_pair_checked_is_made_of_the_two_best_checked_singles(tmp_path):
+    truth = {**BASE, "bond_detection_factor": 1.3, "rolling_strength": 0.4, "rolling_stiffness": 1.0}
+    meas = twin(tmp_path, truth, ("interaction_range", "rolling_resistance"))
+    seen = []
+
+    class Watched(StandIn):
+        def pair_to_check(self, singles, pairs):
+            seen.append(sum(c.checked_error is not None for c in singles))   # checked before the pair is chosen
+            return super().pair_to_check(singles, pairs)
+
+    diag = Watched(None, meas, base_project(150), BASE, effects=["interaction_range", "rolling_resistance",
+                   "strength_heterogeneity"], budget=2000, confirm=2, log=lambda s: None).run()
+    assert seen and seen[0] >= 2
+    singles = sorted([c for c in diag.ranking if not c.is_pair and c.checked_error is not None],
+                     key=lambda c: penalised(c.checked_error, 2 + len(c.parameters), 4))
+    pairs = [c for c in diag.ranking if c.is_pair and c.checked_error is not None]
+    assert len(pairs) == 1 and set(pairs[0].effects) == {c.effects[0] for c in singles[:2]}, diag.explanation

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import load_project
+from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.diagnose import Diagnoser
 from yadecal.diagnosis.effects import EFFECTS, apply_effects
 from yadecal.diagnosis.report import write_diagnosis
@@ -55,7 +56,7 @@ def main():
     ap.add_argument("--out", default="out/granite500")
     ap.add_argument("--budget", type=int, default=120)
     ap.add_argument("--confirm", type=int, default=1)
-    ap.add_argument("--confirm-by", choices=["refit", "screened_optimum", "recalibration", "scaled"], default="refit")
+    ap.add_argument("--confirm-by", choices=CONFIRM_BY, default="refit")
     ap.add_argument("--confirm-from", action="append", default=[],
                     help='"effect + effect:name=value,...": where that candidate\'s scaled re-fit starts')
     ap.add_argument("--confirm-only", default=None, help='"effect + effect": confirm this candidate, no screen')

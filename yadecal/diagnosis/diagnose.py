@@ -11,8 +11,7 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    every |z| <= 2 the verdict is ``base_fits`` and no run is spent.
 2. Re-fit the base: finite differences of the base parameters (10 % of each range, one
    packing) give the Jacobian; a bounded Gauss-Newton step (a trust region in the range-
-   normalised box) is run and kept if it lowers the error.  With ``refit`` confirmation the
-   base gets a second step (fresh Jacobian) after the screen, as every confirmed candidate does.  The candidates are screened
+   normalised box) is run and kept if it lowers the error.  The candidates are screened
    around this re-fitted base, not around a base that may sit far from its own optimum.
 3. Screen (one packing): each effect at three levels (1/3, 2/3 and all of the way from 'off'
    to the top of its range; every parameter of a multi-parameter effect together).  Each
@@ -20,6 +19,13 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change db -> the
    projected error.  Pairs of effects are projected from their single screens (responses
    added, no new run).
+3b. Check, then rank: the projection only orders what to run (from a base far from its
+   optimum it is 8-40x too optimistic).  The best ``CHECKED`` singles, the pair of the two
+   best checked singles and the base are run at their screened optimum (one packing) and
+   moved by ``CHECK_STEPS`` quasi-Newton steps (Broyden-corrected base Jacobian, the
+   screen's curves for the effects; one point per step).  Candidates are ranked by the
+   penalised score of this checked error.  The budget plan (``plan``) is said before the
+   first run and shrinks confirmations, then steps, then checked candidates to fit.
 4. Re-fit and confirm the best candidates (``confirm_by``):
    - ``refit`` (default): a Gauss-Newton step on every parameter (base and effect) from the
      screen's optimum, with a fresh Jacobian there, then the validation seeds at the better
@@ -61,6 +67,7 @@ from scipy.optimize import lsq_linear
 from yadecal.calibration.calibrate import BudgetExhausted, Calibrator
 from yadecal.calibration.measurements import Measurements
 from yadecal.calibration.project import Project
+from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
 from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
@@ -68,13 +75,14 @@ from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
 from yadecal.lab.specimen import bond_coordination_number, disc_resolution
 
-CONFIRM_BY = ("refit", "screened_optimum", "recalibration", "scaled")
 VERDICTS = ("base_fits", "effect_missing", "unexplained", "undecided")
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
 LEVELS = (1 / 3, 2 / 3, 1.0)
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
 POISSON_MAX = 0.5       # a screened level with a larger Poisson's ratio is not physical
+CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
+CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
 ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
 
 
@@ -110,10 +118,22 @@ class Candidate:
     explains: bool | None = None
     response: dict | None = None         # screen: levels and responses (for pairs)
     judgement: str = ""                  # earns its penalty / explains, against the final reference
+    curves: list | None = None           # screen responses (levels, shift) of each effect
+    thetas: list | None = None           # the screen's optimum along each effect's path
+    checked_error: float | None = None   # run (one packing) at the screen's optimum, then re-fitted
 
     @property
     def effect(self) -> str:
         return " + ".join(self.effects)
+
+    @property
+    def ranked_error(self) -> float | None:
+        """The error the screen ranks by: run and re-tuned on one packing if checked, else projected."""
+        return self.checked_error if self.checked_error is not None else self.screened_error
+
+    def rank_key(self):
+        """Checked candidates before those only projected, then by the penalised score."""
+        return (self.checked_error is None, self.score if self.score is not None else math.inf)
 
     @property
     def is_pair(self) -> bool:
@@ -121,7 +141,8 @@ class Candidate:
 
     def to_json(self) -> dict:
         return {"effect": self.effect, "effects": list(self.effects), "parameters": self.parameters,
-                "screened_error": self.screened_error, "confirmed_error": self.confirmed_error,
+                "screened_error": self.screened_error, "checked_error": self.checked_error,
+                "confirmed_error": self.confirmed_error,
                 "score": self.score, "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
@@ -196,6 +217,7 @@ class Diagnoser:
         self.refit_iterations = int(refit_iterations)
         self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
         self.dem_runs = 0
+        self.checked, self.check_steps = CHECKED, CHECK_STEPS
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
@@ -333,6 +355,7 @@ class Diagnoser:
             c.score = penalised(best["error"], k_base + len(c.parameters), n)
             c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
                                 **e.value_at(best["theta"][0])}
+            c.curves, c.thetas = [(levels, g)], list(best["theta"])
             top = np.nan_to_num(g[-1])
             moved = sorted(zip(self.keys, top), key=lambda t: -abs(t[1]))[:3]
             c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
@@ -362,37 +385,109 @@ class Diagnoser:
             c.screened_error = best["error"]
             c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
                                 **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
+            c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
+                                  (b.response["levels"], b.response["shift"])], list(best["theta"])
             c.evidence.append(f"pair projected from the two single screens (responses added, no new run): "
                               f"rms error {100 * best['error']:.1f} %")
             out.append(c)
         return out
 
     @staticmethod
-    def project_residual(r0, J, u0, effects) -> dict:
+    def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
         """min over theta (one per effect, in [0, top level that ran]) and the base change du of
         |r0 + J du + sum g_i(theta_i)|, each g_i the PCHIP through its screen levels.  Quantities
         the base could not simulate (NaN) are left out."""
         ok = np.isfinite(r0)
-        curves, grids = [], []
-        for levels, shift in effects:
-            shift = np.nan_to_num(np.asarray(shift)[:, ok])
-            if len(levels) == 2:
-                f = (lambda s0, s1, t1: lambda th: s0 + (s1 - s0) * th / t1)(shift[0], shift[1], levels[1])
-            else:
-                f = PchipInterpolator(levels, shift, axis=0)
-            curves.append(f)
-            grids.append(np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9))
+        curves = [_curve(levels, np.asarray(shift)[:, ok]) for levels, shift in effects]
+        grids = [np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9) for levels, _ in effects]
         best = None
         for thetas in itertools.product(*grids) if grids else [()]:
             shift = sum((f(th) for f, th in zip(curves, thetas)), np.zeros(int(ok.sum())))
             r = r0[ok] + shift
-            du = Diagnoser._step(r, J[ok], u0, trust=1.0) if J.size else np.zeros(len(u0))
+            du = Diagnoser._step(r, J[ok], u0, trust=trust) if J.size else np.zeros(len(u0))
             res = r + (J[ok] @ du if J.size else 0.0)
             err = float(np.sqrt(np.mean(res ** 2)))
             if best is None or err < best["error"]:
                 full = np.full(ok.shape, np.nan)
                 full[ok] = res
                 best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
+        return best
+
+    # -- the check: rank only after a cheap re-fit -----------------------------------------------
+    def to_check(self, singles: list[Candidate]) -> list[Candidate]:
+        """The best ``checked`` singles by projected score whose optimum switches them on."""
+        on = [c for c in singles if c.response is not None and self._on(c)]
+        return sorted(on, key=lambda c: c.score)[: self.checked]
+
+    def pair_to_check(self, singles: list[Candidate], pairs: list[Candidate]) -> list[Candidate]:
+        """The pair of the two best checked singles (the pairs' projections add two optimistic
+        ones: 1.5 % projected gave 25.9 % run on the default path), else the best projected."""
+        done = sorted([c for c in singles if c.checked_error is not None], key=Candidate.rank_key)
+        on = [c for c in pairs if self._on(c)]
+        if len(done) < 2:
+            return sorted(on, key=lambda c: c.score)[:1]
+        a, b = done[:2]
+        pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
+        if pick is None:
+            return sorted(on, key=lambda c: c.score)[:1]
+        if not self._on(pick):
+            # the pair's projection switched one effect off: start it where the two were
+            # checked instead (the better one's base point, each effect at its checked value)
+            names = set(self.project.free)
+            pick.screened_point = {**a.screened_point,
+                                   **{k: v for k, v in b.screened_point.items() if k not in names}}
+            pick.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pick.effects]
+            pick.evidence.append("its projection left one effect off: checked from the two singles' checked points")
+        return [pick]
+
+    def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
+              steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
+        """Run the screen's optimum of ``c`` (None: the base re-tuned, no effect) on the screen
+        packing, then ``steps`` trust-region steps on a surrogate that passes through the last
+        run: residual = r_k + J_k (u - u_k) + sum g_i(theta_i) - g_i(theta_i,k), the base
+        Jacobian J_k corrected after every run by Broyden's rank-one update (no new Jacobian
+        runs), the effects' responses the screen's curves.  The linear projection from a base
+        far from its optimum is 8-40x too optimistic (docs/diagnosis.md); this is the real
+        error one packing gives, after the projection's own steps.  Returns the best point and
+        its residual; for a candidate, sets checked_error and moves screened_point there."""
+        names = list(self.project.free)
+        proj = self._project_with(c) if c is not None else self.project
+        effects = [get(e) for e in c.effects] if c is not None else []
+        curves = [(lv, np.asarray(sh)) for lv, sh in (c.curves or [])] if c is not None else []
+        fns = [_curve(lv, sh) for lv, sh in curves]
+        g = (lambda th: sum((f(t) for f, t in zip(fns, th)), np.zeros(len(r_base))))
+        u = self._u(self.project, base_point, names)      # a candidate's: its screened point
+        theta = list(c.thetas) if c is not None else []
+        point = c.screened_point if c is not None else base_point
+        label = c.effect if c is not None else "the base"
+        r = self._rel(proj, [point], f"check {label}: the screen's optimum")[0] if c is not None else r_base
+        first = _rms(r)
+        Jk, trust = np.array(J, dtype=float), TRUST
+        best = (point, r)
+        for _ in range(steps):
+            if not np.isfinite(_rms(r)):
+                break
+            fit = self.project_residual(r - g(theta), Jk, u, curves, trust=trust)
+            du, th_new = np.asarray(fit["du"]), fit["theta"]
+            if max(np.max(np.abs(du), initial=0.0), *(abs(a - b) for a, b in zip(th_new, theta)), 0.0) < 1e-3:
+                break
+            new = self._at(self.project, point, names, u + du)
+            for e, t in zip(effects, th_new):
+                new.update(e.value_at(t))
+            r_new = self._rel(proj, [new], f"check {label}: step")[0]
+            ok = np.isfinite(r_new) & np.isfinite(r)
+            if du @ du > 1e-12 and ok.any():       # Broyden: the model's change the curves did not explain
+                delta = (r_new - r) - (g(th_new) - g(theta))
+                Jk[ok] += np.outer(delta[ok] - Jk[ok] @ du, du) / (du @ du)
+            if _rms(r_new) < _rms(r):
+                point, r, u, theta, best = new, r_new, u + du, list(th_new), (new, r_new)
+            else:
+                trust /= 2
+        if c is not None:
+            c.checked_error, c.screened_point, c.thetas = _rms(best[1]), best[0], theta
+            c.evidence.append(f"checked on one packing: rms error {100 * first:.1f} % at the screen's optimum "
+                              f"(projected {100 * c.screened_error:.1f} %), {100 * c.checked_error:.1f} % after "
+                              f"{steps} quasi-Newton step(s) ({_fmt({k: v for k, v in best[0].items() if k not in names})})")
         return best
 
     # -- confirmation -----------------------------------------------------------------------------
@@ -540,6 +635,73 @@ class Diagnoser:
             self.log(f"diagnosis incomplete: {stopped}")
         return self._verdict(complete, stopped)
 
+    # -- the budget plan ------------------------------------------------------------------------
+    def plan(self) -> dict:
+        """New DEM runs per phase at most (a point = every test once; the validation seeds for
+        every comparison).  What does not fit the budget is shrunk, in this order: fewer
+        candidates confirmed (down to one), fewer quasi-Newton steps in the check, fewer
+        candidates checked; the plan
+        is said before the screen."""
+        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
+        k = len(self.project.free)
+        screened = [e for e in self.effects if self.applicable(e)[0]]
+        m = max([len(get(e).free) for e in screened], default=1)
+
+        def phases():
+            return {"baseline": v * tests if self._state["baseline"] is None else 0, "base re-fit (Jacobian, step)": (1 + k + 2) * tests,
+                    "screen": len(LEVELS) * len(screened) * tests,
+                    "check": (self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)) * tests
+                    if self.confirm else 0,
+                    "re-tuned base on the validation packings": 2 * v * tests if self.confirm else 0,
+                    "confirmations": self.confirm * self._confirmation_runs(m) + self._scaled_base_runs()}
+        shrunk = []
+        while sum(phases().values()) > self.budget - self.dem_runs:
+            if self.confirm > 1:          # the check ranks by real runs: one confirmation suffices
+                self.confirm -= 1
+            elif self.check_steps > 1:
+                self.check_steps -= 1
+            elif self.checked > 1:
+                self.checked -= 1
+            else:
+                break
+            shrunk.append(f"{self.checked} checked with {self.check_steps} step(s), {self.confirm} confirmed")
+        plan = phases()
+        self.log(f"diagnosis plan ({self.budget} new DEM runs, {tests} tests per point, {v} validation packings): "
+                 + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
+                 + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
+        return plan
+
+    def confirmation_cost(self, c: Candidate) -> int:
+        """New DEM runs one confirmation needs at most (the plan's rule)."""
+        return self._confirmation_runs(len(c.parameters)) + self._scaled_base_runs()
+
+    def _confirmation_runs(self, effect_parameters: int) -> int:
+        """At most: the re-fit of a candidate with that many effect parameters, its comparison on
+        the validation packings and the switched-off control.  A point is every test once."""
+        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
+        if self.confirm_by == "refit":           # start, Jacobian, step (and one retry)
+            refit = 1 + len(self.project.free) + effect_parameters + 2
+        elif self.confirm_by == "scaled":
+            refit = self._scaled_points(effect_parameters)
+        else:                                    # screened_optimum; recalibration has its own budget
+            refit = 0
+        return refit * tests + 2 * v * tests
+
+    def _scaled_points(self, effect_parameters: int) -> int:
+        """Points a scaled re-fit runs at most (scaled_refit.ScaledRefit.run): the start, the
+        closed-form scales, then per iteration one point per dimensionless factor and up to three
+        trust-region steps.  The factors: the free parameters but the two scales (kn/ks freed
+        when nu is measured), plus the effect's."""
+        factors = len(with_free_stiffness_ratio(self.project, self.measurements).free) - 2 + effect_parameters
+        return 2 + self.refit_iterations * (factors + 3)
+
+    def _scaled_base_runs(self) -> int:
+        """The base's scaled re-fit and its comparison, paid once with the first scaled confirmation."""
+        if self.confirm_by != "scaled" or self._state.get("scaled_base_done"):
+            return 0
+        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
+        return self._scaled_points(0) * tests + v * tests
+
     # -- the diagnosis --------------------------------------------------------------------------
     def run(self, base: Comparison | None = None) -> Diagnosis:
         self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
@@ -557,6 +719,7 @@ class Diagnoser:
     def _run(self):
         s = self._state
         n = len(self.measurements)
+        self.plan()
         if s["baseline"] is None:
             s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
         base = s["baseline"]
@@ -585,15 +748,20 @@ class Diagnoser:
         for c in s["cands"]:
             if c.screened_error is not None:
                 c.score = penalised(c.screened_error, k_base + len(c.parameters), n)
-        if self.confirm_by == "refit" and self.confirm > 0:
-            # a candidate's re-fit is a second Gauss-Newton step (fresh Jacobian at the screen's
-            # optimum): the base gets one as well, so that both are fitted as hard
-            J2 = self._jacobian(self.project, refit, names, r_base, "re-fit the base: second Jacobian")
-            refit2, r2 = self.gauss_newton(self.project, refit, names, r_base, J2, "re-fit the base: second step")
+        if self.confirm > 0 and self.check_steps > 0:
+            # rank only after a cheap re-fit: the base, the best singles and the best pair are run
+            # at their screened optimum and moved by quasi-Newton steps (one packing)
+            refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
             if refit2 is not refit:
-                self.log(f"base re-fitted again: rms error {100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % "
-                         f"on one packing ({_fmt(refit2)})")
-                refit, moved, s["base_refit"] = refit2, True, refit2
+                self.log(f"base re-tuned by {self.check_steps} quasi-Newton step(s): rms error "
+                         f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
+                refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
+            for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
+                for c in group():           # the pair is chosen once the singles have been checked
+                    self.check(c, c.screened_point, r_base, J, self.check_steps)
+                    c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
+                    self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
+                             f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
         if moved and self.confirm > 0:
             comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
             self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
@@ -612,19 +780,31 @@ class Diagnoser:
                 if comp.error < s["reference"].error:
                     s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
         ref_err = s["reference"].error
-        for c in sorted(singles, key=lambda c: c.score)[: self.confirm]:
-            if c.screened_error < ref_err and c.response is not None and self._on(c):
-                self.log(f"confirming {c.effect} (projected rms error {100 * c.screened_error:.1f} %)")
+        for c in sorted(singles, key=Candidate.rank_key)[: self.confirm]:
+            if c.ranked_error < ref_err and c.response is not None and self._on(c):
+                self.log(f"confirming {c.effect} ({'checked' if c.checked_error is not None else 'projected'} "
+                         f"rms error {100 * c.ranked_error:.1f} %)")
                 self.confirm_candidate(c)
                 self._judge(c)
         if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
             tried = 0
-            for c in sorted(pairs, key=lambda c: c.score):
+            best_single = min((c.checked_error for c in singles
+                               if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
+            checked_pairs = [c for c in pairs if c.checked_error is not None]
+            for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
                 if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
                     break                        # a pair that stayed a pair after its re-fit
-                if c.screened_error < ref_err and self._on(c):
+                if c.checked_error is not None and c.checked_error >= best_single:
+                    continue                     # run on one packing, it does no better than a single
+                if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
+                    c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
+                                      f"runs, {self.budget - self.dem_runs} left in the budget")
+                    self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+                    break
+                if c.ranked_error < ref_err and self._on(c):
                     self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
-                             f"(projected rms error {100 * c.screened_error:.1f} %)")
+                             f"({'checked' if c.checked_error is not None else 'projected'} rms error "
+                             f"{100 * c.ranked_error:.1f} %)")
                     self.confirm_candidate(c)
                     self._judge(c)
                     tried += 1
@@ -674,7 +854,7 @@ class Diagnoser:
         for c in cands:                      # every one against the final reference
             if c.confirmed_error is not None:
                 self._judge(c)
-        ranking = sorted(cands, key=lambda c: (c.confirmed_error is None, c.score is None,
+        ranking = sorted(cands, key=lambda c: (c.confirmed_error is None, c.checked_error is None, c.score is None,
                                                c.score if c.score is not None else 0.0))
         confirmed = [c for c in ranking if c.confirmed_error is not None]
         base, ref = s["baseline"], s["reference"]
@@ -715,7 +895,7 @@ class Diagnoser:
                                      for c in sorted(confirmed, key=lambda c: c.confirmed_error)))
         else:
             verdict = "undecided" if (not complete or self.confirm == 0) else "unexplained"
-            screened = sorted([c for c in cands if c.screened_error is not None], key=lambda c: c.score)
+            screened = sorted([c for c in cands if c.screened_error is not None], key=Candidate.rank_key)
             if verdict == "unexplained":
                 words.append("the base does not fit and no candidate projects below the base's error: nothing in "
                              "the catalogue explains it")
@@ -725,13 +905,24 @@ class Diagnoser:
             if screened:
                 partial = [c.effect for c in screened[:3]]
                 words.append("the screen's best: " + ", ".join(
-                    f"{c.effect} ({100 * c.screened_error:.1f} % projected)" for c in screened[:3]))
+                    f"{c.effect} ({100 * c.ranked_error:.1f} % "
+                    f"{'checked on one packing' if c.checked_error is not None else 'projected'})"
+                    for c in screened[:3]))
         if not complete:
             words.append(f"incomplete: {stopped}")
         for c in ranking:
             words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
+
+
+def _curve(levels, shift):
+    """An effect's screened response as a function of its level: linear through two levels,
+    a monotone cubic (PCHIP) through more."""
+    shift = np.nan_to_num(np.asarray(shift, dtype=float))
+    if len(levels) == 2:
+        return lambda th: shift[0] + (shift[1] - shift[0]) * th / levels[1]
+    return PchipInterpolator(levels, shift, axis=0)
 
 
 def _rms(r) -> float:
