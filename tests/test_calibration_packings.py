@@ -103,7 +103,8 @@ class OffsetLab(Laboratory):
         return out
 
 
-def test_the_scaled_loop_is_not_fooled_by_a_strong_design_packing(tmp_path):
+def ucs_twin(tmp_path, budget=20):
+    """The 3-parameter UCS problem on OffsetLab: measurements of the mean packing."""
     truth = {"bond_tensile_strength": 57e6, "contact_modulus": 33e9, "stiffness_ratio": 2.7}
     mean = ucs_model(truth, seed=0)                     # the mean packing (offset 0), as a lab would see it
     rows = [("peak_stress", 1e6, "MPa"), ("youngs_modulus", 1e9, "GPa"), ("poissons_ratio", 1.0, "-")]
@@ -113,7 +114,12 @@ def test_the_scaled_loop_is_not_fooled_by_a_strong_design_packing(tmp_path):
     project = Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
                             "stiffness_ratio": (1.0, 4.0)}, fixed={"friction_angle": 30.0},
                       tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
-                      specimen=Specimen(n_particles=300), tolerance=0.02, budget=20, workers=1)
+                      specimen=Specimen(n_particles=300), tolerance=0.02, budget=budget, workers=1)
+    return meas, project
+
+
+def test_the_scaled_loop_is_not_fooled_by_a_strong_design_packing(tmp_path):
+    meas, project = ucs_twin(tmp_path)
     logs = []
     cal = Calibrator(OffsetLab(), project, meas, progress=False, log=logs.append, method="scaled").run()
     ucs = next(r for r in cal.comparison if r["property"] == "peak_stress")
@@ -121,3 +127,15 @@ def test_the_scaled_loop_is_not_fooled_by_a_strong_design_packing(tmp_path):
     assert any("paired with 11 packings" in line for line in logs)
     assert abs(ucs["relative_error"]) <= 0.02 and cal.converged
     assert cal.parameters["bond_tensile_strength"] == pytest.approx(57e6, rel=0.03)
+
+
+def test_the_design_centre_on_the_validation_packings_corrects_the_first_probe(tmp_path):
+    meas, project = ucs_twin(tmp_path)
+    logs = []
+    calibrator = Calibrator(OffsetLab(), project, meas, progress=False, log=logs.append, method="scaled")
+    calibrator.run()
+    centre = [p for p in calibrator.points[:5] if abs(p["factors"]["stiffness_ratio"] - 2.5) < 1e-9]
+    assert sorted(p["seed"] for p in centre) == [1, 2, 3]         # centre replicates on the validation packings
+    first_probe = next(n for n, line in enumerate(logs) if line.startswith("round 1"))
+    # packing 1 is 14 % strong, the mean of packings 1-3 3.7 %: its offset from that mean, +10.0 %
+    assert "the probe is taken to the mean packing (packing 1: ucs: peak_stress +10.0 %" in logs[first_probe]

@@ -69,7 +69,7 @@ def default_plan(measurements: Measurements, budget: int, validation_seeds: int 
     if shape:
         probes = MAX_PROBES if validation_seeds > 1 else 0
         d = first_design(Problem(tuple(Factor(n, 0.0, 1.0) for n in shape)), budget - tests, tests,
-                         validation_seeds, 1, probes)
+                         validation_seeds, centre_points, probes)
         points = d.n if d is not None else 0
     return calibration_plan(budget, tests, points, validation_seeds, pilot=True, probes=probes)
 

@@ -124,8 +124,11 @@ class ScaledLoop:
         weights = {m.key: pr.importance.get(m.key, 5) for m in self.calibrator.measurements}
         probing = Probing(active=pr.validation_seeds > 1 and space.shape_names != ())
         probe_rounds = MAX_PROBES if probing.active else 0
+        # the centre replicated on the next packings (pr.centre_points in all, by default as many
+        # as the validation seeds): the packings' offsets are known before the first probe, so
+        # every probe is taken to the mean packing the validation will judge
         points, design = design_points(space, pr.budget - self.calibrator.dem_runs, per_point, pr.validation_seeds,
-                                       1, s_ref, e_ref, pr.specimen.seed, probes=probe_rounds)
+                                       pr.centre_points, s_ref, e_ref, pr.specimen.seed, probes=probe_rounds)
         self.budget_plan(len(points), probes=probe_rounds)
         self.calibrator.log("design over the dimensionless factors "
                  + (", ".join(space.shape_names) if space.shape_names else "(none: every free parameter is a scale)")
@@ -144,6 +147,9 @@ class ScaledLoop:
             return self.calibrator.finish(None, [], f"budget exhausted: {exc}", ["the design", "every validation"],
                                 method="scaled")
         region = TrustRegion()
+        centre = self.replicated_centre(space, points)
+        if centre is not None:          # the trust region starts at the centre, exact there
+            region.anchor = (space.shape_of(centre), self.observed_q(space, centre, s_ref, None))
         stalls = 0              # rounds in a row without a fall of the error
         reach_reasons: list = []
         for it in range(1, max(pr.max_iterations, MIN_ROUNDS) + probe_rounds + 1):
@@ -343,6 +349,17 @@ class ScaledLoop:
         """Each packing's offset per measured quantity, from every run so far made on two or
         more packings at the same point (``packings.py``)."""
         return packings.packing_offsets(self.calibrator.points, [m.key for m in self.calibrator.measurements])
+
+    def replicated_centre(self, space: ScaledSpace, points: list):
+        """Free values of the design's centre when it was run on two or more packings (the
+        first design point run more than once), else None."""
+        seen: dict = {}
+        for factors, _ in points:
+            key = tuple(sorted(factors.items()))
+            seen[key] = seen.get(key, 0) + 1
+        reps = [dict(k) for k, n in seen.items() if n >= 2]
+        done = [f for f in reps if sum(p["factors"] == f for p in self.calibrator.points) >= 2]
+        return done[0] if done else None
 
     def observed_q(self, space: ScaledSpace, factors: dict, s_ref: float, rows) -> dict:
         """Mean normalised responses of the validation runs at ``factors`` (at the mean packing)."""

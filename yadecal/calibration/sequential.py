@@ -336,7 +336,9 @@ def screening_start(k: int) -> np.ndarray:
 
 def first_design(problem, budget_left: int, tests: int, validation_seeds: int, centre_points: int = 1,
                  probes: int = 0):
-    """The first design of the scaled loop (see :func:`design_points`), or None if no point fits."""
+    """The first design of the scaled loop (see :func:`design_points`), or None if no point
+    fits.  ``centre_points``: runs at the centre in all, the first on the design's packing
+    and each further one on the next packing (replicates, room permitting)."""
     n = affordable_points(budget_left - probes * tests, tests, validation_seeds)
     if n < 1:
         return None
@@ -345,6 +347,8 @@ def first_design(problem, budget_left: int, tests: int, validation_seeds: int, c
     room_quad = affordable_points(budget_left - probes * tests, tests, 2 * validation_seeds)
     if len(quad.coded) <= room_quad and quad.kind != "partial_star" or len(screen) > n:
         return quad
+    extra = min(max(0, centre_points - 1), n - len(screen))
+    screen = np.vstack([screen, np.zeros((extra, problem.k))])
     return Design(problem=problem, coded=screen, kind="screening_start",
                   is_centre=np.all(np.abs(screen) < 1e-9, axis=1))
 
