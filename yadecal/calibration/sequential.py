@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.interpolate import RBFInterpolator
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
@@ -35,6 +36,28 @@ import pyDOE3
 from yadecal.stats.design import Design, fitting_design
 from yadecal.stats.desirability import Goal, overall_desirability
 from yadecal.stats.rsm import ResponseSurface, model_matrix, model_terms
+
+
+RESIDUAL_KRIGING = True   # the surfaces' residuals interpolated (ScaledModel._fit_residuals)
+
+
+def surface_order(k: int, distinct: int, runs: int) -> str:
+    """The polynomial order of a normalised-response surface over ``distinct`` points
+    (``runs`` rows).  With RESIDUAL_KRIGING the polynomial keeps half its points as residual
+    freedom and the kriging of its residuals takes up the rest, exact at every point
+    sampled; without, the highest order with 2 residual degrees of freedom.  Measured on the
+    5-parameter twin's 500-sphere runs (README): leave-one-out errors at the points near the
+    optimum of 233 % rms with the near-saturated polynomial, 10.3 % with a plane alone, 5.5 %
+    with the plane and its kriged residuals."""
+    quad, tfi = len(model_terms(k, "quadratic")), len(model_terms(k, "2fi"))
+    if RESIDUAL_KRIGING:
+        for order, terms in (("quadratic", quad), ("2fi", tfi)):
+            if distinct >= 2 * (terms + 1):
+                return order
+        return "linear"
+    if distinct >= quad + 1 and runs >= quad + 2:
+        return "quadratic"
+    return "2fi" if distinct >= tfi + 3 else "linear"
 
 
 class ScaledModel:
@@ -51,6 +74,7 @@ class ScaledModel:
         self.rows = [r for r in self.rows if r is not None]
         self.surfaces = {}
         self._fast = {}       # key -> (terms, coefficients, covariance): predictions without statsmodels
+        self._residual = {}   # key -> interpolant of the surface's residuals (_fit_residuals)
         self.bias = {m.key: 0.0 for m in measurements}
         self.pooled_slope = {}
         for test in CONFINED:
@@ -92,9 +116,7 @@ class ScaledModel:
             X = np.array([[r["shape"][n] for n in names] for r in pts])
             y = np.array([r["q"][m.key] for r in pts])
             distinct = len({tuple(np.round(x, 9)) for x in X})
-            order = "quadratic"
-            if distinct < len(model_terms(k, "quadratic")) + 1 or len(pts) < len(model_terms(k, "quadratic")) + 2:
-                order = "2fi" if distinct >= len(model_terms(k, "2fi")) + 3 else "linear"   # 2 df at least
+            order = surface_order(k, distinct, len(pts))
             try:
                 surf = ResponseSurface(order).fit(X, y, self.problem, response=m.key)
             except (ValueError, np.linalg.LinAlgError):
@@ -102,6 +124,29 @@ class ScaledModel:
             self.surfaces[m.key] = surf
             cov = np.asarray(surf.ols.cov_params(), dtype=float)
             self._fast[m.key] = (surf.terms, np.asarray(surf.ols.params, dtype=float), cov)
+            self._fit_residuals(m.key, X, y, surf)
+
+    def _fit_residuals(self, key: str, X: np.ndarray, y: np.ndarray, surf) -> None:
+        """Kriging of what the surface misses: a radial-basis interpolant (scipy's
+        ``RBFInterpolator``, linear kernel, a constant trend) through the surface's residuals
+        at the distinct points sampled (replicates averaged), so the model is exact where it
+        has been run and the surface still carries the trends between - the correction the
+        trust region needs where a low-order surface lacks fit (RESIDUAL_KRIGING)."""
+        if not RESIDUAL_KRIGING:
+            return
+        coded = self.problem.to_coded(X)
+        resid = y - np.asarray(surf.ols.fittedvalues, dtype=float)
+        groups: dict = {}
+        for x, r in zip(np.round(coded, 9), resid):
+            groups.setdefault(tuple(x), []).append(r)
+        if len(groups) < self.problem.k + 2:
+            return
+        xs = np.array(list(groups))
+        rs = np.array([np.mean(v) for v in groups.values()])
+        try:
+            self._residual[key] = RBFInterpolator(xs, rs, kernel="linear", degree=0)
+        except (ValueError, np.linalg.LinAlgError):
+            pass
 
     # -- prediction -------------------------------------------------------------------------
     def q(self, shape: dict) -> tuple[dict, dict]:
@@ -112,7 +157,9 @@ class ScaledModel:
             if m.key in self.surfaces:
                 terms, beta, cov = self._fast[m.key]
                 row = model_matrix(self.problem.to_coded(x), terms)[0]
-                out[m.key] = float(row @ beta) + self.bias[m.key]
+                kriged = self._residual.get(m.key)
+                out[m.key] = float(row @ beta) + self.bias[m.key] + \
+                    (float(kriged(self.problem.to_coded(x))[0]) if kriged is not None else 0.0)
                 v = float(row @ cov @ row)
                 se[m.key] = math.sqrt(v) if v >= 0 and math.isfinite(v) else float("nan")
             else:
