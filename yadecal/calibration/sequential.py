@@ -4,9 +4,12 @@ only, scales in closed form, validation rounds that are data too.
 1. Design (``fitting_design``: the largest quadratic-capable design the budget allows, over
    the shape factors of :class:`~yadecal.calibration.scaling.ScaledSpace`; none when every
    free parameter is a scale) at the reference scales, on one packing with centre
-   replicates on others.
+   replicates on the validation packings (the packings' offsets are known before the first
+   probe, ``packings.py``).
 2. Normalised responses of *every* run so far (design and validation, at whatever scales
-   they were run) -> quadratic response surfaces over the shape factors (ANOVA as usual).
+   they were run, each taken to the mean packing) -> response surfaces over the shape
+   factors (ANOVA as usual), of an order that keeps half the points as residual freedom,
+   plus the kriging of their residuals (exact at every point sampled, ``surface_order``).
 3. Desirability optimum over the shape factors, the two scales found in closed form at
    every candidate point.
 4. Validation over the validation seeds.  The validated point corrects the surfaces where
