@@ -103,9 +103,11 @@ class OffsetLab(Laboratory):
         return out
 
 
-def ucs_twin(tmp_path, budget=20):
+TRUTH = {"bond_tensile_strength": 57e6, "contact_modulus": 33e9, "stiffness_ratio": 2.7}
+
+
+def ucs_twin(tmp_path, budget=20, truth=TRUTH):
     """The 3-parameter UCS problem on OffsetLab: measurements of the mean packing."""
-    truth = {"bond_tensile_strength": 57e6, "contact_modulus": 33e9, "stiffness_ratio": 2.7}
     mean = ucs_model(truth, seed=0)                     # the mean packing (offset 0), as a lab would see it
     rows = [("peak_stress", 1e6, "MPa"), ("youngs_modulus", 1e9, "GPa"), ("poissons_ratio", 1.0, "-")]
     (tmp_path / "m.csv").write_text("test,confining_pressure_MPa,property,value,unit,std\n" + "".join(
@@ -139,3 +141,16 @@ def test_the_design_centre_on_the_validation_packings_corrects_the_first_probe(t
     first_probe = next(n for n, line in enumerate(logs) if line.startswith("round 1"))
     # packing 1 is 14 % strong, the mean of packings 1-3 3.7 %: its offset from that mean, +10.0 %
     assert "the probe is taken to the mean packing (packing 1: ucs: peak_stress +10.0 %" in logs[first_probe]
+
+
+def test_the_full_loop_fits_its_surfaces_at_the_mean_packing(tmp_path):
+    truth = {"bond_tensile_strength": 40e6, "contact_modulus": 22e9, "stiffness_ratio": 1.6}   # off the centre
+    meas, project = ucs_twin(tmp_path, budget=18, truth=truth)     # one Box-Behnken iteration + its validation
+    calibrator = Calibrator(OffsetLab(), project, meas, progress=False, log=lambda s: None, method="full")
+    calibrator.run()
+    # 13 of the 15 design runs are on packing 1 (14 % strong; packings 2, 3 only at the centre):
+    # fitted raw, the quadratic terms take packing 1's offset for curvature away from the centre
+    surfaces = calibrator.fit_surfaces(project.problem)
+    x = np.array([[truth[n] for n in project.problem.names]])
+    mean_123 = np.mean([ucs_model(truth, s)["peak_stress"] for s in (1, 2, 3)])
+    assert surfaces["ucs_p0_peak_stress"].predict(x)[0] == pytest.approx(mean_123, rel=0.01)

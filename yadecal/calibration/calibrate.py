@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from yadecal.stats.desirability import Goal
-from yadecal.calibration.packings import paired_error
+from yadecal.calibration.packings import packing_offsets, paired_error
 from yadecal.calibration.scaling import ScaledSpace
 from yadecal.calibration.uncertainty import (MAX_EXTRA_SEEDS, resolution,
                                              resolution_warning)
@@ -346,15 +346,18 @@ class Calibrator:
 
     # -- surfaces and optimum ---------------------------------------------------------
     def fit_surfaces(self, problem: Problem) -> dict:
+        """Surfaces over ``problem`` from every point inside it, each run taken to the mean
+        packing first (the packings' offsets from the points run on several, ``packings.py``)."""
         names = problem.names
         inside = [p for p in self.points if problem.contains([p["factors"][n] for n in names], tol=1e-6)]
+        offsets = packing_offsets(self.points, [m.key for m in self.measurements])
         surfaces = {}
         for m in self.measurements:
             pts = [p for p in inside if math.isfinite(p["responses"][m.key])]
             if len(pts) < problem.k + 2:
                 continue
             X = np.array([[p["factors"][n] for n in names] for p in pts])
-            y = np.array([p["responses"][m.key] for p in pts])
+            y = np.array([p["responses"][m.key] * offsets[m.key].correction(p["seed"]) for p in pts])
             order = "quadratic"
             if len(pts) < len(model_terms(problem.k, "quadratic")) + 2:
                 order = "2fi" if len(pts) >= len(model_terms(problem.k, "2fi")) + 2 else "linear"
