@@ -1,7 +1,8 @@
 """How well do the scaled loop's surfaces predict a point they have not seen?  Leave-one-out
 on the DEM runs a calibration left in its store (no new run).
 
-Every parameter point of the calibration's specimen size found in ``--store`` is evaluated
+Every parameter point of the calibration's specimen size found in ``--store`` (but the
+pilot's) is evaluated
 from the store, as the scaled loop would (each run taken to the mean packing by the packing
 offsets of the other points); each point *near the optimum* (not a corner of the first
 design) is then left out in turn, the surfaces are fitted to the rest and the left-out
@@ -24,16 +25,17 @@ import yadecal.calibration.sequential as sequential
 from yadecal.calibration import packings
 from yadecal.calibration.calibrate import Calibrator
 from yadecal.calibration.measurements import load_measurements
-from yadecal.calibration.ranges import default_project
+from yadecal.calibration.ranges import REFERENCE, default_project, free_parameter_names
 from yadecal.calibration.scaling import ScaledSpace
 from yadecal.calibration.settings import default_specimen
 from yadecal.lab.laboratory import Laboratory
 
 
 def stored_points(store: Path, calibrator: Calibrator, particles: int) -> None:
-    """Evaluate every (free values, seed) of the store's runs at ``particles`` (from the store only)."""
+    """Evaluate every (free values, seed) of the store's runs at ``particles`` (from the store
+    only), but the pilot's (the loop does not fit it: it ran at other scales)."""
     free = list(calibrator.project.free)
-    seen = []
+    seen = [(pilot_point(calibrator.measurements), calibrator.project.specimen.seed)]
     with sqlite3.connect(store / "runs.sqlite") as db:
         for (req,) in db.execute("select request from runs where status = 'ok' order by created"):
             q = json.loads(req)
@@ -42,11 +44,15 @@ def stored_points(store: Path, calibrator: Calibrator, particles: int) -> None:
             point = ({k: q["material"][k] for k in free}, q["specimen"]["seed"])
             if point not in seen:
                 seen.append(point)
-    for factors, seed in seen:
+    for factors, seed in seen[1:]:
         try:
             calibrator.evaluate([(factors, seed)], "from the store", budget_left=0)
         except RuntimeError:            # a point whose tests are not all stored
             continue
+
+
+def pilot_point(measurements) -> dict:
+    return {n: REFERENCE[n] for n in free_parameter_names(measurements)}
 
 
 def leave_one_out(calibrator: Calibrator, space: ScaledSpace, factors: dict) -> list[float]:

@@ -49,9 +49,9 @@ def surface_order(k: int, distinct: int, runs: int) -> str:
     (``runs`` rows).  With RESIDUAL_KRIGING the polynomial keeps half its points as residual
     freedom and the kriging of its residuals takes up the rest, exact at every point
     sampled; without, the highest order with 2 residual degrees of freedom.  Measured on the
-    5-parameter twin's 500-sphere runs (README): leave-one-out errors at the points near the
-    optimum of 233 % rms with the near-saturated polynomial, 10.3 % with a plane alone, 5.5 %
-    with the plane and its kriged residuals."""
+    5-parameter twin's 500-sphere runs (``workflows/surrogate_check.py``, README):
+    leave-one-out errors of 10.2 % rms with the polynomial the points allow, 4.0 % with the
+    low-order one and its kriged residuals."""
     quad, tfi = len(model_terms(k, "quadratic")), len(model_terms(k, "2fi"))
     if RESIDUAL_KRIGING:
         for order, terms in (("quadratic", quad), ("2fi", tfi)):
