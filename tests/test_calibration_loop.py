@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from yadecal.calibration.budget import CalibrationStopped, calibration_plan
-from yadecal.calibration.calibrate import Calibrator, save_calibration
+from yadecal.calibration.calibrate import Calibrator
+from yadecal.calibration.result import save_calibration
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import Project
 from yadecal.calibration.scaling import ScaledSpace
@@ -271,7 +272,7 @@ def test_trust_region_keeps_the_optimum_near_its_anchor(stub, tmp_path):
 
 
 def test_better_ranks_a_resolved_validation_above_a_lucky_one():
-    from yadecal.calibration.calibrate import better
+    from yadecal.calibration.result import better
 
     def rows(n):
         return [{"seeds": n}]

@@ -44,7 +44,7 @@ def test_a_paired_mean_carries_the_reference_error_and_the_corrected_scatter():
 
 
 def test_a_paired_mean_of_few_seeds_can_beat_a_plain_mean_of_many_a_lucky_one_cannot():
-    from yadecal.calibration.calibrate import better
+    from yadecal.calibration.result import better
 
     def rows(n, err, se, **kw):
         return [{"seeds": n, "relative_error": err, "simulated_se": se, "measured": 100.0, **kw}]

@@ -22,7 +22,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from yadecal.calibration.calibrate import Calibrator, save_calibration
+from yadecal.calibration.calibrate import Calibrator
+from yadecal.calibration.result import save_calibration
 from yadecal.lab.laboratory import Laboratory
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import load_project

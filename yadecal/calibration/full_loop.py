@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from yadecal.calibration.budget import BudgetExhausted, BudgetPlan
-from yadecal.calibration.calibrate import Calibration, Calibrator, Iteration, better, fmt
+from yadecal.calibration.result import Calibration, Iteration, better, fmt
 from yadecal.calibration.uncertainty import parameter_intervals
 from yadecal.stats.design import fitting_design, make_design
 from yadecal.stats.desirability import optimize
@@ -22,7 +22,7 @@ class FullLoop:
     """One full calibration by quadratic designs over every free parameter; the runs,
     validation and result go through ``calibrator``."""
 
-    def __init__(self, calibrator: Calibrator):
+    def __init__(self, calibrator):            # the Calibrator that runs this loop
         self.calibrator = calibrator
 
     def run(self) -> Calibration:

@@ -16,7 +16,7 @@ import numpy as np
 
 from yadecal.calibration import packings
 from yadecal.calibration.budget import BudgetExhausted, BudgetPlan, calibration_plan
-from yadecal.calibration.calibrate import Calibration, Calibrator, Iteration, better, fmt, row_seeds, seeds_behind
+from yadecal.calibration.result import Calibration, Iteration, better, fmt, row_seeds, seeds_behind
 from yadecal.calibration.scaling import ScaledSpace
 from yadecal.calibration.sequential import ScaledModel, describe_reach, design_points, star_points
 from yadecal.calibration.uncertainty import parameter_intervals
@@ -97,7 +97,7 @@ class ScaledLoop:
     """One calibration by the scaled loop; the runs, validation and result go through
     ``calibrator``."""
 
-    def __init__(self, calibrator: Calibrator):
+    def __init__(self, calibrator):            # the Calibrator that runs this loop
         self.calibrator = calibrator
 
     def budget_plan(self, design_points: int, probes: int = 0) -> BudgetPlan:

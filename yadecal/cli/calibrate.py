@@ -146,7 +146,8 @@ def run_calibration(lab, project, meas, out: Path, client=None, progress=True, p
     """Calibrate and write ``name`` (+ the report).  Every foreseeable stop writes what was
     computed and, with ``fail``, ends the command with one sentence and a non-zero exit."""
     from yadecal.calibration.budget import CalibrationStopped
-    from yadecal.calibration.calibrate import Calibrator, save_calibration
+    from yadecal.calibration.calibrate import Calibrator
+    from yadecal.calibration.result import save_calibration
     out.mkdir(parents=True, exist_ok=True)
     try:
         calibrator = Calibrator(lab, project, meas, client=client, progress=progress, log=click.echo, method=method,

@@ -23,7 +23,7 @@ def _lab(store):
 
 
 def _load_calibration(path):
-    from yadecal.calibration.calibrate import load_calibration
+    from yadecal.calibration.result import load_calibration
     try:
         return load_calibration(path)
     except (OSError, ValueError, KeyError) as exc:

@@ -123,7 +123,8 @@ def twin_diagnosis(lab: Laboratory, hidden: str | None, out_dir, particles: int 
     base design, and every twin then shares one screen (the same runs, served by the store)."""
     from dataclasses import replace as _replace
 
-    from yadecal.calibration.calibrate import Calibrator, save_calibration
+    from yadecal.calibration.calibrate import Calibrator
+    from yadecal.calibration.result import save_calibration
     from yadecal.diagnosis.diagnose import Diagnoser
     from yadecal.diagnosis.report import write_diagnosis
     from yadecal.calibration.measurements import load_measurements
