@@ -8,7 +8,7 @@ sequential validation rounds).  Both run in one process, one engine at a time, o
 store (the twin's runs are shared; the calibrations share none).
 
     python workflows/runs_per_answer.py [--problem ucs|full] [--particles 300] [--tolerance 0.02]
-        [--budget 150] [--store DIR] [--json OUT]
+        [--budget 150] [--store DIR] [--json OUT] [--workers 1]
 """
 import argparse
 import json
@@ -31,13 +31,14 @@ def main():
     ap.add_argument("--methods", nargs="+", default=["full", "scaled"])
     ap.add_argument("--criterion", choices=["each", "rms"], default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--workers", type=int, default=1, help="YADE processes side by side (the calibration's)")
     a = ap.parse_args()
     lab = Laboratory(a.store and str(Path(a.store).resolve()))
     results = {}
     for method in a.methods:
         print(f"\n=== {method} ===")
         results[method] = calibrate_twin(lab, a.problem, method, a.particles, a.tolerance, a.budget, a.out,
-                                         progress=False, criterion=a.criterion)
+                                         progress=False, criterion=a.criterion, workers=a.workers)
         print(results[method]["summary"])
         if a.json:                              # after every loop: a long comparison keeps what it has
             json.dump(results, open(a.json, "w"), indent=1, default=float)

@@ -31,16 +31,16 @@ TRUTH_FULL = {"bond_tensile_strength": 40e6, "bond_shear_strength": 60e6, "conta
               "stiffness_ratio": 2.5, "friction_angle": 35.0}
 
 
-def ucs_project(particles, tolerance, budget, **kw):
+def ucs_project(particles, tolerance, budget, workers=1, **kw):
     return Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
                          "stiffness_ratio": (1.0, 4.0)},
                    fixed={"friction_angle": 30.0}, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
                    specimen=default_specimen(particles), tolerance=tolerance, budget=budget,
-                   max_iterations=6, workers=1, ranges_from="twin experiment", **kw)
+                   max_iterations=6, ranges_from="twin experiment", workers=workers, **kw)
 
 
 def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=print, progress=True,
-                   criterion=None):
+                   criterion=None, workers=1):
     """Make (or reuse) the twin data, calibrate; returns a dict of figures.  ``criterion``:
     when a validated point is within tolerance (Calibrator's; default: "each" quantity within
     the tolerance for ucs, "rms" within it with every |z| <= 2 for full - the issue's targets)."""
@@ -53,10 +53,10 @@ def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=
     t0 = time.perf_counter()
     pilot = 0
     if problem == "ucs":
-        project = ucs_project(particles, tolerance, budget)
+        project = ucs_project(particles, tolerance, budget, workers=workers)
     else:
         project = default_project(meas, lab, default_specimen(particles), progress=progress,
-                                  tolerance=tolerance, budget=budget, workers=1)
+                                  tolerance=tolerance, budget=budget, workers=workers)
         pilot = len(meas.conditions())
         from dataclasses import replace
         project = replace(project, budget=budget - pilot)
