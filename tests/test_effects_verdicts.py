@@ -158,6 +158,28 @@ def test_the_plan_is_said_first_and_shrinks_confirmations_before_the_check(tmp_p
     assert "shrunk to fit" in said[-1]
 
 
+def test_the_plan_prices_a_scaled_confirmation_and_the_base_s_scaled_refit_once(tmp_path):
+    """confirm_by 'scaled' runs a re-fit per candidate (start, closed-form scales, one point per
+    dimensionless factor and up to three steps) and, once, the base's: the plan must count them."""
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    effects = ["interaction_range", "rolling_resistance"]
+    kw = dict(effects=effects, budget=10_000, log=lambda s: None)
+    plans = {}
+    for how in ("screened_optimum", "scaled"):
+        d = StandIn(None, meas, base_project(150), BASE, confirm_by=how, **kw)
+        d._state = {"baseline": None}
+        plans[how] = d.plan()
+    tests = len(meas.conditions())
+    scaled = StandIn(None, meas, base_project(150), BASE, confirm_by="scaled", **kw)
+    scaled._state = {"baseline": None}
+    per_candidate = scaled._scaled_points(2) * tests     # rolling resistance: two parameters
+    base_refit = scaled._scaled_points(0) * tests + scaled.project.validation_seeds * tests
+    extra = plans["scaled"]["confirmations"] - plans["screened_optimum"]["confirmations"]
+    assert extra == scaled.confirm * per_candidate + base_refit
+    scaled._state["scaled_base_done"] = True             # paid with the first scaled confirmation
+    assert scaled._scaled_base_runs() == 0
+
+
 def test_the_pair_checked_is_made_of_the_two_best_checked_singles(tmp_path):
     truth = {**BASE, "bond_detection_factor": 1.3, "rolling_strength": 0.4, "rolling_stiffness": 1.0}
     meas = twin(tmp_path, truth, ("interaction_range", "rolling_resistance"))
