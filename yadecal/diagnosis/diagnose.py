@@ -71,6 +71,7 @@ from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
 from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
+from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
 from yadecal.lab.specimen import bond_coordination_number, disc_resolution
@@ -923,16 +924,6 @@ def _curve(levels, shift):
     if len(levels) == 2:
         return lambda th: shift[0] + (shift[1] - shift[0]) * th / levels[1]
     return PchipInterpolator(levels, shift, axis=0)
-
-
-def _rms(r) -> float:
-    r = np.asarray(r, dtype=float)
-    r = r[np.isfinite(r)]
-    return float(np.sqrt(np.mean(r ** 2))) if len(r) else float("inf")
-
-
-def _fmt(point: dict) -> str:
-    return ", ".join(f"{k} {v:.3g}" for k, v in point.items())
 
 
 def _specimens(points: list) -> list[dict]:

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
 from yadecal.calibration.calibrate import simulated_value
-from yadecal.calibration.scaling import CONFINED, MODULUS, SHEAR, STRENGTH, dimension
+from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH, dimension
 
 STEP = 0.1          # finite-difference step of a dimensionless factor, fraction of its range
 TRUST = 0.35        # largest step of a dimensionless factor, fraction of its range
@@ -103,6 +103,7 @@ def relative_residuals(measurements, runs: dict) -> np.ndarray:
 
 
 def rms(r) -> float:
+    """rms of the finite relative residuals; inf when none is finite (nothing could be simulated)."""
     r = np.asarray(r, dtype=float)
     r = r[np.isfinite(r)]
     return float(np.sqrt(np.mean(r ** 2))) if len(r) else float("inf")
@@ -217,7 +218,7 @@ class ScaledRefit:
         start = {k: float(v) for k, v in start.items()}
         runs = self._run([start], "scaled re-fit: start")[0]
         r = relative_residuals(self.measurements, runs)
-        history = [f"start: rms error {100 * rms(r):.1f} % [{_residuals(self.measurements, r)}] ({_fmt(start)})"]
+        history = [f"start: rms error {100 * rms(r):.1f} % [{_residuals(self.measurements, r)}] ({fmt(start)})"]
         self.log(history[-1])
         start_error = rms(r)
         point = start
@@ -269,7 +270,7 @@ class ScaledRefit:
                 runs_new = self._run([new], f"scaled re-fit: step {it}")[0]
                 r_new = relative_residuals(self.measurements, runs_new)
                 history.append(f"step {it} (trust {trust:.2f}): predicted {100 * predicted:.1f} %, run "
-                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({_fmt(new)})")
+                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({fmt(new)})")
                 self.log(history[-1])
                 if rms(r_new) < rms(r):
                     point, runs, r, accepted = new, runs_new, r_new, True
@@ -297,5 +298,6 @@ def _residuals(measurements, r) -> str:
     return ", ".join(f"{SHORT.get(m.property, m.key)} {100 * v:+.1f} %" for m, v in zip(measurements, r))
 
 
-def _fmt(point: dict) -> str:
+def fmt(point: dict) -> str:
+    """'name value, ...' of a parameter point (3 significant digits), for logs and evidence."""
     return ", ".join(f"{k} {v:.3g}" for k, v in point.items())
