@@ -3,6 +3,12 @@
 # sees the state exactly as after O.run(every, True) in a Python loop: the PyRunner is the
 # last engine and fires in the last step of each chunk, so positions and forces are those of
 # the finished step; the iteration and time after that step are passed to it.
+#
+# A tick stops the run by setting O.stopAtIter to the step in progress, never by O.pause():
+# O.pause() clears YADE's running flag in the middle of the step, so O.wait() can return
+# before that step has finished (O.iter one short), and an O.run() issued then revives the old
+# loop thread, which steps on (one step too many: CI saw 3201 steps against 3200).  With
+# stopAtIter, SimulationFlow ends the loop after the step is complete (core/SimulationFlow.cpp).
 import time
 
 from yade.wrapper import O, PyRunner
@@ -30,10 +36,10 @@ class Loop:
             t0 = time.perf_counter()
             try:
                 if tick(O.iter + 1, O.time + O.dt):
-                    O.pause()
+                    O.stopAtIter = O.iter + 1  # the end of this step (see the note above)
             except BaseException as exc:       # re-raised below, with its own type and message
                 error.append(exc)
-                O.pause()
+                O.stopAtIter = O.iter + 1
             self.python_s += time.perf_counter() - t0
             self.ticks += 1
 
@@ -42,6 +48,7 @@ class Loop:
         runner.iterLast = O.iter - 1           # first call in the last step of the first chunk
         runner.nDone = 1
         O.engines = O.engines + [runner]
+        O.stopAtIter = 0                       # no stop left over from an earlier O.run(n)
         try:
             O.run()
             O.wait()
