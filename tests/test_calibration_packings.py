@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from yadecal.calibration.packings import PackingOffsets, describe, packing_offsets, paired_error
+from yadecal.calibration.packings import PackingOffsets, describe, packing_offsets, paired_error, within_reference
 
 OFFSET = {1: 0.14, 2: -0.05, 3: 0.02, 4: -0.08, 5: -0.03}     # packing 1 is 14 % strong
 
@@ -54,6 +54,17 @@ def test_a_paired_mean_of_few_seeds_can_beat_a_plain_mean_of_many_a_lucky_one_ca
     lucky = rows(3, 0.01, 5.0)                                               # 3 plain seeds: se 5 %
     assert better(paired, 0.005, many, unresolved)
     assert not better(lucky, 0.01, (0.03, {}, rows(11, 0.03, 2.8), unresolved), unresolved)
+
+
+def test_a_probe_is_judged_no_closer_than_its_mean_packing_is_known():
+    three = PackingOffsets({1: math.log(1.14), 2: math.log(0.94), 3: math.log(1.03)}, points=1)
+    ref = three.reference_se                                    # about 5.6 % from 3 packings
+    assert 0.04 < ref < 0.07
+    probe = [{"key": "ucs", "relative_error": 0.045}, {"key": "nu", "relative_error": -0.01}]
+    assert within_reference(probe, {"ucs": three}, 0.02)        # 4.5 % <= 2 % + 5.6 %: as close as it can tell
+    assert not within_reference(probe, {}, 0.02)                # no reference error known: the tolerance only
+    assert not within_reference([{"key": "ucs", "relative_error": 0.09}], {"ucs": three}, 0.02)
+    assert not within_reference([{"key": "ucs", "relative_error": None}], {"ucs": three}, 0.02)
 
 
 def test_no_replicated_point_gives_no_offsets_and_inconsistent_ones_a_residual():

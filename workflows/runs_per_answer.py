@@ -9,15 +9,51 @@ store (the twin's runs are shared; the calibrations share none).
 
     python workflows/runs_per_answer.py [--problem ucs|full] [--particles 300] [--tolerance 0.02]
         [--budget 150] [--store DIR] [--json OUT] [--workers 1]
+        [--bond-detection 1.3] [--check-seeds 6]
+
+``--bond-detection F`` (ucs problem): the calibration's specimen bonded across gaps up to F x
+(R1 + R2) (the twin keeps contact-only bonds: another modelling choice, calibrated like any).
+``--check-seeds N``: after each calibration, its answer run on N packings (seeds 201, ...)
+that neither the calibration nor the twin used, outside the budget: the honest "on packings
+the calibration never used" error of each quantity, with its standard error and z.
 """
 import argparse
 import json
 import os
 from pathlib import Path
 
-from twin_calibration import calibrate_twin
+import math
 
+import numpy as np
+from twin_calibration import calibrate_twin, ucs_project
+
+from yadecal.calibration.measurements import load_measurements
 from yadecal.lab.laboratory import Laboratory
+
+CHECK_SEEDS_FROM = 201      # calibrations use packings 1, 2, ...; the twins 101-103
+
+
+def unseen_check(lab, result: dict, particles: int, bond_detection_factor: float, n: int, workers: int = 1):
+    """The calibrated point of a ucs ``result`` run on ``n`` unseen packings: per quantity the
+    mean, its relative error against the measurement, standard error and z."""
+    project = ucs_project(particles, result["tolerance"], 1, bond_detection_factor=bond_detection_factor)
+    free = {k: result["parameters"][k] for k in project.free}
+    seeds = range(CHECK_SEEDS_FROM, CHECK_SEEDS_FROM + n)
+    reqs = [lab.request("ucs", model=project.model, material=project.material(free),
+                        specimen=project.specimen_for(free, s), numerics=project.numerics_for(free)) for s in seeds]
+    runs = [r for r in lab.run_many(reqs, workers=workers, progress=False, desc="unseen packings") if r.ok]
+    out = {"seeds": len(runs), "first_seed": CHECK_SEEDS_FROM}
+    for m in load_measurements(result["measurements"]):
+        v = np.array([r.properties[m.property] for r in runs if r.properties.get(m.property) is not None])
+        if len(v) < 2:
+            continue
+        mean, sd = float(v.mean()), float(v.std(ddof=1))
+        se = sd / math.sqrt(len(v))
+        out[m.property] = {"measured": m.value, "mean": mean, "sd_rel": sd / abs(mean), "se_rel": se / abs(m.value),
+                           "relative_error": mean / m.value - 1, "z": (mean - m.value) / math.hypot(m.std or 0.0, se)}
+    errs = [q["relative_error"] for k, q in out.items() if isinstance(q, dict)]
+    out["rms"] = math.sqrt(sum(e * e for e in errs) / len(errs)) if errs else None
+    return out
 
 
 def main():
@@ -32,18 +68,31 @@ def main():
     ap.add_argument("--criterion", choices=["each", "rms"], default=None)
     ap.add_argument("--json", default=None)
     ap.add_argument("--workers", type=int, default=1, help="YADE processes side by side (the calibration's)")
+    ap.add_argument("--bond-detection", type=float, default=1.0,
+                    help="ucs problem: bond detection factor of the calibration's specimen (the twin's is 1)")
+    ap.add_argument("--check-seeds", type=int, default=0,
+                    help="ucs problem: run each answer on this many unseen packings afterwards (outside the budget)")
     a = ap.parse_args()
     lab = Laboratory(a.store and str(Path(a.store).resolve()))
     results = {}
     for method in a.methods:
         print(f"\n=== {method} ===")
         results[method] = calibrate_twin(lab, a.problem, method, a.particles, a.tolerance, a.budget, a.out,
-                                         progress=False, criterion=a.criterion, workers=a.workers)
+                                         progress=False, criterion=a.criterion, workers=a.workers,
+                                         bond_detection_factor=a.bond_detection)
         print(results[method]["summary"])
+        if a.check_seeds and a.problem == "ucs" and results[method].get("parameters"):
+            chk = unseen_check(lab, results[method], a.particles, a.bond_detection, a.check_seeds, a.workers)
+            results[method]["unseen_check"] = chk
+            print(f"the answer on {chk['seeds']} unseen packings (seeds {chk['first_seed']}-): " + ", ".join(
+                f"{k} {100 * q['relative_error']:+.2f} % (se {100 * q['se_rel']:.2f} %, z {q['z']:+.2f}, "
+                f"sd {100 * q['sd_rel']:.1f} %)" for k, q in chk.items() if isinstance(q, dict))
+                + f"; rms {100 * chk['rms']:.2f} %")
         if a.json:                              # after every loop: a long comparison keeps what it has
             json.dump(results, open(a.json, "w"), indent=1, default=float)
     load = os.getloadavg()
-    print(f"\n{a.problem} twin, {a.particles} spheres, tolerance {100 * a.tolerance:g} %, budget {a.budget}, "
+    bonding = f", calibration bonded across gaps to {a.bond_detection:g} x (R1 + R2)" if a.bond_detection != 1 else ""
+    print(f"\n{a.problem} twin, {a.particles} spheres{bonding}, tolerance {100 * a.tolerance:g} %, budget {a.budget}, "
           f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     print(f"{'loop':8s} {'runs':>5s} {'to tol.':>8s} {'rms err':>8s} {'max|z|':>7s} {'resolved':>9s} {'wall s':>7s}  stop")
     for m, r in results.items():

@@ -31,16 +31,24 @@ TRUTH_FULL = {"bond_tensile_strength": 40e6, "bond_shear_strength": 60e6, "conta
               "stiffness_ratio": 2.5, "friction_angle": 35.0}
 
 
-def ucs_project(particles, tolerance, budget, workers=1, **kw):
-    return Project(free={"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9),
-                         "stiffness_ratio": (1.0, 4.0)},
-                   fixed={"friction_angle": 30.0}, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
+def ucs_project(particles, tolerance, budget, workers=1, bond_detection_factor=1.0, **kw):
+    """The 3-parameter UCS project.  ``bond_detection_factor`` > 1: the calibration's specimen
+    is bonded across small gaps too (the twin keeps contact-only bonds): another modelling
+    choice, stronger, stiffer and less dilatant per unit bond strength, so its ranges reach
+    lower strengths and moduli and higher kn/ks."""
+    if bond_detection_factor == 1.0:
+        free = {"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9), "stiffness_ratio": (1.0, 4.0)}
+        fixed = {"friction_angle": 30.0}
+    else:
+        free = {"bond_tensile_strength": (10e6, 90e6), "contact_modulus": (5e9, 60e9), "stiffness_ratio": (1.0, 8.0)}
+        fixed = {"friction_angle": 30.0, "bond_detection_factor": bond_detection_factor}
+    return Project(free=free, fixed=fixed, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
                    specimen=default_specimen(particles), tolerance=tolerance, budget=budget,
                    max_iterations=6, ranges_from="twin experiment", workers=workers, **kw)
 
 
 def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=print, progress=True,
-                   criterion=None, workers=1):
+                   criterion=None, workers=1, bond_detection_factor=1.0):
     """Make (or reuse) the twin data, calibrate; returns a dict of figures.  ``criterion``:
     when a validated point is within tolerance (Calibrator's; default: "each" quantity within
     the tolerance for ucs, "rms" within it with every |z| <= 2 for full - the issue's targets)."""
@@ -53,7 +61,8 @@ def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=
     t0 = time.perf_counter()
     pilot = 0
     if problem == "ucs":
-        project = ucs_project(particles, tolerance, budget, workers=workers)
+        project = ucs_project(particles, tolerance, budget, workers=workers,
+                              bond_detection_factor=bond_detection_factor)
     else:
         project = default_project(meas, lab, default_specimen(particles), progress=progress,
                                   tolerance=tolerance, budget=budget, workers=workers)
@@ -87,7 +96,7 @@ def calibrate_twin(lab, problem, method, particles, tolerance, budget, out, log=
             "resolved": cal.resolved, "wall_time_s": wall, "recovery": rec,
             "criterion": criterion, "rounds": trace, "load_average": os.getloadavg(),
             "per_iteration_error": [it.error for it in cal.iterations], "warnings": cal.warnings,
-            "summary": cal.summary(), "measurements": str(path)}
+            "summary": cal.summary(), "measurements": str(path), "parameters": dict(cal.parameters)}
 
 
 def main():

@@ -97,6 +97,19 @@ def paired_error(mean: float, corrected_sd: float | None, n: int, offsets: Packi
             "effective_seeds": max(n, round((packing_sd / se) ** 2))}
 
 
+def within_reference(rows: list, offsets: dict[str, PackingOffsets], tolerance: float) -> bool:
+    """Is every quantity of a probe (rows with key and relative_error, its run taken to the
+    mean packing) within the tolerance plus the standard error of that mean packing?  A probe
+    on one packing cannot be judged closer than its reference is known: with three packings of
+    8.6 % UCS scatter (1000 spheres), the mean packing is itself known to about +-5 %."""
+    for r in rows:
+        e, o = r.get("relative_error"), offsets.get(r["key"])
+        ref = o.reference_se if o is not None else None
+        if e is None or abs(e) > tolerance + (ref or 0.0):
+            return False
+    return True
+
+
 def elsewhere(points: list[dict], factors: dict) -> list[dict]:
     """The points not at ``factors``: offsets for a paired validation there must not rest on
     its own runs."""

@@ -263,9 +263,14 @@ class ScaledLoop:
         rows, failed, err, ok, res, resolved = self.calibrator.validate_and_judge(factors, plan,
                                                                                   "probe (design packing)", offsets)
         probing.record(err, factors, opt)
-        if probing.worth_validating(ok, opt):
+        # within the tolerance plus the mean packing's own standard error: more probes on one
+        # packing cannot tell a better point from this one; the validation seeds can
+        as_known = not ok and packings.within_reference(rows, offsets, self.calibrator.project.tolerance)
+        if probing.worth_validating(ok or as_known, opt):
+            why = (" (within the tolerance plus the standard error of the mean packing it is judged at)"
+                   if as_known else "")
             self.calibrator.log(f"round {it}: probe rms error {100 * err:.2f} % on packing "
-                                f"{self.calibrator.project.specimen.seed}: "
+                                f"{self.calibrator.project.specimen.seed}{why}: "
                                 "validating this point over the validation seeds")
             probing.active = False
             rows, more_failed, err, ok, res, resolved = self.calibrator.validate_and_judge(factors)
