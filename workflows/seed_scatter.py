@@ -93,6 +93,7 @@ def main():
     ap.add_argument("--cases", default=None, metavar="SHAPE:N:BDF,...")
     ap.add_argument("--material", choices=["default", "twin-ucs"], default="default")
     ap.add_argument("--store", default="out/seed_scatter_store")
+    ap.add_argument("--table-only", action="store_true", help="no run: the table of the --json file's runs")
     ap.add_argument("--json", default="out/seed_scatter.json")
     a = ap.parse_args()
     lab = Laboratory(a.store)
@@ -107,7 +108,11 @@ def main():
     if a.second_point:
         shape2, n2 = a.second_point.split(",")
         cases += [(shape2, int(n2), "default", 1.0), (shape2, int(n2), "second", 1.0)]
-    for shape, n, point, bdf in dict.fromkeys(cases):
+    # a rerun on the same store: cached runs keep the CPU seconds measured when they ran
+    out = json.load(open(a.json)) if a.table_only else out
+    earlier = {(r["shape"], r["n_particles"], r.get("bdf", 1.0), r["seed"], r["point"]): r
+               for r in (json.load(open(a.json)) if Path(a.json).exists() else []) if not r.get("cached")}
+    for shape, n, point, bdf in ([] if a.table_only else dict.fromkeys(cases)):
         material = dict(base, **SECOND_POINT) if point == "second" else base
         numerics = {"bond_detection_factor": bdf} if bdf != 1.0 else {}
         for seed in range(1, a.seeds + 1):
@@ -119,6 +124,9 @@ def main():
             row = {"shape": shape, "n_particles": n, "bdf": bdf, "seed": seed, "point": point, "status": r.status,
                    "wall_s": r.wall_time_s, "cpu_s": child_cpu() - cpu1, "packing_cpu_s": cpu1 - cpu0,
                    "cached": r.cached, "load": os.getloadavg()[0]}
+            if r.cached and (shape, n, bdf, seed, point) in earlier:
+                row.update({k: earlier[(shape, n, bdf, seed, point)][k]
+                            for k in ("wall_s", "cpu_s", "packing_cpu_s", "load", "cached")})
             if r.ok:
                 row.update({k: r.properties.get(k) for k in QUANTITIES})
                 row.update(n_bonds=r.properties.get("n_bonds"), n_particles_run=r.properties.get("n_particles"))
@@ -131,7 +139,7 @@ def main():
             json.dump(out, open(a.json, "w"), indent=1)
     print(f"\nwall {time.perf_counter() - t_start:.0f} s for {len(out)} runs (one at a time)")
     print(f"{'shape':9s} {'spheres':>7s} {'bdf':>4s} {'seeds':>5s} {'bonds/sph':>9s}  {'UCS MPa':>14s} {'E GPa':>14s} "
-          f"{'nu':>14s}  {'nu fit se':>9s} {'nu 20-40%':>9s} {'r(nu,nu20-40)':>13s} {'CPU s/run':>9s}  "
+          f"{'nu':>14s}  {'nu fit se':>9s} {'nu 20-40%':>9s} {'r(nu,nu20-40)':>13s} {'CPU s/run':>9s} {'packing':>7s}  "
           "seeds for 2/5 % (worst of UCS,E,nu); CPU s for 2 %")
     for shape, n, point, bdf in dict.fromkeys(cases):
         if point != "default":
@@ -149,11 +157,12 @@ def main():
         nlo = summary([r.get("nu_low", math.nan) for r in rows])
         corr = float(np.corrcoef([r["poissons_ratio"] for r in rows], [r.get("nu_low", math.nan) for r in rows])[0, 1])
         cpu = statistics.mean([r["cpu_s"] for r in rows if not r["cached"]] or [math.nan])
+        pack = statistics.mean([r["packing_cpu_s"] for r in rows if r.get("packing_cpu_s", 0) > 0] or [math.nan])
         coord = statistics.mean([2 * r["n_bonds"] / r["n_particles_run"] for r in rows
                                  if r.get("n_bonds") and r.get("n_particles_run")] or [math.nan])
         n2, n5 = (math.ceil((max(cvs) / t) ** 2) for t in (0.02, 0.05))
         print(f"{shape:9s} {n:7d} {bdf:4.2g} {len(rows):5d} {coord:9.2f}  {cells[0]:>14s} {cells[1]:>14s} {cells[2]:>14s}"
-              f"  {se:9.4f} {nlo[0]:5.3f}±{100 * nlo[2]:3.0f}% {corr:13.2f} {cpu:9.0f}  {n2} / {n5}; {n2 * cpu:.0f}")
+              f"  {se:9.4f} {nlo[0]:5.3f}±{100 * nlo[2]:3.0f}% {corr:13.2f} {cpu:9.0f} {pack:7.0f}  {n2} / {n5}; {n2 * cpu:.0f}")
 
     if a.second_point:
         print(f"\npacking offsets at two material points ({a.second_point}; second point {SECOND_POINT}):")

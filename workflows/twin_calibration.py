@@ -40,7 +40,7 @@ def ucs_project(particles, tolerance, budget, workers=1, bond_detection_factor=1
         free = {"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9), "stiffness_ratio": (1.0, 4.0)}
         fixed = {"friction_angle": 30.0}
     else:
-        free = {"bond_tensile_strength": (10e6, 90e6), "contact_modulus": (5e9, 60e9), "stiffness_ratio": (1.0, 8.0)}
+        free = {"bond_tensile_strength": (10e6, 90e6), "contact_modulus": (5e9, 60e9), "stiffness_ratio": (1.0, 10.0)}
         fixed = {"friction_angle": 30.0, "bond_detection_factor": bond_detection_factor}
     return Project(free=free, fixed=fixed, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
                    specimen=default_specimen(particles), tolerance=tolerance, budget=budget,
