@@ -35,12 +35,13 @@ def ucs_project(particles, tolerance, budget, workers=1, bond_detection_factor=1
     """The 3-parameter UCS project.  ``bond_detection_factor`` > 1: the calibration's specimen
     is bonded across small gaps too (the twin keeps contact-only bonds): another modelling
     choice, stronger, stiffer and less dilatant per unit bond strength, so its ranges reach
-    lower strengths and moduli and higher kn/ks."""
+    lower strengths and moduli and higher kn/ks (measured at 1000 spheres and 1.3: the twin's
+    nu 0.204 lies beyond kn/ks 10, where the mean packing gives 0.198-0.199)."""
     if bond_detection_factor == 1.0:
         free = {"bond_tensile_strength": (30e6, 90e6), "contact_modulus": (15e9, 60e9), "stiffness_ratio": (1.0, 4.0)}
         fixed = {"friction_angle": 30.0}
     else:
-        free = {"bond_tensile_strength": (10e6, 90e6), "contact_modulus": (5e9, 60e9), "stiffness_ratio": (1.0, 10.0)}
+        free = {"bond_tensile_strength": (10e6, 90e6), "contact_modulus": (5e9, 60e9), "stiffness_ratio": (1.0, 16.0)}
         fixed = {"friction_angle": 30.0, "bond_detection_factor": bond_detection_factor}
     return Project(free=free, fixed=fixed, tied={"bond_shear_strength": ("bond_tensile_strength", 1.0)},
                    specimen=default_specimen(particles), tolerance=tolerance, budget=budget,
