@@ -44,7 +44,7 @@ _P = Parameter
 MATERIAL = {p.name: p for p in [
     _P("contact_modulus", "Pa", 20e9, 1e6, 1e12,
        "contact Young's modulus E_c; normal stiffness kn = 2 E_c R1 R2 / (R1 + R2)"),
-    _P("stiffness_ratio", "-", 2.0, 0.2, 10.0, "kn/ks, normal over shear contact stiffness"),
+    _P("stiffness_ratio", "-", 2.0, 0.2, 20.0, "kn/ks, normal over shear contact stiffness"),
     _P("friction_angle", "deg", 30.0, 0.0, 89.0, "inter-particle friction angle of broken and unbonded contacts"),
     _P("bond_tensile_strength", "Pa", 20e6, 0.0, 1e10,
        "normal (tensile) strength of a cemented bond, force limit = strength x pi min(R1, R2)^2"),
