@@ -70,7 +70,8 @@ from yadecal.calibration.project import Project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
-from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
+from yadecal.diagnosis.scaled_refit import (LevelResponse, ScaledRefit, relative_residuals, scale_bounds,
+                                            scaled_point, scaled_projection, with_free_stiffness_ratio)
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
@@ -219,6 +220,8 @@ class Diagnoser:
         self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
         self.dem_runs = 0
         self.checked, self.check_steps = CHECKED, CHECK_STEPS
+        # the screen projects after the closed-form scales when the confirmation re-fits that way
+        self.scaled_screen = confirm_by == "scaled"
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
@@ -342,7 +345,11 @@ class Diagnoser:
                 continue
             proj = e.apply(self.project)
             pts = [{**base_point, **e.value_at(t)} for t in LEVELS]
-            rs = self._rel(proj, pts, f"screen: {name}")
+            if self.scaled_screen:             # the runs themselves: the projection rescales them
+                level_runs = self._runs(proj, pts, f"screen: {name}")
+                rs = [relative_residuals(self.measurements, runs) for runs in level_runs]
+            else:
+                rs = self._rel(proj, pts, f"screen: {name}")
             fin = np.isfinite(r_base)
             ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
             levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
@@ -351,17 +358,25 @@ class Diagnoser:
                 continue
             g = np.array([np.zeros_like(r_base)] + [r - r_base for r, k in zip(rs, ran) if k])
             c.response = {"levels": levels, "shift": g}
-            best = self.project_residual(r_base, J, u0, [(levels, g)])
+            if self.scaled_screen:
+                base_runs = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
+                c.response["runs"] = LevelResponse(levels, [base_runs] + [q for q, k in zip(level_runs, ran) if k])
+                best = self.project_scaled(base_point, [c.response["runs"]], [e])
+            else:
+                best = self.project_residual(r_base, J, u0, [(levels, g)])
+                best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
+                                 **e.value_at(best["theta"][0])}
             c.screened_error = best["error"]
             c.score = penalised(best["error"], k_base + len(c.parameters), n)
-            c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
-                                **e.value_at(best["theta"][0])}
+            c.screened_point = best["point"]
             c.curves, c.thetas = [(levels, g)], list(best["theta"])
             top = np.nan_to_num(g[-1])
             moved = sorted(zip(self.keys, top), key=lambda t: -abs(t[1]))[:3]
             c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
                               + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
-                              + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %")
+                              + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %"
+                              + (f" (bond strengths x{best['strength_factor']:.3g}, contact modulus "
+                                 f"x{best['modulus_factor']:.3g} in closed form)" if self.scaled_screen else ""))
             if best["theta"][0] == 0.0:
                 c.evidence.append("the screen's optimum leaves it off: it does not lower the error")
             failed = [t for t, k in zip(LEVELS, ran) if not k]
@@ -379,17 +394,23 @@ class Diagnoser:
             ea, eb = get(a.effects[0]), get(b.effects[0])
             if ea.model and eb.model and ea.model != eb.model:
                 continue
-            best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
-                                                         (b.response["levels"], b.response["shift"])])
+            if self.scaled_screen:         # log-ratios added, then the closed-form scales
+                best = self.project_scaled(base_point, [a.response["runs"], b.response["runs"]], [ea, eb])
+            else:
+                best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
+                                                             (b.response["levels"], b.response["shift"])])
+                best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
+                                 **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
             c = Candidate((ea.name, eb.name), a.parameters + b.parameters,
                           pointed_at=a.pointed_at and b.pointed_at)
             c.screened_error = best["error"]
-            c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
-                                **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
+            c.screened_point = best["point"]
             c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
                                   (b.response["levels"], b.response["shift"])], list(best["theta"])
-            c.evidence.append(f"pair projected from the two single screens (responses added, no new run): "
-                              f"rms error {100 * best['error']:.1f} %")
+            c.evidence.append(f"pair projected from the two single screens (responses added"
+                              + (" in log space, then the scales in closed form" if self.scaled_screen else "")
+                              + f", no new run): rms error {100 * best['error']:.1f} % at "
+                              + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}))
             out.append(c)
         return out
 
@@ -412,6 +433,16 @@ class Diagnoser:
                 full = np.full(ok.shape, np.nan)
                 full[ok] = res
                 best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
+        return best
+
+    def project_scaled(self, base_point: dict, responses: list, effects: list) -> dict:
+        """The scaled screen's projection (confirm_by 'scaled'): the effects' screened runs at
+        each theta (pairs: changes added in log space), then the bond-strength and contact-modulus
+        scales in closed form (scaled_refit.scaled_projection), instead of a linear re-tune
+        around a base whose strengths may be many times too low.  Adds the screened point."""
+        best = scaled_projection(self.measurements, responses, scale_bounds(self.project, base_point))
+        point = {**base_point, **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
+        best["point"] = scaled_point(point, best["strength_factor"], best["modulus_factor"])
         return best
 
     # -- the check: rank only after a cheap re-fit -----------------------------------------------
@@ -450,7 +481,10 @@ class Diagnoser:
         runs), the effects' responses the screen's curves.  The linear projection from a base
         far from its optimum is 8-40x too optimistic (docs/diagnosis.md); this is the real
         error one packing gives, after the projection's own steps.  Returns the best point and
-        its residual; for a candidate, sets checked_error and moves screened_point there."""
+        its residual; for a candidate, sets checked_error and moves screened_point there.
+        With the scaled screen the check is scaled too (``check_scaled``)."""
+        if self.scaled_screen:
+            return self.check_scaled(c, base_point, r_base)
         names = list(self.project.free)
         proj = self._project_with(c) if c is not None else self.project
         effects = [get(e) for e in c.effects] if c is not None else []
@@ -490,6 +524,28 @@ class Diagnoser:
                               f"(projected {100 * c.screened_error:.1f} %), {100 * c.checked_error:.1f} % after "
                               f"{steps} quasi-Newton step(s) ({_fmt({k: v for k, v in best[0].items() if k not in names})})")
         return best
+
+    def check_scaled(self, c: Candidate | None, base_point: dict, r_base: np.ndarray) -> tuple[dict, np.ndarray]:
+        """The check of the scaled screen: run the screened optimum of ``c`` (None: the base) on
+        the screen packing, then the closed-form scales from its own runs, run if they promise
+        a better fit - the first two steps of the scaled re-fit (ScaledRefit with no
+        Gauss-Newton iteration), so that the confirmation starts where the check ended, from the
+        store.  Returns the better point and its residual, like ``check``."""
+        proj = self._project_with(c) if c is not None else self.project
+        label = c.effect if c is not None else "the base"
+        start = dict(c.screened_point if c is not None else base_point)
+        refit = ScaledRefit(proj, self.measurements, lambda pts, desc: self._runs(proj, pts, f"check {label}: {desc}"),
+                            log=lambda line: self.log(f"check {label}: {line}"), iterations=0)
+        result = refit.run({k: start[k] for k in proj.free})
+        moved = result.error < result.start_error
+        point = {**start, **result.point} if moved else start
+        if c is not None:
+            c.checked_error, c.screened_point = result.error, point
+            c.evidence.append(f"checked on one packing: rms error {100 * result.start_error:.1f} % at the scaled "
+                              f"screen's optimum (projected {100 * c.screened_error:.1f} %), "
+                              f"{100 * result.error:.1f} % with the scales in closed form from its runs ({_fmt(point)})")
+            return point, result.residual
+        return (point, result.residual) if moved else (base_point, r_base)
 
     # -- confirmation -----------------------------------------------------------------------------
     def _project_with(self, c: Candidate) -> Project:
@@ -651,8 +707,7 @@ class Diagnoser:
         def phases():
             return {"baseline": v * tests if self._state["baseline"] is None else 0, "base re-fit (Jacobian, step)": (1 + k + 2) * tests,
                     "screen": len(LEVELS) * len(screened) * tests,
-                    "check": (self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)) * tests
-                    if self.confirm else 0,
+                    "check": self._check_points() * tests if self.confirm else 0,
                     "re-tuned base on the validation packings": 2 * v * tests if self.confirm else 0,
                     "confirmations": self.confirm * self._confirmation_runs(m) + self._scaled_base_runs()}
         shrunk = []
@@ -671,6 +726,13 @@ class Diagnoser:
                  + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
                  + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
         return plan
+
+    def _check_points(self) -> int:
+        """Points the check runs at most: the base's steps, then per checked candidate its screened
+        optimum and its steps (scaled: the closed-form scales, one point)."""
+        if self.scaled_screen:
+            return 1 + (self.checked + int(self.pairs)) * 2
+        return self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)
 
     def confirmation_cost(self, c: Candidate) -> int:
         """New DEM runs one confirmation needs at most (the plan's rule)."""
@@ -781,36 +843,59 @@ class Diagnoser:
                 if comp.error < s["reference"].error:
                     s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
         ref_err = s["reference"].error
+        if self.pair_first(singles, pairs):
+            self.confirm_pairs(singles, pairs, ref_err, why="the checked pair outranks every checked single")
+            if not any(c.explains for c in pairs):
+                self.confirm_singles(singles, ref_err)
+        else:
+            self.confirm_singles(singles, ref_err)
+            if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
+                self.confirm_pairs(singles, pairs, ref_err, why="no single effect fits every quantity")
+
+    def pair_first(self, singles: list[Candidate], pairs: list[Candidate]) -> bool:
+        """Whether the best checked pair, its extra parameters paid (the penalised score of its
+        checked error), ranks above every checked single: it is then confirmed first."""
+        checked_pairs = [c for c in pairs if c.checked_error is not None and self._on(c)]
+        checked_singles = [c for c in singles if c.checked_error is not None]
+        if self.confirm <= 0 or not checked_pairs or not checked_singles:
+            return False
+        return min(c.score for c in checked_pairs) < min(c.score for c in checked_singles)
+
+    def confirm_singles(self, singles: list[Candidate], ref_err: float):
+        """Confirm the ``confirm`` best singles that rank below the base and switch their effect on."""
         for c in sorted(singles, key=Candidate.rank_key)[: self.confirm]:
             if c.ranked_error < ref_err and c.response is not None and self._on(c):
                 self.log(f"confirming {c.effect} ({'checked' if c.checked_error is not None else 'projected'} "
                          f"rms error {100 * c.ranked_error:.1f} %)")
                 self.confirm_candidate(c)
                 self._judge(c)
-        if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
-            tried = 0
-            best_single = min((c.checked_error for c in singles
-                               if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
-            checked_pairs = [c for c in pairs if c.checked_error is not None]
-            for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
-                if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
-                    break                        # a pair that stayed a pair after its re-fit
-                if c.checked_error is not None and c.checked_error >= best_single:
-                    continue                     # run on one packing, it does no better than a single
-                if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
-                    c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
-                                      f"runs, {self.budget - self.dem_runs} left in the budget")
-                    self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+
+    def confirm_pairs(self, singles: list[Candidate], pairs: list[Candidate], ref_err: float, why: str):
+        """Confirm the best pair (checked ones before those only projected; at most two tried),
+        unless a confirmed single did better on the check or the budget cannot pay for it."""
+        tried = 0
+        best_single = min((c.checked_error for c in singles
+                           if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
+        checked_pairs = [c for c in pairs if c.checked_error is not None]
+        for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
+            if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
+                break                        # a pair that stayed a pair after its re-fit
+            if c.checked_error is not None and c.checked_error >= best_single:
+                continue                     # run on one packing, it does no better than a single
+            if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
+                c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
+                                  f"runs, {self.budget - self.dem_runs} left in the budget")
+                self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+                break
+            if c.ranked_error < ref_err and self._on(c):
+                self.log(f"{why}: confirming the pair {c.effect} "
+                         f"({'checked' if c.checked_error is not None else 'projected'} rms error "
+                         f"{100 * c.ranked_error:.1f} %)")
+                self.confirm_candidate(c)
+                self._judge(c)
+                tried += 1
+                if self._on(c, c.confirmed_point):
                     break
-                if c.ranked_error < ref_err and self._on(c):
-                    self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
-                             f"({'checked' if c.checked_error is not None else 'projected'} rms error "
-                             f"{100 * c.ranked_error:.1f} %)")
-                    self.confirm_candidate(c)
-                    self._judge(c)
-                    tried += 1
-                    if self._on(c, c.confirmed_point):
-                        break
 
     @staticmethod
     def _on(c: Candidate, point: dict | None = None) -> bool:

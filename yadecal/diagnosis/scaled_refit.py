@@ -18,12 +18,14 @@ away from its optimum, not a linear step; that is what a linear re-tune around i
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 from typing import Callable
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 from scipy.optimize import least_squares, lsq_linear
 
 from yadecal.calibration.calibrate import simulated_value
@@ -130,6 +132,99 @@ def best_scales(measurements, runs: dict, bounds=((1e-3, 1e3), (1e-3, 1e3))) -> 
     return fs, fm, relative_residuals(measurements, rescaled_runs(runs, fs, fm))
 
 
+def scale_bounds(project, point: dict) -> tuple:
+    """Bounds of the scale factors around ``point``: a scale may leave the project's box (an
+    effect changes the bond strength it needs, e.g. 3x more bonds per sphere) but stays within
+    a factor 30 beyond it."""
+    (tlo, thi), (mlo, mhi) = project.free[STRENGTH], project.free[MODULUS]
+    return ((tlo / 30 / point[STRENGTH], thi * 30 / point[STRENGTH]),
+            (mlo / 30 / point[MODULUS], mhi * 30 / point[MODULUS]))
+
+
+def scaled_point(point: dict, strength_factor: float, modulus_factor: float) -> dict:
+    """``point`` with every bond strength times ``strength_factor`` and the contact modulus
+    times ``modulus_factor`` (the dimensionless factors, bond_shear/tensile included, kept)."""
+    new = dict(point)
+    new[STRENGTH], new[MODULUS] = point[STRENGTH] * strength_factor, point[MODULUS] * modulus_factor
+    if SHEAR in point:
+        new[SHEAR] = point[SHEAR] * strength_factor
+    return new
+
+
+# ------------------------------------------------------------------------------------------
+# The scaled screen: an effect's screened runs between its levels, pairs added in log space
+# ------------------------------------------------------------------------------------------
+class LevelResponse:
+    """One effect's screen: the runs of the base (level 0) and of each level that ran, every
+    numeric property of every run interpolated between the levels - a monotone cubic (PCHIP)
+    through three or more levels, linear through two - in log space where it stays positive
+    (the effects multiply strengths and moduli), linearly where not (a Poisson's ratio near 0).
+
+    ``change(theta)`` is what the effect at ``theta`` does to each property, relative to the
+    base: a log-ratio or a difference.  Changes of two effects are added (:func:`combined_runs`):
+    a pair is projected from its two single screens, with no new run."""
+
+    def __init__(self, levels, runs: list[dict]):
+        if len(levels) != len(runs) or len(levels) < 2 or levels[0] != 0:
+            raise ValueError("a level response needs the base runs at level 0 and at least one level more")
+        self.levels, self.base = [float(t) for t in levels], runs[0]
+        self.curves = {}
+        for c, r0 in self.base.items():
+            if r0 is None or not r0.ok:
+                continue
+            for k, v0 in r0.properties.items():
+                if k == "confining_pressure" or not isinstance(v0, (int, float)) or not math.isfinite(v0):
+                    continue
+                pts = [(t, float(runs_t[c].properties[k])) for t, runs_t in zip(self.levels, runs)
+                       if runs_t.get(c) is not None and runs_t[c].ok
+                       and isinstance(runs_t[c].properties.get(k), (int, float))
+                       and math.isfinite(runs_t[c].properties[k])]
+                if len(pts) < 2:
+                    continue                # not measured at any level: the base value stays
+                ts, ys = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+                log = bool(np.all(ys > 0))
+                ys = np.log(ys) if log else ys
+                fn = PchipInterpolator(ts, ys) if len(ts) > 2 else (lambda th, ts=ts, ys=ys: np.interp(th, ts, ys))
+                self.curves[(c, k)] = (log, fn, float(ys[0]))
+
+    @property
+    def top(self) -> float:
+        return self.levels[-1]
+
+    def change(self, theta: float) -> dict:
+        """{(condition, property): (in log space?, change from the base)} at level ``theta``."""
+        theta = float(np.clip(theta, 0.0, self.top))
+        return {key: (log, float(fn(theta)) - y0) for key, (log, fn, y0) in self.curves.items()}
+
+
+def combined_runs(responses: list[LevelResponse], thetas) -> dict:
+    """Run-like objects of the base with each effect's change at its theta added (log-ratios
+    multiply, differences add); the base is the first response's."""
+    base = responses[0].base
+    props = {c: dict(r.properties) for c, r in base.items() if r is not None and r.ok}
+    for resp, theta in zip(responses, thetas):
+        for (c, k), (log, d) in resp.change(theta).items():
+            if c in props:
+                props[c][k] = props[c][k] * math.exp(d) if log else props[c][k] + d
+    return {c: SimpleNamespace(ok=c in props, properties=props.get(c, {})) for c in base}
+
+
+def scaled_projection(measurements, responses: list[LevelResponse], bounds, grid: int | None = None) -> dict:
+    """The screen's projection after the closed-form scales: min over the effects' levels
+    (a grid over [0, top] for each) of the rms error of the combined runs with the best strength
+    and modulus scales (:func:`best_scales`).  Returns error, theta (one per effect), the two
+    scale factors and the residual there."""
+    grid = grid or (13 if len(responses) == 1 else 9)
+    best = None
+    for thetas in itertools.product(*[np.linspace(0.0, r.top, grid) for r in responses]):
+        fs, fm, r = best_scales(measurements, combined_runs(responses, thetas), bounds)
+        err = rms(r)
+        if best is None or err < best["error"]:
+            best = {"error": err, "theta": [float(t) for t in thetas], "strength_factor": fs,
+                    "modulus_factor": fm, "residual": r}
+    return best
+
+
 # ------------------------------------------------------------------------------------------
 # The re-fit
 # ------------------------------------------------------------------------------------------
@@ -197,21 +292,9 @@ class ScaledRefit:
         self.points_run += len(points)
         return runs
 
-    def _scale_bounds(self, point):
-        """Bounds of the scale factors: a scale may leave the base project's box (an effect
-        changes the bond strength it needs, e.g. 3x more bonds per sphere) but stays within
-        three orders of magnitude of it."""
-        (tlo, thi), (mlo, mhi) = self.project.free[STRENGTH], self.project.free[MODULUS]
-        return ((tlo / 30 / point[STRENGTH], thi * 30 / point[STRENGTH]),
-                (mlo / 30 / point[MODULUS], mhi * 30 / point[MODULUS]))
-
     def _rescaled_point(self, point, runs):
-        fs, fm, r = best_scales(self.measurements, runs, self._scale_bounds(point))
-        new = dict(point)
-        new[STRENGTH], new[MODULUS] = point[STRENGTH] * fs, point[MODULUS] * fm
-        if SHEAR in point:
-            new[SHEAR] = point[SHEAR] * fs
-        return new, fs, fm, r
+        fs, fm, r = best_scales(self.measurements, runs, scale_bounds(self.project, point))
+        return scaled_point(point, fs, fm), fs, fm, r
 
     # the loop ----------------------------------------------------------------------------
     def run(self, start: dict) -> RefitResult:

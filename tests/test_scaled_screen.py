@@ -1,0 +1,169 @@
+"""The scaled screen of the diagnosis (confirm_by 'scaled'), without DEM: each screened level's
+runs are rescaled in closed form before the projection, and a pair is projected from its two
+single screens with the changes added in log space.
+
+The stand-in rock obeys the scaling law exactly (stresses = bond strength x a function of the
+confinement over the bond strength; moduli = contact modulus x a function of the
+dimensionless factors) and carries two effects that multiply its strengths and moduli, as
+bonds across gaps and clumped grains do in YADE: interaction_range raises UCS/T and E (E x2.2
+at a factor 1.4), grain_shape raises the friction and the UCS and softens the packing.  The
+'granite' hides both; the base starts with its bond strength ~5x too high and its UCS ~10x
+too low, as the real granite's base does (docs/diagnosis.md)."""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from yadecal.calibration.calibrate import BudgetExhausted, simulated_value
+from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.project import load_project
+from yadecal.diagnosis.compare import compare
+from yadecal.diagnosis.diagnose import Diagnoser
+from yadecal.diagnosis.scaled_refit import LevelResponse, combined_runs, relative_residuals
+from pathlib import Path
+
+PROJECT = Path(__file__).resolve().parent.parent / "workflows" / "granite" / "project_500.yaml"
+CONDITIONS = [("ucs", 0.0, None), ("triaxial_compression", 10e6, None), ("triaxial_compression", 17.5e6, None),
+              ("triaxial_compression", 25e6, None), ("brazilian", 0.0, None)]
+BASE = {"bond_tensile_strength": 24e6, "bond_shear_strength": 240e6, "contact_modulus": 290e9, "friction_angle": 30.0}
+TRUTH = {"bond_tensile_strength": 5e6, "bond_shear_strength": 50e6, "contact_modulus": 80e9, "friction_angle": 30.0,
+         "bond_detection_factor": 1.4, "clump_aspect": 1.8}
+
+
+def rock(p: dict, effects, seed: int = 1) -> dict:
+    """{condition: run} of the stand-in at parameters p with the effects of ``effects`` on."""
+    s, M = p["bond_tensile_strength"], p["contact_modulus"]
+    ratio, phi, kr = p["bond_shear_strength"] / s, p["friction_angle"], p.get("stiffness_ratio", 2.0)
+    f = p.get("bond_detection_factor", 1.0) if "interaction_range" in effects else 1.0
+    a = p.get("clump_aspect", 1.0) if "grain_shape" in effects else 1.0
+    noise = 1 + 0.01 * math.sin(7.3 * seed)
+    ucs = (1.0 + 0.05 * ratio) * math.exp(4.0 * (f - 1)) * (1 + 1.0 * (a - 1))       # UCS / s
+    slope = (1.5 + 0.03 * phi) * (1 + 1.2 * (a - 1)) * (1 + 1.0 * (f - 1))
+    out = {}
+    for c in CONDITIONS:
+        x = c[1] / s
+        props = {"confining_pressure": c[1]} if c[0] == "triaxial_compression" else {}
+        if c[0] == "brazilian":
+            props["tensile_strength"] = s * (1 + 0.01 * phi) * (1 + 0.5 * (f - 1)) * noise
+        else:
+            props["peak_stress"] = s * (ucs + slope * x - 0.02 * x ** 2) * noise
+            props["youngs_modulus"] = M * (0.3 + 0.05 * kr) * math.exp(2.0 * (f - 1)) * (1 - 0.2 * (a - 1)) / noise
+            props["poissons_ratio"] = (0.05 + 0.07 * kr) * (1 - 0.3 * (f - 1)) * (1 + 0.2 * (a - 1)) * noise
+        out[c] = SimpleNamespace(ok=True, properties=props)
+    return out
+
+
+class StandIn(Diagnoser):
+    """The Diagnoser with its DEM entry points replaced by the stand-in rock (5 runs a point)."""
+
+    def _count(self, n, desc):
+        if n > self.budget - self.dem_runs:
+            raise BudgetExhausted(f"{desc} needs {n} new DEM runs, {self.budget - self.dem_runs} left in the budget")
+        self.dem_runs += n
+
+    def _runs(self, project, points, desc):
+        self._count(len(CONDITIONS) * len(points), desc)
+        return [rock(p, project.effects, self.seed) for p in points]
+
+    def _rel(self, project, points, desc):
+        return [relative_residuals(self.measurements, runs) for runs in self._runs(project, points, desc)]
+
+    def model_comparison(self, project, factors, desc):
+        seeds = [self.seed + j for j in range(project.validation_seeds)]
+        self._count(len(CONDITIONS) * len(seeds), desc)
+        vals = [{m.key: simulated_value(m, rock(factors, project.effects, s)) for m in self.measurements} for s in seeds]
+        keys = [m.key for m in self.measurements]
+        return compare(self.measurements, {k: float(np.mean([v[k] for v in vals])) for k in keys},
+                       {k: float(np.std([v[k] for v in vals], ddof=1)) for k in keys})
+
+
+@pytest.fixture
+def granite(tmp_path):
+    return granite_data(tmp_path)
+
+
+def granite_data(tmp_path):
+    """The stand-in's own 'granite': both effects hidden, seeds 101-103, 3 % std."""
+    keys = {"youngs_modulus": ("ucs", "0", "GPa", 1e9), "poissons_ratio": ("ucs", "0", "-", 1.0),
+            "peak_stress": ("ucs", "0", "MPa", 1e6), "cohesion": ("triaxial_compression", "10-25", "MPa", 1e6),
+            "friction_angle": ("triaxial_compression", "10-25", "deg", 1.0),
+            "tensile_strength": ("brazilian", "0", "MPa", 1e6)}
+    rows = ["rock,source,test,confining_pressure_MPa,property,value,unit,std"]
+    for prop, (test, p, unit, f) in keys.items():
+        rows.append(f"g,x,{test},{p},{prop},0.2,{unit},0.01")     # placeholders
+    path = tmp_path / "shape.csv"
+    path.write_text("\n".join(rows) + "\n")
+    shape = load_measurements(path)
+    values = {m.property: np.mean([simulated_value(m, rock(TRUTH, ("interaction_range", "grain_shape"), s))
+                                   for s in (101, 102, 103)]) for m in shape}
+    rows = rows[:1] + [f"g,x,{test},{p},{prop},{values[prop] / f:.6g},{unit},{0.03 * abs(values[prop]) / f:.3g}"
+                       for prop, (test, p, unit, f) in keys.items()]
+    path.write_text("\n".join(rows) + "\n")
+    return load_measurements(path)
+
+
+def diagnoser(meas, confirm_by, budget=3000):
+    return StandIn(None, meas, load_project(PROJECT), BASE, effects=["interaction_range", "grain_shape"],
+                   budget=budget, confirm=1, confirm_by=confirm_by, progress=False, log=lambda s: None)
+
+
+def test_pair_changes_add_in_log_space_and_reproduce_a_multiplicative_model():
+    """Two effects that multiply a property: the pair from the two single screens is the model
+    with both on (the E of the stand-in is a product of the two effects' factors)."""
+    base = dict(BASE)
+    lv = [0.0, 1 / 3, 2 / 3, 1.0]
+    range_ = LevelResponse(lv, [rock({**base, "bond_detection_factor": 1 + 0.6 * t}, ("interaction_range",)) for t in lv])
+    shape = LevelResponse(lv, [rock({**base, "clump_aspect": 1 + 0.9 * t}, ("grain_shape",)) for t in lv])
+    got = combined_runs([range_, shape], [2 / 3, 1.0])
+    want = rock({**base, "bond_detection_factor": 1.4, "clump_aspect": 1.9}, ("interaction_range", "grain_shape"))
+    ucs = ("ucs", 0.0, None)
+    assert got[ucs].properties["youngs_modulus"] == pytest.approx(want[ucs].properties["youngs_modulus"], rel=1e-6)
+    assert got[ucs].properties["poissons_ratio"] == pytest.approx(want[ucs].properties["poissons_ratio"], rel=1e-6)
+    assert got[ucs].properties["peak_stress"] == pytest.approx(want[ucs].properties["peak_stress"], rel=0.05)
+    mid = combined_runs([range_], [0.5])            # between levels: the monotone cubic through them
+    e = [r[ucs].properties["youngs_modulus"] for r in (range_.base, rock({**base, "bond_detection_factor": 1.4},
+                                                                           ("interaction_range",)))]
+    assert e[0] < mid[ucs].properties["youngs_modulus"] < e[1]
+    assert got[("triaxial_compression", 10e6, None)].properties["confining_pressure"] == 10e6
+
+
+def test_the_scaled_screen_projects_the_pair_on_where_the_linear_one_leaves_it_off(granite):
+    """The screen around the same base: the linear projection r + J du + g(theta) cannot lower the
+    strengths 5x and switches interaction range off in the pair; the scaled screen keeps both
+    on, with the bond strength scaled down in closed form, and projects the pair the best."""
+    found = {}
+    for how in ("refit", "scaled"):
+        d = diagnoser(granite, how)
+        d._state = {"baseline": None, "reference": None, "reference_name": "base as given", "cands": [],
+                    "base_refit": None}
+        names = list(d.project.free)
+        r = d._rel(d.project, [BASE], "base")[0]
+        J = d._jacobian(d.project, BASE, names, r, "J")
+        singles = d.screen(BASE, r, J, set())
+        pair = d.pair_candidates(singles, BASE, r, J)[0]
+        found[how] = (singles, pair)
+    lin_singles, lin_pair = found["refit"]
+    singles, pair = found["scaled"]
+    assert not Diagnoser._on(lin_pair), lin_pair.evidence     # the linear projection: one effect off
+    assert Diagnoser._on(pair), pair.evidence                  # the scaled one: both on
+    assert pair.screened_error < min(c.screened_error for c in singles) < 0.5
+    assert pair.screened_error < 0.5 * lin_pair.screened_error
+    # the closed-form scales took the bond strength below the project's box (10-150 MPa)
+    assert pair.screened_point["bond_tensile_strength"] < 10e6
+    # (the effects' levels are not recovered: the screen holds friction and sigma_s/sigma_t at
+    # the base's, 10 deg and 21 against 30 deg and 10; the scaled re-fit moves those)
+    assert "closed form" in " ".join(singles[0].evidence)
+
+
+def test_the_scaled_diagnosis_names_the_pair_by_its_own_path(granite):
+    """No start given: screen, scaled check, the pair confirmed first because its checked score
+    beats the singles', re-fitted by the scaled method; the verdict names the pair."""
+    d = diagnoser(granite, "scaled")
+    diag = d.run()
+    assert diag.verdict == "effect_missing" and diag.missing_effect == "interaction_range + grain_shape", \
+        diag.explanation
+    pair = next(c for c in diag.ranking if c.is_pair)
+    assert pair.checked_error is not None and pair.confirmed_error <= 0.5 * diag.reference_error
+    assert "scales in closed form" in " ".join(pair.evidence)
+    assert diag.dem_runs <= d.budget
