@@ -18,13 +18,17 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    quantity's response is a monotone cubic (PCHIP) through off and the levels that ran; the
    residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change db -> the
    projected error.  Pairs of effects are projected from their single screens (responses
-   added, no new run).
+   added, no new run).  With ``confirm_by="scaled"`` the screen is scaled: each level's runs
+   are interpolated (in log space; a pair's two changes added) and rescaled by the closed-form
+   bond-strength and contact-modulus scales (``scaled_refit.scaled_projection``) instead of
+   the linear re-tune, and the check runs the closed-form scales instead of Broyden steps.
 3b. Check, then rank: the projection only orders what to run (from a base far from its
    optimum it is 8-40x too optimistic).  The best ``CHECKED`` singles, the pair of the two
    best checked singles and the base are run at their screened optimum (one packing) and
    moved by ``CHECK_STEPS`` quasi-Newton steps (Broyden-corrected base Jacobian, the
    screen's curves for the effects; one point per step).  Candidates are ranked by the
-   penalised score of this checked error.  The budget plan (``plan``) is said before the
+   penalised score of this checked error, and a checked pair that outranks every checked
+   single is confirmed first.  The budget plan (``plan``) is said before the
    first run and shrinks confirmations, then steps, then checked candidates to fit.
 4. Re-fit and confirm the best candidates (``confirm_by``):
    - ``refit`` (default): a Gauss-Newton step on every parameter (base and effect) from the
@@ -379,6 +383,7 @@ class Diagnoser:
                                  f"x{best['modulus_factor']:.3g} in closed form)" if self.scaled_screen else ""))
             if best["theta"][0] == 0.0:
                 c.evidence.append("the screen's optimum leaves it off: it does not lower the error")
+            self.log(f"screened {name}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
             failed = [t for t, k in zip(LEVELS, ran) if not k]
             if failed:
                 c.evidence.append("the runs at " + ", ".join(_fmt(e.value_at(t)) for t in failed)
@@ -412,6 +417,7 @@ class Diagnoser:
                               + f", no new run): rms error {100 * best['error']:.1f} % at "
                               + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}))
             out.append(c)
+            self.log(f"pair {c.effect}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
         return out
 
     @staticmethod
@@ -816,7 +822,8 @@ class Diagnoser:
             # at their screened optimum and moved by quasi-Newton steps (one packing)
             refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
             if refit2 is not refit:
-                self.log(f"base re-tuned by {self.check_steps} quasi-Newton step(s): rms error "
+                how = "the closed-form scales" if self.scaled_screen else f"{self.check_steps} quasi-Newton step(s)"
+                self.log(f"base re-tuned by {how}: rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
             for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
