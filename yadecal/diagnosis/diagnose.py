@@ -364,6 +364,7 @@ class Diagnoser:
             c.response = {"levels": levels, "shift": g}
             if self.scaled_screen:
                 base_runs = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
+                self._state["screen_base"], self._state["screen_base_runs"] = base_point, base_runs
                 c.response["runs"] = LevelResponse(levels, [base_runs] + [q for q, k in zip(level_runs, ran) if k])
                 best = self.project_scaled(base_point, [c.response["runs"]], [e])
             else:
@@ -476,7 +477,50 @@ class Diagnoser:
                                    **{k: v for k, v in b.screened_point.items() if k not in names}}
             pick.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pick.effects]
             pick.evidence.append("its projection left one effect off: checked from the two singles' checked points")
+        if self.scaled_screen:
+            self.screen_diagonal(pick, singles)
         return [pick]
+
+    def screen_diagonal(self, c: Candidate, singles: list[Candidate]):
+        """The scaled screen of a pair with its own runs: the two effects run together along the
+        diagonal of their single screens (at level t each effect is t of the way from 'off' to
+        the top level its own screen ran), three levels.  Two effects need not multiply: on the
+        granite, range 1.3 with clumps 1.23 projected 29 % from the added singles and ran
+        150 %.  The pair is projected again over both levels with the singles' changes added
+        and the interaction these runs measure (scaled_refit.interaction), after the
+        closed-form scales."""
+        base_point, base_runs = self._state["screen_base"], self._state["screen_base_runs"]
+        by = {x.effects[0]: x for x in singles if x.response is not None}
+        if not all(e in by for e in c.effects):
+            return
+        effects, tops = [get(e) for e in c.effects], [by[e].response["levels"][-1] for e in c.effects]
+
+        def at(t):
+            return {**base_point, **{k: v for e, top in zip(effects, tops) for k, v in e.value_at(t * top).items()}}
+        runs = self._runs(self._project_with(c), [at(t) for t in LEVELS], f"screen: the pair {c.effect} together")
+        fin = np.isfinite(relative_residuals(self.measurements, base_runs))
+        rs = [relative_residuals(self.measurements, q) for q in runs]
+        ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
+        levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
+        if len(levels) == 1:
+            c.evidence.append(f"its runs together at {_fmt(at(LEVELS[0]))} failed: the added projection stands")
+            return
+        together = LevelResponse(levels, [base_runs] + [q for q, k in zip(runs, ran) if k])
+        best = scaled_projection(self.measurements, [by[e].response["runs"] for e in c.effects],
+                                 scale_bounds(self.project, base_point), together=together)
+        point = {**base_point, **{k: v for e, th in zip(effects, best["theta"]) for k, v in e.value_at(th).items()}}
+        c.response = {"levels": levels, "together": together}
+        c.screened_error = best["error"]
+        c.screened_point = scaled_point(point, best["strength_factor"], best["modulus_factor"])
+        c.thetas = list(best["theta"])
+        c.score = penalised(best["error"], len(self.project.free) + len(c.parameters), len(self.measurements))
+        c.evidence.append(f"run together along the diagonal of its single screens (up to "
+                          f"{_fmt({k: v for e, top in zip(effects, tops) for k, v in e.value_at(top).items()})}, "
+                          f"{len(levels) - 1} level(s) ran): projected with their interaction, rms error "
+                          f"{100 * best['error']:.1f} % "
+                          f"({_fmt(c.screened_point)})")
+        self.log(f"pair {c.effect} screened together: projected rms error {100 * best['error']:.1f} % "
+                 f"({_fmt(c.screened_point)})")
 
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
@@ -736,8 +780,8 @@ class Diagnoser:
     def _check_points(self) -> int:
         """Points the check runs at most: the base's steps, then per checked candidate its screened
         optimum and its steps (scaled: the closed-form scales, one point)."""
-        if self.scaled_screen:
-            return 1 + (self.checked + int(self.pairs)) * 2
+        if self.scaled_screen:                 # the pair is screened together first
+            return 1 + self.checked * 2 + int(self.pairs) * (len(LEVELS) + 2)
         return self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)
 
     def confirmation_cost(self, c: Candidate) -> int:

@@ -197,27 +197,49 @@ class LevelResponse:
         return {key: (log, float(fn(theta)) - y0) for key, (log, fn, y0) in self.curves.items()}
 
 
-def combined_runs(responses: list[LevelResponse], thetas) -> dict:
+def interaction(responses: list[LevelResponse], together: LevelResponse, thetas) -> dict:
+    """What two effects do together beyond the sum of their changes, from a screen that ran them
+    together along the diagonal of their single screens (``together`` at level t: each effect at
+    t of its own top): the excess there, I(t) = together(t) - sum_i single_i(t top_i), read at
+    t = sqrt(x_a x_b), x_i = theta_i / top_i - exact on the diagonal, nothing when one effect is
+    off (the response surface's cross term x_a x_b, along the diagonal t^2).  {key: (log, I)}."""
+    x = [float(np.clip(th / r.top, 0.0, 1.0)) for r, th in zip(responses, thetas)]
+    t = math.sqrt(x[0] * x[1]) * together.top
+    singles = [r.change(t / together.top * r.top) for r in responses]
+    out = {}
+    for key, (log, d) in together.change(t).items():
+        parts = [ch.get(key) for ch in singles]
+        if all(p is not None and p[0] == log for p in parts):
+            out[key] = (log, d - sum(p[1] for p in parts))
+    return out
+
+
+def combined_runs(responses: list[LevelResponse], thetas, together: LevelResponse | None = None) -> dict:
     """Run-like objects of the base with each effect's change at its theta added (log-ratios
-    multiply, differences add); the base is the first response's."""
+    multiply, differences add), and their interaction (:func:`interaction`) when a screen ran
+    the two ``together``; the base is the first response's."""
     base = responses[0].base
     props = {c: dict(r.properties) for c, r in base.items() if r is not None and r.ok}
-    for resp, theta in zip(responses, thetas):
-        for (c, k), (log, d) in resp.change(theta).items():
+    changes = [resp.change(theta) for resp, theta in zip(responses, thetas)]
+    if together is not None:
+        changes.append(interaction(responses, together, thetas))
+    for change in changes:
+        for (c, k), (log, d) in change.items():
             if c in props:
                 props[c][k] = props[c][k] * math.exp(d) if log else props[c][k] + d
     return {c: SimpleNamespace(ok=c in props, properties=props.get(c, {})) for c in base}
 
 
-def scaled_projection(measurements, responses: list[LevelResponse], bounds, grid: int | None = None) -> dict:
+def scaled_projection(measurements, responses: list[LevelResponse], bounds, grid: int | None = None,
+                      together: LevelResponse | None = None) -> dict:
     """The screen's projection after the closed-form scales: min over the effects' levels
     (a grid over [0, top] for each) of the rms error of the combined runs with the best strength
-    and modulus scales (:func:`best_scales`).  Returns error, theta (one per effect), the two
-    scale factors and the residual there."""
+    and modulus scales (:func:`best_scales`); a pair screened ``together`` adds its interaction.
+    Returns error, theta (one per effect), the two scale factors and the residual there."""
     grid = grid or (13 if len(responses) == 1 else 9)
     best = None
     for thetas in itertools.product(*[np.linspace(0.0, r.top, grid) for r in responses]):
-        fs, fm, r = best_scales(measurements, combined_runs(responses, thetas), bounds)
+        fs, fm, r = best_scales(measurements, combined_runs(responses, thetas, together), bounds)
         err = rms(r)
         if best is None or err < best["error"]:
             best = {"error": err, "theta": [float(t) for t in thetas], "strength_factor": fs,
