@@ -463,12 +463,16 @@ class Diagnoser:
         ones: 1.5 % projected gave 25.9 % run on the default path), else the best projected."""
         done = sorted([c for c in singles if c.checked_error is not None], key=Candidate.rank_key)
         on = [c for c in pairs if self._on(c)]
-        if len(done) < 2:
-            return sorted(on, key=lambda c: c.score)[:1]
-        a, b = done[:2]
-        pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
+        pick = None
+        if len(done) >= 2:
+            a, b = done[:2]
+            pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
         if pick is None:
-            return sorted(on, key=lambda c: c.score)[:1]
+            picked = sorted(on, key=lambda c: c.score)[:1]
+            if self.scaled_screen:
+                for c in picked:
+                    self.screen_diagonal(c, singles)
+            return picked
         if not self._on(pick):
             # the pair's projection switched one effect off: start it where the two were
             # checked instead (the better one's base point, each effect at its checked value)
