@@ -167,3 +167,35 @@ def test_the_scaled_diagnosis_names_the_pair_by_its_own_path(granite):
     assert pair.checked_error is not None and pair.confirmed_error <= 0.5 * diag.reference_error
     assert "scales in closed form" in " ".join(pair.evidence)
     assert diag.dem_runs <= d.budget
+
+
+def test_a_pair_run_together_corrects_the_added_singles_by_its_interaction():
+    """Two effects that do more together than the product of what each does alone (here the
+    modulus gains exp(3 (f - 1)(a - 1)) more): the added singles miss it; with the pair run
+    together along the diagonal of the single screens, the interaction is exact on the diagonal
+    and the cross term x_a x_b carries it off the diagonal."""
+    def both(p, effects):
+        runs = rock(p, effects)
+        f, a = p.get("bond_detection_factor", 1.0), p.get("clump_aspect", 1.0)
+        for r in runs.values():
+            if "youngs_modulus" in r.properties:
+                r.properties["youngs_modulus"] *= math.exp(3.0 * (f - 1) * (a - 1))
+        return runs
+
+    lv = [0.0, 1 / 3, 2 / 3, 1.0]
+    pair = ("interaction_range", "grain_shape")
+    range_ = LevelResponse(lv, [both({**BASE, "bond_detection_factor": 1 + 0.6 * t}, pair) for t in lv])
+    shape = LevelResponse(lv, [both({**BASE, "clump_aspect": 1 + 0.9 * t}, pair) for t in lv])
+    together = LevelResponse(lv, [both({**BASE, "bond_detection_factor": 1 + 0.6 * t, "clump_aspect": 1 + 0.9 * t},
+                                       pair) for t in lv])
+    ucs = ("ucs", 0.0, None)
+    for x_range, x_shape in ((2 / 3, 2 / 3), (1.0, 1.0), (1.0, 0.5), (0.5, 1.0)):
+        want = both({**BASE, "bond_detection_factor": 1 + 0.6 * x_range, "clump_aspect": 1 + 0.9 * x_shape}, pair)
+        added = combined_runs([range_, shape], [x_range, x_shape])[ucs].properties["youngs_modulus"]
+        got = combined_runs([range_, shape], [x_range, x_shape], together)[ucs].properties["youngs_modulus"]
+        e = want[ucs].properties["youngs_modulus"]
+        assert abs(added / e - 1) > 0.1                   # the added singles miss the interaction
+        assert got == pytest.approx(e, rel=0.02 if x_range == x_shape else 0.06), (x_range, x_shape)
+    off = combined_runs([range_, shape], [1.0, 0.0], together)[ucs].properties["youngs_modulus"]
+    alone = both({**BASE, "bond_detection_factor": 1.6}, pair)[ucs].properties["youngs_modulus"]
+    assert off == pytest.approx(alone, rel=1e-9)          # one effect off: no interaction
