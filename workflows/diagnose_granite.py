@@ -13,9 +13,17 @@ parameters and effect parameters; bond_detection_factor switches interaction_ran
 clump_aspect grain_shape) on the validation packings and prints the comparison, e.g. a point
 scaled by hand from workflows/granite_explore.py, to see whether a pair can fit at all.
 
-With ``--confirm-by scaled`` each candidate is re-fitted by the runs-per-answer method
+With ``--confirm-by scaled`` the screen is scaled (each level's runs rescaled in closed form
+before the projection; the pair to check run together along the diagonal of its single
+screens, projected with the interaction those runs measure), the check runs the closed-form
+scales, and each candidate is re-fitted by the runs-per-answer method
 (yadecal/diagnosis/scaled_refit.py: scales in closed form, Gauss-Newton on the dimensionless
-factors, kn/ks free), and the base as hard.  ``--confirm-from "a + b:name=value,..."`` starts
+factors, kn/ks free), and the base as hard.  The diagnosis's own path on the granite
+(docs/diagnosis.md, session 6):
+
+    python workflows/diagnose_granite.py --start refit500 --confirm-by scaled --confirm 1 \
+        --budget 270 --store DIR --out out/granite_s6
+  ``--confirm-from "a + b:name=value,..."`` starts
 that candidate's re-fit at the given point instead of the screen's optimum, and
 ``--confirm-only "a + b"`` confirms that one candidate without a screen (baseline, re-fit,
 the base re-fitted the same way, the switched-off control, verdict):
