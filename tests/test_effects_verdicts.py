@@ -8,6 +8,7 @@ rolling_resistance raises UCS only), with seed scatter.  Twins of it hide one ef
 or something the catalogue cannot supply."""
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -136,8 +137,8 @@ def test_a_base_the_screen_re_tunes_to_a_fit_says_so(tmp_path):
 def test_a_screened_level_with_a_poisson_ratio_above_one_half_is_not_physical():
     # bonds across gaps at 1.6 gave nu = 1.48 on the granite's UCS prism: that level is dropped
     d = Diagnoser.__new__(Diagnoser)
-    d.keys = ["ucs_p0_poissons_ratio", "ucs_p0_peak_stress"]
-    d.meas = np.array([0.183, 125.7e6])
+    d.measurements = [SimpleNamespace(key="ucs_p0_poissons_ratio", property="poissons_ratio", value=0.183),
+                      SimpleNamespace(key="ucs_p0_peak_stress", property="peak_stress", value=125.7e6)]
     assert d._physical(np.array([(0.40 - 0.183) / 0.183, 0.5]))
     assert not d._physical(np.array([(1.475 - 0.183) / 0.183, 0.5]))
     assert d._physical(np.array([np.nan, 0.5]))          # a failed run is judged elsewhere

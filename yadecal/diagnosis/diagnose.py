@@ -74,8 +74,9 @@ from yadecal.calibration.project import Project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
-from yadecal.diagnosis.scaled_refit import (LevelResponse, ScaledRefit, relative_residuals, scale_bounds,
-                                            scaled_point, scaled_projection, with_free_stiffness_ratio)
+from yadecal.diagnosis.scaled_refit import (POISSON_MAX, LevelResponse, ScaledRefit, not_physical,
+                                            relative_residuals, scale_bounds, scaled_point, scaled_projection,
+                                            with_free_stiffness_ratio)
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
@@ -86,7 +87,6 @@ EXPLAINS = 0.5          # an explanation at least halves the error (or fits ever
 LEVELS = (1 / 3, 2 / 3, 1.0)
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
-POISSON_MAX = 0.5       # a screened level with a larger Poisson's ratio is not physical
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
 CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
 ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
@@ -319,8 +319,7 @@ class Diagnoser:
         """False when a run gave a Poisson's ratio above 0.5: no elastic solid has one; the
         lateral gauge saw the specimen dilate (bonds across gaps at 1.6 gave 1.48 on the
         granite).  Such a level is dropped from the screen like a failed run."""
-        values = self.meas + r * np.abs(self.meas)
-        return not any(k.endswith("poissons_ratio") and v > POISSON_MAX for k, v in zip(self.keys, values))
+        return not_physical(self.measurements, r, expected=np.zeros(len(r), dtype=bool)) is None
 
     def applicable(self, name: str) -> tuple[bool, str]:
         e = get(name)
@@ -474,16 +473,27 @@ class Diagnoser:
                     self.screen_diagonal(c, singles)
             return picked
         if not self._on(pick):
-            # the pair's projection switched one effect off: start it where the two were
-            # checked instead (the better one's base point, each effect at its checked value)
-            names = set(self.project.free)
-            pick.screened_point = {**a.screened_point,
-                                   **{k: v for k, v in b.screened_point.items() if k not in names}}
-            pick.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pick.effects]
+            # the pair's projection switched one effect off: start it where the two were checked
+            self._from_singles(pick, a, b)
             pick.evidence.append("its projection left one effect off: checked from the two singles' checked points")
         if self.scaled_screen:
             self.screen_diagonal(pick, singles)
         return [pick]
+
+    def _from_singles(self, pair: Candidate, a: Candidate, b: Candidate):
+        """Start ``pair`` where its two singles were checked: the better one's (``a``) base
+        point, each effect at its own checked value."""
+        names = set(self.project.free)
+        pair.screened_point = {**a.screened_point,
+                               **{k: v for k, v in b.screened_point.items() if k not in names}}
+        pair.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pair.effects]
+
+    def _checked_singles_of(self, pair: Candidate) -> tuple[Candidate, Candidate] | None:
+        """The pair's two singles, both checked, the better first; None if one is not."""
+        by = {c.effects[0]: c for c in self._state["cands"] if len(c.effects) == 1 and c.checked_error is not None}
+        if not all(e in by for e in pair.effects):
+            return None
+        return tuple(sorted((by[e] for e in pair.effects), key=lambda c: c.checked_error))
 
     def screen_diagonal(self, c: Candidate, singles: list[Candidate]):
         """The scaled screen of a pair with its own runs: the two effects run together along the
@@ -588,18 +598,34 @@ class Diagnoser:
         proj = self._project_with(c) if c is not None else self.project
         label = c.effect if c is not None else "the base"
         start = dict(c.screened_point if c is not None else base_point)
-        refit = ScaledRefit(proj, self.measurements, lambda pts, desc: self._runs(proj, pts, f"check {label}: {desc}"),
-                            log=lambda line: self.log(f"check {label}: {line}"), iterations=0)
-        result = refit.run({k: start[k] for k in proj.free})
-        moved = result.error < result.start_error
-        point = {**start, **result.point} if moved else start
+
+        def checked(start):
+            refit = ScaledRefit(proj, self.measurements,
+                                lambda pts, desc: self._runs(proj, pts, f"check {label}: {desc}"),
+                                log=lambda line: self.log(f"check {label}: {line}"), iterations=0)
+            result = refit.run({k: start[k] for k in proj.free})
+            moved = result.error < result.start_error
+            return result, ({**start, **result.point} if moved else start)
+        result, point = checked(start)
         if c is not None:
+            where = "at the scaled screen's optimum"
+            singles = self._checked_singles_of(c) if len(c.effects) == 2 else None
+            if not result.start_physical and singles:
+                # its own point is not physical: start again where its two singles were checked
+                c.evidence.append(f"its run at the scaled screen's optimum is not physical "
+                                  f"({result.start_not_physical}): checked from the "
+                                  f"two singles' checked points instead")
+                self._from_singles(c, *singles)
+                start = dict(c.screened_point)
+                result, point = checked(start)
+                where = "at the two singles' checked points"
+            shown = f"{100 * result.start_error:.1f} %" + ("" if result.start_physical else " (not physical)")
             c.checked_error, c.screened_point = result.error, point
-            c.evidence.append(f"checked on one packing: rms error {100 * result.start_error:.1f} % at the scaled "
-                              f"screen's optimum (projected {100 * c.screened_error:.1f} %), "
+            c.evidence.append(f"checked on one packing: rms error {shown} {where} "
+                              f"(projected {100 * c.screened_error:.1f} %), "
                               f"{100 * result.error:.1f} % with the scales in closed form from its runs ({_fmt(point)})")
             return point, result.residual
-        return (point, result.residual) if moved else (base_point, r_base)
+        return (point, result.residual) if result.error < result.start_error else (base_point, r_base)
 
     # -- confirmation -----------------------------------------------------------------------------
     def _project_with(self, c: Candidate) -> Project:

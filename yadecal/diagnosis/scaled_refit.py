@@ -40,6 +40,7 @@ RATIO = "bond_strength_ratio"
 # fixed kn/ks the effects that add bonds or interlocking move nu, and nothing else can undo it
 STIFFNESS_RATIO = "stiffness_ratio"
 STIFFNESS_RANGE = (1.0, 4.0)
+POISSON_MAX = 0.5   # a run with a larger Poisson's ratio is not physical (no isotropic elastic solid has one)
 
 
 # ------------------------------------------------------------------------------------------
@@ -109,6 +110,23 @@ def rms(r) -> float:
     r = np.asarray(r, dtype=float)
     r = r[np.isfinite(r)]
     return float(np.sqrt(np.mean(r ** 2))) if len(r) else float("inf")
+
+
+def not_physical(measurements, r, expected=None) -> str | None:
+    """Why a run's residuals ``r`` are not a physical reading, or None: a quantity that is not
+    finite (where ``expected``, a mask, says it should be; default every one), or a Poisson's
+    ratio outside (-1, POISSON_MAX].  On the granite a UCS test read nu = 2.28 (E half its
+    triaxials'): such a run is not fitted, it is a failed run."""
+    r = np.asarray(r, dtype=float)
+    expected = np.ones(len(r), dtype=bool) if expected is None else np.asarray(expected, dtype=bool)
+    bad = [SHORT.get(m.property, m.key) for m, v, e in zip(measurements, r, expected) if e and not np.isfinite(v)]
+    if bad:
+        return f"{', '.join(bad)} not finite"
+    for m, v in zip(measurements, r):
+        nu = m.value + v * abs(m.value)
+        if m.property == "poissons_ratio" and np.isfinite(nu) and not -1.0 < nu <= POISSON_MAX:
+            return f"{m.key} Poisson's ratio {nu:.3g} outside (-1, {POISSON_MAX:g}]"
+    return None
 
 
 def best_scales(measurements, runs: dict, bounds=((1e-3, 1e3), (1e-3, 1e3))) -> tuple[float, float, np.ndarray]:
@@ -258,6 +276,11 @@ class RefitResult:
     residual: np.ndarray
     history: list = field(default_factory=list)    # one sentence per step
     runs_used: int = 0          # parameter points run (each one run per measured test)
+    start_not_physical: str | None = None   # why the start's runs are not physical (nothing fitted then)
+
+    @property
+    def start_physical(self) -> bool:
+        return self.start_not_physical is None
 
 
 class ScaledRefit:
@@ -314,6 +337,14 @@ class ScaledRefit:
         self.points_run += len(points)
         return runs
 
+    def _better(self, r_new, r) -> bool:
+        """A new run is accepted when it is physical and its rms error is lower."""
+        return not_physical(self.measurements, r_new) is None and rms(r_new) < rms(r)
+
+    def _unphysical_note(self, r) -> str:
+        why = not_physical(self.measurements, r)
+        return f"; not physical ({why}): counts as failed" if why else ""
+
     def _rescaled_point(self, point, runs):
         fs, fm, r = best_scales(self.measurements, runs, scale_bounds(self.project, point))
         return scaled_point(point, fs, fm), fs, fm, r
@@ -327,6 +358,11 @@ class ScaledRefit:
         self.log(history[-1])
         start_error = rms(r)
         point = start
+        why = not_physical(self.measurements, r)
+        if why:                 # nothing is fitted to a run that is not physical
+            history.append(f"start not physical ({why}): no scales fitted to it, no step")
+            self.log(history[-1])
+            return RefitResult(point, math.inf, start_error, r, history, self.points_run, start_not_physical=why)
         # 1. the scales in closed form from the start's runs (no run), then run there
         new, fs, fm, r_pred = self._rescaled_point(point, runs)
         if max(abs(fs - 1), abs(fm - 1)) > SCALE_STEP and rms(r_pred) < rms(r):
@@ -334,9 +370,9 @@ class ScaledRefit:
             r_new = relative_residuals(self.measurements, runs_new)
             history.append(f"scales in closed form: bond strengths x{fs:.3g}, contact modulus x{fm:.3g}: "
                            f"predicted {100 * rms(r_pred):.1f} %, run {100 * rms(r_new):.1f} % "
-                           f"[{_residuals(self.measurements, r_new)}]")
+                           f"[{_residuals(self.measurements, r_new)}]{self._unphysical_note(r_new)}")
             self.log(history[-1])
-            if rms(r_new) < rms(r):
+            if self._better(r_new, r):
                 point, runs, r = new, runs_new, r_new
         # 2. Gauss-Newton on the dimensionless factors and the two scales
         for it in range(1, self.iterations + 1):
@@ -352,8 +388,11 @@ class ScaledRefit:
                 signs.append(sign)
             fd = self._run(pts, f"scaled re-fit: Jacobian {it}")
             ok = np.isfinite(r)
-            cols = [np.nan_to_num((relative_residuals(self.measurements, fr) - r) / (s * STEP))
-                    for fr, s in zip(fd, signs)]
+            r_fd = [relative_residuals(self.measurements, fr) for fr in fd]
+            # a factor whose difference run is not physical is held this iteration (no slope fitted to it)
+            held = np.array([not_physical(self.measurements, rf) is not None for rf in r_fd])
+            cols = [np.zeros(len(r)) if h else np.nan_to_num((rf - r) / (s * STEP))
+                    for rf, s, h in zip(r_fd, signs, held)]
             h = 0.01
             for fs_, fm_ in ((math.exp(h), 1.0), (1.0, math.exp(h))):
                 cols.append(np.nan_to_num((relative_residuals(self.measurements, rescaled_runs(runs, fs_, fm_)) - r)
@@ -364,6 +403,7 @@ class ScaledRefit:
                 lb = np.concatenate([np.maximum(-u0, -trust), [-SCALE_TRUST, -SCALE_TRUST]])
                 ub = np.concatenate([np.minimum(1 - u0, trust), [SCALE_TRUST, SCALE_TRUST]])
                 lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+                lb[:-2][held], ub[:-2][held] = 0.0, 0.0
                 ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
                 x = lsq_linear(J[ok], -r[ok], bounds=(lb, ub)).x
                 if last is not None and np.allclose(x, last, atol=1e-6):
@@ -375,9 +415,10 @@ class ScaledRefit:
                 runs_new = self._run([new], f"scaled re-fit: step {it}")[0]
                 r_new = relative_residuals(self.measurements, runs_new)
                 history.append(f"step {it} (trust {trust:.2f}): predicted {100 * predicted:.1f} %, run "
-                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({fmt(new)})")
+                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({fmt(new)})"
+                               f"{self._unphysical_note(r_new)}")
                 self.log(history[-1])
-                if rms(r_new) < rms(r):
+                if self._better(r_new, r):     # a step to a run that is not physical failed: trust halves
                     point, runs, r, accepted = new, runs_new, r_new, True
                     break
             if not accepted:
