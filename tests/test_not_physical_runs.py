@@ -126,3 +126,51 @@ def test_a_pair_whose_point_is_not_physical_is_checked_from_its_singles(tmp_path
     assert pair.screened_point["clump_aspect"] == 1.52
     text = " ".join(pair.evidence)
     assert "not physical" in text and "two singles' checked points" in text
+
+
+def test_a_factor_whose_difference_run_is_not_physical_is_held(granite):
+    """kn/ks 2.1 at the start (the data's 1.6): its finite difference (+0.3) reads nu 2.28; no
+    slope is fitted to it (fitted, it would say kn/ks moves nu 50x as much as it does), so
+    kn/ks stays where it is while the other factors and the scales move."""
+    truth = {"bond_tensile_strength": 6e6, "bond_shear_strength": 42e6, "contact_modulus": 80e9,
+             "friction_angle": 35.0, "stiffness_ratio": 1.6}
+    granite = at(granite, synthetic_runs(truth))
+
+    def run_points(points, desc):
+        return [dilating(synthetic_runs(p)) if p["stiffness_ratio"] > 2.2 else synthetic_runs(p) for p in points]
+
+    start = {"bond_tensile_strength": 8e6, "bond_shear_strength": 48e6, "contact_modulus": 95e9,
+             "friction_angle": 28.0, "stiffness_ratio": 2.1}
+    result = ScaledRefit(_project(granite), granite, run_points, log=lambda s: None, iterations=2).run(start)
+    assert result.point["stiffness_ratio"] == 2.1
+    assert result.error < result.start_error
+    assert not any("not physical" in line for line in result.history)     # no step went there
+
+
+def test_a_step_whose_reading_is_not_finite_counts_as_failed(granite):
+    """Above kn/ks 2.2 the stand-in's Brazilian test fails (no tensile strength) and its UCS test
+    reads the data's E and nu exactly: over the quantities left its rms error is lower than the
+    start's, yet the re-fit does not accept such a run."""
+    truth = {"bond_tensile_strength": 6e6, "bond_shear_strength": 42e6, "contact_modulus": 80e9,
+             "friction_angle": 35.0, "stiffness_ratio": 3.0}
+    granite = at(granite, synthetic_runs(truth))
+    brazilian = next(c for c in synthetic_runs(truth) if c[0] == "brazilian")
+    accepted_if_finite = []
+
+    def run_points(points, desc):
+        out = []
+        for p in points:
+            runs = synthetic_runs(p)
+            if p["stiffness_ratio"] > 2.2:
+                runs = {**synthetic_runs({**p, "stiffness_ratio": 3.0}),
+                        brazilian: SimpleNamespace(ok=False, properties={})}
+                accepted_if_finite.append(p)
+            out.append(runs)
+        return out
+
+    start = {"bond_tensile_strength": 6e6, "bond_shear_strength": 42e6, "contact_modulus": 80e9,
+             "friction_angle": 35.0, "stiffness_ratio": 1.6}
+    result = ScaledRefit(_project(granite), granite, run_points, log=lambda s: None, iterations=2).run(start)
+    assert accepted_if_finite, "the test must reach the region where the Brazilian fails"
+    assert result.point["stiffness_ratio"] <= 2.2 and np.all(np.isfinite(result.residual))
+    assert any("not finite" in line and "counts as failed" in line for line in result.history)
