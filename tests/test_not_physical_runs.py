@@ -174,3 +174,12 @@ def test_a_step_whose_reading_is_not_finite_counts_as_failed(granite):
     assert accepted_if_finite, "the test must reach the region where the Brazilian fails"
     assert result.point["stiffness_ratio"] <= 2.2 and np.all(np.isfinite(result.residual))
     assert any("not finite" in line and "counts as failed" in line for line in result.history)
+
+
+def test_a_check_that_was_not_physical_is_null_in_the_json():
+    import json
+    pair = Candidate(("interaction_range", "grain_shape"), ["bond_detection_factor", "clump_aspect"],
+                     screened_error=0.26, checked_error=float("inf"), score=float("inf"))
+    out = json.loads(json.dumps(pair.to_json(), allow_nan=False))
+    assert out["checked_error"] is None and out["checked_physical"] is False and out["score"] is None
+    assert Candidate(("grain_shape",), ["clump_aspect"], checked_error=0.42).to_json()["checked_physical"] is True

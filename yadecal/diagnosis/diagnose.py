@@ -146,10 +146,15 @@ class Candidate:
         return len(self.effects) > 1
 
     def to_json(self) -> dict:
+        """The candidate for diagnosis.json; an error that is not finite (its check's runs were
+        not physical) is null there, with checked_physical false."""
+        def number(x):
+            return x if x is None or math.isfinite(x) else None
         return {"effect": self.effect, "effects": list(self.effects), "parameters": self.parameters,
-                "screened_error": self.screened_error, "checked_error": self.checked_error,
-                "confirmed_error": self.confirmed_error,
-                "score": self.score, "earns_penalty": self.earns_penalty, "explains": self.explains,
+                "screened_error": number(self.screened_error), "checked_error": number(self.checked_error),
+                "checked_physical": self.checked_error is None or math.isfinite(self.checked_error),
+                "confirmed_error": number(self.confirmed_error),
+                "score": number(self.score), "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
                 "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),

@@ -6,6 +6,7 @@ marked ``"complete": false``."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from yadecal.calibration.report import markdown_to_html, plot_error_history
@@ -44,7 +45,8 @@ def write_diagnosis(diag, measurements, out_dir) -> Path:
         md.append(f"| {diag.reference_name} | | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
     for c in diag.ranking:
         s = "-" if c.screened_error is None else f"{100 * c.screened_error:.2f} %"
-        ch = "-" if c.checked_error is None else f"{100 * c.checked_error:.2f} %"
+        ch = ("-" if c.checked_error is None else f"{100 * c.checked_error:.2f} %" if math.isfinite(c.checked_error)
+              else "not physical")
         k = "-" if c.confirmed_error is None else f"{100 * c.confirmed_error:.2f} %"
         need = f"{100 * required_error(ref.error, len(c.parameters), n):.2f} %"
         b = "-" if c.score is None else f"{c.score:.1f}"
