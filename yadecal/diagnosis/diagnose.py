@@ -599,7 +599,10 @@ class Diagnoser:
         the screen packing, then the closed-form scales from its own runs, run if they promise
         a better fit - the first two steps of the scaled re-fit (ScaledRefit with no
         Gauss-Newton iteration), so that the confirmation starts where the check ended, from the
-        store.  Returns the better point and its residual, like ``check``."""
+        store.  A start that is not physical (scaled_refit.not_physical) gets no scales and an
+        infinite checked error; a pair's is checked again from its two singles' checked points
+        (on the granite the pair's point read nu 2.28).  Returns the better point and its
+        residual, like ``check``."""
         proj = self._project_with(c) if c is not None else self.project
         label = c.effect if c is not None else "the base"
         start = dict(c.screened_point if c is not None else base_point)
