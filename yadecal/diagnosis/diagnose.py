@@ -18,13 +18,17 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    quantity's response is a monotone cubic (PCHIP) through off and the levels that ran; the
    residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change db -> the
    projected error.  Pairs of effects are projected from their single screens (responses
-   added, no new run).
+   added, no new run).  With ``confirm_by="scaled"`` the screen is scaled: each level's runs
+   are interpolated (in log space; a pair's two changes added) and rescaled by the closed-form
+   bond-strength and contact-modulus scales (``scaled_refit.scaled_projection``) instead of
+   the linear re-tune, and the check runs the closed-form scales instead of Broyden steps.
 3b. Check, then rank: the projection only orders what to run (from a base far from its
    optimum it is 8-40x too optimistic).  The best ``CHECKED`` singles, the pair of the two
    best checked singles and the base are run at their screened optimum (one packing) and
    moved by ``CHECK_STEPS`` quasi-Newton steps (Broyden-corrected base Jacobian, the
    screen's curves for the effects; one point per step).  Candidates are ranked by the
-   penalised score of this checked error.  The budget plan (``plan``) is said before the
+   penalised score of this checked error, and a checked pair that outranks every checked
+   single is confirmed first.  The budget plan (``plan``) is said before the
    first run and shrinks confirmations, then steps, then checked candidates to fit.
 4. Re-fit and confirm the best candidates (``confirm_by``):
    - ``refit`` (default): a Gauss-Newton step on every parameter (base and effect) from the
@@ -70,7 +74,9 @@ from yadecal.calibration.project import Project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
-from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
+from yadecal.diagnosis.scaled_refit import (POISSON_MAX, LevelResponse, ScaledRefit, not_physical,
+                                            relative_residuals, scale_bounds, scaled_point, scaled_projection,
+                                            with_free_stiffness_ratio)
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
@@ -81,7 +87,6 @@ EXPLAINS = 0.5          # an explanation at least halves the error (or fits ever
 LEVELS = (1 / 3, 2 / 3, 1.0)
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
-POISSON_MAX = 0.5       # a screened level with a larger Poisson's ratio is not physical
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
 CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
 ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
@@ -141,10 +146,15 @@ class Candidate:
         return len(self.effects) > 1
 
     def to_json(self) -> dict:
+        """The candidate for diagnosis.json; an error that is not finite (its check's runs were
+        not physical) is null there, with checked_physical false."""
+        def number(x):
+            return x if x is None or math.isfinite(x) else None
         return {"effect": self.effect, "effects": list(self.effects), "parameters": self.parameters,
-                "screened_error": self.screened_error, "checked_error": self.checked_error,
-                "confirmed_error": self.confirmed_error,
-                "score": self.score, "earns_penalty": self.earns_penalty, "explains": self.explains,
+                "screened_error": number(self.screened_error), "checked_error": number(self.checked_error),
+                "checked_physical": self.checked_error is None or math.isfinite(self.checked_error),
+                "confirmed_error": number(self.confirmed_error),
+                "score": number(self.score), "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
                 "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
@@ -219,6 +229,8 @@ class Diagnoser:
         self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
         self.dem_runs = 0
         self.checked, self.check_steps = CHECKED, CHECK_STEPS
+        # the screen projects after the closed-form scales when the confirmation re-fits that way
+        self.scaled_screen = confirm_by == "scaled"
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
@@ -312,8 +324,7 @@ class Diagnoser:
         """False when a run gave a Poisson's ratio above 0.5: no elastic solid has one; the
         lateral gauge saw the specimen dilate (bonds across gaps at 1.6 gave 1.48 on the
         granite).  Such a level is dropped from the screen like a failed run."""
-        values = self.meas + r * np.abs(self.meas)
-        return not any(k.endswith("poissons_ratio") and v > POISSON_MAX for k, v in zip(self.keys, values))
+        return not_physical(self.measurements, r, expected=np.zeros(len(r), dtype=bool)) is None
 
     def applicable(self, name: str) -> tuple[bool, str]:
         e = get(name)
@@ -342,7 +353,11 @@ class Diagnoser:
                 continue
             proj = e.apply(self.project)
             pts = [{**base_point, **e.value_at(t)} for t in LEVELS]
-            rs = self._rel(proj, pts, f"screen: {name}")
+            if self.scaled_screen:             # the runs themselves: the projection rescales them
+                level_runs = self._runs(proj, pts, f"screen: {name}")
+                rs = [relative_residuals(self.measurements, runs) for runs in level_runs]
+            else:
+                rs = self._rel(proj, pts, f"screen: {name}")
             fin = np.isfinite(r_base)
             ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
             levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
@@ -351,19 +366,29 @@ class Diagnoser:
                 continue
             g = np.array([np.zeros_like(r_base)] + [r - r_base for r, k in zip(rs, ran) if k])
             c.response = {"levels": levels, "shift": g}
-            best = self.project_residual(r_base, J, u0, [(levels, g)])
+            if self.scaled_screen:
+                base_runs = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
+                self._state["screen_base"], self._state["screen_base_runs"] = base_point, base_runs
+                c.response["runs"] = LevelResponse(levels, [base_runs] + [q for q, k in zip(level_runs, ran) if k])
+                best = self.project_scaled(base_point, [c.response["runs"]], [e])
+            else:
+                best = self.project_residual(r_base, J, u0, [(levels, g)])
+                best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
+                                 **e.value_at(best["theta"][0])}
             c.screened_error = best["error"]
             c.score = penalised(best["error"], k_base + len(c.parameters), n)
-            c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
-                                **e.value_at(best["theta"][0])}
+            c.screened_point = best["point"]
             c.curves, c.thetas = [(levels, g)], list(best["theta"])
             top = np.nan_to_num(g[-1])
             moved = sorted(zip(self.keys, top), key=lambda t: -abs(t[1]))[:3]
             c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
                               + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
-                              + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %")
+                              + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %"
+                              + (f" (bond strengths x{best['strength_factor']:.3g}, contact modulus "
+                                 f"x{best['modulus_factor']:.3g} in closed form)" if self.scaled_screen else ""))
             if best["theta"][0] == 0.0:
                 c.evidence.append("the screen's optimum leaves it off: it does not lower the error")
+            self.log(f"screened {name}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
             failed = [t for t, k in zip(LEVELS, ran) if not k]
             if failed:
                 c.evidence.append("the runs at " + ", ".join(_fmt(e.value_at(t)) for t in failed)
@@ -379,18 +404,25 @@ class Diagnoser:
             ea, eb = get(a.effects[0]), get(b.effects[0])
             if ea.model and eb.model and ea.model != eb.model:
                 continue
-            best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
-                                                         (b.response["levels"], b.response["shift"])])
+            if self.scaled_screen:         # log-ratios added, then the closed-form scales
+                best = self.project_scaled(base_point, [a.response["runs"], b.response["runs"]], [ea, eb])
+            else:
+                best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
+                                                             (b.response["levels"], b.response["shift"])])
+                best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
+                                 **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
             c = Candidate((ea.name, eb.name), a.parameters + b.parameters,
                           pointed_at=a.pointed_at and b.pointed_at)
             c.screened_error = best["error"]
-            c.screened_point = {**self._at(self.project, base_point, names, u0 + best["du"]),
-                                **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
+            c.screened_point = best["point"]
             c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
                                   (b.response["levels"], b.response["shift"])], list(best["theta"])
-            c.evidence.append(f"pair projected from the two single screens (responses added, no new run): "
-                              f"rms error {100 * best['error']:.1f} %")
+            c.evidence.append(f"pair projected from the two single screens (responses added"
+                              + (" in log space, then the scales in closed form" if self.scaled_screen else "")
+                              + f", no new run): rms error {100 * best['error']:.1f} % at "
+                              + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}))
             out.append(c)
+            self.log(f"pair {c.effect}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
         return out
 
     @staticmethod
@@ -414,6 +446,16 @@ class Diagnoser:
                 best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
         return best
 
+    def project_scaled(self, base_point: dict, responses: list, effects: list) -> dict:
+        """The scaled screen's projection (confirm_by 'scaled'): the effects' screened runs at
+        each theta (pairs: changes added in log space), then the bond-strength and contact-modulus
+        scales in closed form (scaled_refit.scaled_projection), instead of a linear re-tune
+        around a base whose strengths may be many times too low.  Adds the screened point."""
+        best = scaled_projection(self.measurements, responses, scale_bounds(self.project, base_point))
+        point = {**base_point, **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
+        best["point"] = scaled_point(point, best["strength_factor"], best["modulus_factor"])
+        return best
+
     # -- the check: rank only after a cheap re-fit -----------------------------------------------
     def to_check(self, singles: list[Candidate]) -> list[Candidate]:
         """The best ``checked`` singles by projected score whose optimum switches them on."""
@@ -425,21 +467,79 @@ class Diagnoser:
         ones: 1.5 % projected gave 25.9 % run on the default path), else the best projected."""
         done = sorted([c for c in singles if c.checked_error is not None], key=Candidate.rank_key)
         on = [c for c in pairs if self._on(c)]
-        if len(done) < 2:
-            return sorted(on, key=lambda c: c.score)[:1]
-        a, b = done[:2]
-        pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
+        pick = None
+        if len(done) >= 2:
+            a, b = done[:2]
+            pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
         if pick is None:
-            return sorted(on, key=lambda c: c.score)[:1]
+            picked = sorted(on, key=lambda c: c.score)[:1]
+            if self.scaled_screen:
+                for c in picked:
+                    self.screen_diagonal(c, singles)
+            return picked
         if not self._on(pick):
-            # the pair's projection switched one effect off: start it where the two were
-            # checked instead (the better one's base point, each effect at its checked value)
-            names = set(self.project.free)
-            pick.screened_point = {**a.screened_point,
-                                   **{k: v for k, v in b.screened_point.items() if k not in names}}
-            pick.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pick.effects]
+            # the pair's projection switched one effect off: start it where the two were checked
+            self._from_singles(pick, a, b)
             pick.evidence.append("its projection left one effect off: checked from the two singles' checked points")
+        if self.scaled_screen:
+            self.screen_diagonal(pick, singles)
         return [pick]
+
+    def _from_singles(self, pair: Candidate, a: Candidate, b: Candidate):
+        """Start ``pair`` where its two singles were checked: the better one's (``a``) base
+        point, each effect at its own checked value."""
+        names = set(self.project.free)
+        pair.screened_point = {**a.screened_point,
+                               **{k: v for k, v in b.screened_point.items() if k not in names}}
+        pair.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pair.effects]
+
+    def _checked_singles_of(self, pair: Candidate) -> tuple[Candidate, Candidate] | None:
+        """The pair's two singles, both checked, the better first; None if one is not."""
+        by = {c.effects[0]: c for c in self._state["cands"] if len(c.effects) == 1 and c.checked_error is not None}
+        if not all(e in by for e in pair.effects):
+            return None
+        return tuple(sorted((by[e] for e in pair.effects), key=lambda c: c.checked_error))
+
+    def screen_diagonal(self, c: Candidate, singles: list[Candidate]):
+        """The scaled screen of a pair with its own runs: the two effects run together along the
+        diagonal of their single screens (at level t each effect is t of the way from 'off' to
+        the top level its own screen ran), three levels.  Two effects need not multiply: on the
+        granite, range 1.3 with clumps 1.23 projected 29 % from the added singles and ran
+        150 %.  The pair is projected again over both levels with the singles' changes added
+        and the interaction these runs measure (scaled_refit.interaction), after the
+        closed-form scales."""
+        base_point, base_runs = self._state["screen_base"], self._state["screen_base_runs"]
+        by = {x.effects[0]: x for x in singles if x.response is not None}
+        if not all(e in by for e in c.effects):
+            return
+        effects, tops = [get(e) for e in c.effects], [by[e].response["levels"][-1] for e in c.effects]
+
+        def at(t):
+            return {**base_point, **{k: v for e, top in zip(effects, tops) for k, v in e.value_at(t * top).items()}}
+        runs = self._runs(self._project_with(c), [at(t) for t in LEVELS], f"screen: the pair {c.effect} together")
+        fin = np.isfinite(relative_residuals(self.measurements, base_runs))
+        rs = [relative_residuals(self.measurements, q) for q in runs]
+        ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
+        levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
+        if len(levels) == 1:
+            c.evidence.append(f"its runs together at {_fmt(at(LEVELS[0]))} failed: the added projection stands")
+            return
+        together = LevelResponse(levels, [base_runs] + [q for q, k in zip(runs, ran) if k])
+        best = scaled_projection(self.measurements, [by[e].response["runs"] for e in c.effects],
+                                 scale_bounds(self.project, base_point), together=together)
+        point = {**base_point, **{k: v for e, th in zip(effects, best["theta"]) for k, v in e.value_at(th).items()}}
+        c.response = {"levels": levels, "together": together}
+        c.screened_error = best["error"]
+        c.screened_point = scaled_point(point, best["strength_factor"], best["modulus_factor"])
+        c.thetas = list(best["theta"])
+        c.score = penalised(best["error"], len(self.project.free) + len(c.parameters), len(self.measurements))
+        c.evidence.append(f"run together along the diagonal of its single screens (up to "
+                          f"{_fmt({k: v for e, top in zip(effects, tops) for k, v in e.value_at(top).items()})}, "
+                          f"{len(levels) - 1} level(s) ran): projected with their interaction, rms error "
+                          f"{100 * best['error']:.1f} % "
+                          f"({_fmt(c.screened_point)})")
+        self.log(f"pair {c.effect} screened together: projected rms error {100 * best['error']:.1f} % "
+                 f"({_fmt(c.screened_point)})")
 
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
@@ -450,7 +550,10 @@ class Diagnoser:
         runs), the effects' responses the screen's curves.  The linear projection from a base
         far from its optimum is 8-40x too optimistic (docs/diagnosis.md); this is the real
         error one packing gives, after the projection's own steps.  Returns the best point and
-        its residual; for a candidate, sets checked_error and moves screened_point there."""
+        its residual; for a candidate, sets checked_error and moves screened_point there.
+        With the scaled screen the check is scaled too (``check_scaled``)."""
+        if self.scaled_screen:
+            return self.check_scaled(c, base_point, r_base)
         names = list(self.project.free)
         proj = self._project_with(c) if c is not None else self.project
         effects = [get(e) for e in c.effects] if c is not None else []
@@ -490,6 +593,47 @@ class Diagnoser:
                               f"(projected {100 * c.screened_error:.1f} %), {100 * c.checked_error:.1f} % after "
                               f"{steps} quasi-Newton step(s) ({_fmt({k: v for k, v in best[0].items() if k not in names})})")
         return best
+
+    def check_scaled(self, c: Candidate | None, base_point: dict, r_base: np.ndarray) -> tuple[dict, np.ndarray]:
+        """The check of the scaled screen: run the screened optimum of ``c`` (None: the base) on
+        the screen packing, then the closed-form scales from its own runs, run if they promise
+        a better fit - the first two steps of the scaled re-fit (ScaledRefit with no
+        Gauss-Newton iteration), so that the confirmation starts where the check ended, from the
+        store.  A start that is not physical (scaled_refit.not_physical) gets no scales and an
+        infinite checked error; a pair's is checked again from its two singles' checked points
+        (on the granite the pair's point read nu 2.28).  Returns the better point and its
+        residual, like ``check``."""
+        proj = self._project_with(c) if c is not None else self.project
+        label = c.effect if c is not None else "the base"
+        start = dict(c.screened_point if c is not None else base_point)
+
+        def checked(start):
+            refit = ScaledRefit(proj, self.measurements,
+                                lambda pts, desc: self._runs(proj, pts, f"check {label}: {desc}"),
+                                log=lambda line: self.log(f"check {label}: {line}"), iterations=0)
+            result = refit.run({k: start[k] for k in proj.free})
+            moved = result.error < result.start_error
+            return result, ({**start, **result.point} if moved else start)
+        result, point = checked(start)
+        if c is not None:
+            where = "at the scaled screen's optimum"
+            singles = self._checked_singles_of(c) if len(c.effects) == 2 else None
+            if not result.start_physical and singles:
+                # its own point is not physical: start again where its two singles were checked
+                c.evidence.append(f"its run at the scaled screen's optimum is not physical "
+                                  f"({result.start_not_physical}): checked from the "
+                                  f"two singles' checked points instead")
+                self._from_singles(c, *singles)
+                start = dict(c.screened_point)
+                result, point = checked(start)
+                where = "at the two singles' checked points"
+            shown = f"{100 * result.start_error:.1f} %" + ("" if result.start_physical else " (not physical)")
+            c.checked_error, c.screened_point = result.error, point
+            c.evidence.append(f"checked on one packing: rms error {shown} {where} "
+                              f"(projected {100 * c.screened_error:.1f} %), "
+                              f"{100 * result.error:.1f} % with the scales in closed form from its runs ({_fmt(point)})")
+            return point, result.residual
+        return (point, result.residual) if result.error < result.start_error else (base_point, r_base)
 
     # -- confirmation -----------------------------------------------------------------------------
     def _project_with(self, c: Candidate) -> Project:
@@ -651,8 +795,7 @@ class Diagnoser:
         def phases():
             return {"baseline": v * tests if self._state["baseline"] is None else 0, "base re-fit (Jacobian, step)": (1 + k + 2) * tests,
                     "screen": len(LEVELS) * len(screened) * tests,
-                    "check": (self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)) * tests
-                    if self.confirm else 0,
+                    "check": self._check_points() * tests if self.confirm else 0,
                     "re-tuned base on the validation packings": 2 * v * tests if self.confirm else 0,
                     "confirmations": self.confirm * self._confirmation_runs(m) + self._scaled_base_runs()}
         shrunk = []
@@ -671,6 +814,13 @@ class Diagnoser:
                  + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
                  + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
         return plan
+
+    def _check_points(self) -> int:
+        """Points the check runs at most: the base's steps, then per checked candidate its screened
+        optimum and its steps (scaled: the closed-form scales, one point)."""
+        if self.scaled_screen:                 # the pair is screened together first
+            return 1 + self.checked * 2 + int(self.pairs) * (len(LEVELS) + 2)
+        return self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)
 
     def confirmation_cost(self, c: Candidate) -> int:
         """New DEM runs one confirmation needs at most (the plan's rule)."""
@@ -754,7 +904,8 @@ class Diagnoser:
             # at their screened optimum and moved by quasi-Newton steps (one packing)
             refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
             if refit2 is not refit:
-                self.log(f"base re-tuned by {self.check_steps} quasi-Newton step(s): rms error "
+                how = "the closed-form scales" if self.scaled_screen else f"{self.check_steps} quasi-Newton step(s)"
+                self.log(f"base re-tuned by {how}: rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
             for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
@@ -781,36 +932,59 @@ class Diagnoser:
                 if comp.error < s["reference"].error:
                     s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
         ref_err = s["reference"].error
+        if self.pair_first(singles, pairs):
+            self.confirm_pairs(singles, pairs, ref_err, why="the checked pair outranks every checked single")
+            if not any(c.explains for c in pairs):
+                self.confirm_singles(singles, ref_err)
+        else:
+            self.confirm_singles(singles, ref_err)
+            if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
+                self.confirm_pairs(singles, pairs, ref_err, why="no single effect fits every quantity")
+
+    def pair_first(self, singles: list[Candidate], pairs: list[Candidate]) -> bool:
+        """Whether the best checked pair, its extra parameters paid (the penalised score of its
+        checked error), ranks above every checked single: it is then confirmed first."""
+        checked_pairs = [c for c in pairs if c.checked_error is not None and self._on(c)]
+        checked_singles = [c for c in singles if c.checked_error is not None]
+        if self.confirm <= 0 or not checked_pairs or not checked_singles:
+            return False
+        return min(c.score for c in checked_pairs) < min(c.score for c in checked_singles)
+
+    def confirm_singles(self, singles: list[Candidate], ref_err: float):
+        """Confirm the ``confirm`` best singles that rank below the base and switch their effect on."""
         for c in sorted(singles, key=Candidate.rank_key)[: self.confirm]:
             if c.ranked_error < ref_err and c.response is not None and self._on(c):
                 self.log(f"confirming {c.effect} ({'checked' if c.checked_error is not None else 'projected'} "
                          f"rms error {100 * c.ranked_error:.1f} %)")
                 self.confirm_candidate(c)
                 self._judge(c)
-        if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
-            tried = 0
-            best_single = min((c.checked_error for c in singles
-                               if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
-            checked_pairs = [c for c in pairs if c.checked_error is not None]
-            for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
-                if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
-                    break                        # a pair that stayed a pair after its re-fit
-                if c.checked_error is not None and c.checked_error >= best_single:
-                    continue                     # run on one packing, it does no better than a single
-                if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
-                    c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
-                                      f"runs, {self.budget - self.dem_runs} left in the budget")
-                    self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+
+    def confirm_pairs(self, singles: list[Candidate], pairs: list[Candidate], ref_err: float, why: str):
+        """Confirm the best pair (checked ones before those only projected; at most two tried),
+        unless a confirmed single did better on the check or the budget cannot pay for it."""
+        tried = 0
+        best_single = min((c.checked_error for c in singles
+                           if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
+        checked_pairs = [c for c in pairs if c.checked_error is not None]
+        for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
+            if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
+                break                        # a pair that stayed a pair after its re-fit
+            if c.checked_error is not None and c.checked_error >= best_single:
+                continue                     # run on one packing, it does no better than a single
+            if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
+                c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
+                                  f"runs, {self.budget - self.dem_runs} left in the budget")
+                self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+                break
+            if c.ranked_error < ref_err and self._on(c):
+                self.log(f"{why}: confirming the pair {c.effect} "
+                         f"({'checked' if c.checked_error is not None else 'projected'} rms error "
+                         f"{100 * c.ranked_error:.1f} %)")
+                self.confirm_candidate(c)
+                self._judge(c)
+                tried += 1
+                if self._on(c, c.confirmed_point):
                     break
-                if c.ranked_error < ref_err and self._on(c):
-                    self.log(f"no single effect fits every quantity: confirming the pair {c.effect} "
-                             f"({'checked' if c.checked_error is not None else 'projected'} rms error "
-                             f"{100 * c.ranked_error:.1f} %)")
-                    self.confirm_candidate(c)
-                    self._judge(c)
-                    tried += 1
-                    if self._on(c, c.confirmed_point):
-                        break
 
     @staticmethod
     def _on(c: Candidate, point: dict | None = None) -> bool:

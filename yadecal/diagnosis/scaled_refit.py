@@ -18,12 +18,14 @@ away from its optimum, not a linear step; that is what a linear re-tune around i
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 from typing import Callable
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 from scipy.optimize import least_squares, lsq_linear
 
 from yadecal.calibration.calibrate import simulated_value
@@ -38,6 +40,7 @@ RATIO = "bond_strength_ratio"
 # fixed kn/ks the effects that add bonds or interlocking move nu, and nothing else can undo it
 STIFFNESS_RATIO = "stiffness_ratio"
 STIFFNESS_RANGE = (1.0, 4.0)
+POISSON_MAX = 0.5   # a run with a larger Poisson's ratio is not physical (no isotropic elastic solid has one)
 
 
 # ------------------------------------------------------------------------------------------
@@ -109,6 +112,23 @@ def rms(r) -> float:
     return float(np.sqrt(np.mean(r ** 2))) if len(r) else float("inf")
 
 
+def not_physical(measurements, r, expected=None) -> str | None:
+    """Why a run's residuals ``r`` are not a physical reading, or None: a quantity that is not
+    finite (where ``expected``, a mask, says it should be; default every one), or a Poisson's
+    ratio outside (-1, POISSON_MAX].  On the granite a UCS test read nu = 2.28 (E half its
+    triaxials'): such a run is not fitted, it is a failed run."""
+    r = np.asarray(r, dtype=float)
+    expected = np.ones(len(r), dtype=bool) if expected is None else np.asarray(expected, dtype=bool)
+    bad = [SHORT.get(m.property, m.key) for m, v, e in zip(measurements, r, expected) if e and not np.isfinite(v)]
+    if bad:
+        return f"{', '.join(bad)} not finite"
+    for m, v in zip(measurements, r):
+        nu = m.value + v * abs(m.value)
+        if m.property == "poissons_ratio" and np.isfinite(nu) and not -1.0 < nu <= POISSON_MAX:
+            return f"{m.key} Poisson's ratio {nu:.3g} outside (-1, {POISSON_MAX:g}]"
+    return None
+
+
 def best_scales(measurements, runs: dict, bounds=((1e-3, 1e3), (1e-3, 1e3))) -> tuple[float, float, np.ndarray]:
     """The strength and modulus factors that minimise the rms relative error of one point's
     runs, rescaled (``rescaled_runs``); (f_s, f_m, residuals there)."""
@@ -130,6 +150,121 @@ def best_scales(measurements, runs: dict, bounds=((1e-3, 1e3), (1e-3, 1e3))) -> 
     return fs, fm, relative_residuals(measurements, rescaled_runs(runs, fs, fm))
 
 
+def scale_bounds(project, point: dict) -> tuple:
+    """Bounds of the scale factors around ``point``: a scale may leave the project's box (an
+    effect changes the bond strength it needs, e.g. 3x more bonds per sphere) but stays within
+    a factor 30 beyond it."""
+    (tlo, thi), (mlo, mhi) = project.free[STRENGTH], project.free[MODULUS]
+    return ((tlo / 30 / point[STRENGTH], thi * 30 / point[STRENGTH]),
+            (mlo / 30 / point[MODULUS], mhi * 30 / point[MODULUS]))
+
+
+def scaled_point(point: dict, strength_factor: float, modulus_factor: float) -> dict:
+    """``point`` with every bond strength times ``strength_factor`` and the contact modulus
+    times ``modulus_factor`` (the dimensionless factors, bond_shear/tensile included, kept)."""
+    new = dict(point)
+    new[STRENGTH], new[MODULUS] = point[STRENGTH] * strength_factor, point[MODULUS] * modulus_factor
+    if SHEAR in point:
+        new[SHEAR] = point[SHEAR] * strength_factor
+    return new
+
+
+# ------------------------------------------------------------------------------------------
+# The scaled screen: an effect's screened runs between its levels, pairs added in log space
+# ------------------------------------------------------------------------------------------
+class LevelResponse:
+    """One effect's screen: the runs of the base (level 0) and of each level that ran, every
+    numeric property of every run interpolated between the levels - a monotone cubic (PCHIP)
+    through three or more levels, linear through two - in log space where it stays positive
+    (the effects multiply strengths and moduli), linearly where not (a Poisson's ratio near 0).
+
+    ``change(theta)`` is what the effect at ``theta`` does to each property, relative to the
+    base: a log-ratio or a difference.  Changes of two effects are added (:func:`combined_runs`):
+    a pair is projected from its two single screens, with no new run."""
+
+    def __init__(self, levels, runs: list[dict]):
+        if len(levels) != len(runs) or len(levels) < 2 or levels[0] != 0:
+            raise ValueError("a level response needs the base runs at level 0 and at least one level more")
+        self.levels, self.base = [float(t) for t in levels], runs[0]
+        self.curves = {}
+        for c, r0 in self.base.items():
+            if r0 is None or not r0.ok:
+                continue
+            for k, v0 in r0.properties.items():
+                if k == "confining_pressure" or not isinstance(v0, (int, float)) or not math.isfinite(v0):
+                    continue
+                pts = [(t, float(runs_t[c].properties[k])) for t, runs_t in zip(self.levels, runs)
+                       if runs_t.get(c) is not None and runs_t[c].ok
+                       and isinstance(runs_t[c].properties.get(k), (int, float))
+                       and math.isfinite(runs_t[c].properties[k])]
+                if len(pts) < 2:
+                    continue                # not measured at any level: the base value stays
+                ts, ys = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+                log = bool(np.all(ys > 0))
+                ys = np.log(ys) if log else ys
+                fn = PchipInterpolator(ts, ys) if len(ts) > 2 else (lambda th, ts=ts, ys=ys: np.interp(th, ts, ys))
+                self.curves[(c, k)] = (log, fn, float(ys[0]))
+
+    @property
+    def top(self) -> float:
+        return self.levels[-1]
+
+    def change(self, theta: float) -> dict:
+        """{(condition, property): (in log space?, change from the base)} at level ``theta``."""
+        theta = float(np.clip(theta, 0.0, self.top))
+        return {key: (log, float(fn(theta)) - y0) for key, (log, fn, y0) in self.curves.items()}
+
+
+def interaction(responses: list[LevelResponse], together: LevelResponse, thetas) -> dict:
+    """What two effects do together beyond the sum of their changes, from a screen that ran them
+    together along the diagonal of their single screens (``together`` at level t: each effect at
+    t of its own top): the excess there, I(t) = together(t) - sum_i single_i(t top_i), read at
+    t = sqrt(x_a x_b), x_i = theta_i / top_i - exact on the diagonal, nothing when one effect is
+    off (the response surface's cross term x_a x_b, along the diagonal t^2).  {key: (log, I)}."""
+    x = [float(np.clip(th / r.top, 0.0, 1.0)) for r, th in zip(responses, thetas)]
+    t = math.sqrt(x[0] * x[1]) * together.top
+    singles = [r.change(t / together.top * r.top) for r in responses]
+    out = {}
+    for key, (log, d) in together.change(t).items():
+        parts = [ch.get(key) for ch in singles]
+        if all(p is not None and p[0] == log for p in parts):
+            out[key] = (log, d - sum(p[1] for p in parts))
+    return out
+
+
+def combined_runs(responses: list[LevelResponse], thetas, together: LevelResponse | None = None) -> dict:
+    """Run-like objects of the base with each effect's change at its theta added (log-ratios
+    multiply, differences add), and their interaction (:func:`interaction`) when a screen ran
+    the two ``together``; the base is the first response's."""
+    base = responses[0].base
+    props = {c: dict(r.properties) for c, r in base.items() if r is not None and r.ok}
+    changes = [resp.change(theta) for resp, theta in zip(responses, thetas)]
+    if together is not None:
+        changes.append(interaction(responses, together, thetas))
+    for change in changes:
+        for (c, k), (log, d) in change.items():
+            if c in props:
+                props[c][k] = props[c][k] * math.exp(d) if log else props[c][k] + d
+    return {c: SimpleNamespace(ok=c in props, properties=props.get(c, {})) for c in base}
+
+
+def scaled_projection(measurements, responses: list[LevelResponse], bounds, grid: int | None = None,
+                      together: LevelResponse | None = None) -> dict:
+    """The screen's projection after the closed-form scales: min over the effects' levels
+    (a grid over [0, top] for each) of the rms error of the combined runs with the best strength
+    and modulus scales (:func:`best_scales`); a pair screened ``together`` adds its interaction.
+    Returns error, theta (one per effect), the two scale factors and the residual there."""
+    grid = grid or (13 if len(responses) == 1 else 9)
+    best = None
+    for thetas in itertools.product(*[np.linspace(0.0, r.top, grid) for r in responses]):
+        fs, fm, r = best_scales(measurements, combined_runs(responses, thetas, together), bounds)
+        err = rms(r)
+        if best is None or err < best["error"]:
+            best = {"error": err, "theta": [float(t) for t in thetas], "strength_factor": fs,
+                    "modulus_factor": fm, "residual": r}
+    return best
+
+
 # ------------------------------------------------------------------------------------------
 # The re-fit
 # ------------------------------------------------------------------------------------------
@@ -141,6 +276,11 @@ class RefitResult:
     residual: np.ndarray
     history: list = field(default_factory=list)    # one sentence per step
     runs_used: int = 0          # parameter points run (each one run per measured test)
+    start_not_physical: str | None = None   # why the start's runs are not physical (nothing fitted then)
+
+    @property
+    def start_physical(self) -> bool:
+        return self.start_not_physical is None
 
 
 class ScaledRefit:
@@ -197,21 +337,17 @@ class ScaledRefit:
         self.points_run += len(points)
         return runs
 
-    def _scale_bounds(self, point):
-        """Bounds of the scale factors: a scale may leave the base project's box (an effect
-        changes the bond strength it needs, e.g. 3x more bonds per sphere) but stays within
-        three orders of magnitude of it."""
-        (tlo, thi), (mlo, mhi) = self.project.free[STRENGTH], self.project.free[MODULUS]
-        return ((tlo / 30 / point[STRENGTH], thi * 30 / point[STRENGTH]),
-                (mlo / 30 / point[MODULUS], mhi * 30 / point[MODULUS]))
+    def _better(self, r_new, r) -> bool:
+        """A new run is accepted when it is physical and its rms error is lower."""
+        return not_physical(self.measurements, r_new) is None and rms(r_new) < rms(r)
+
+    def _unphysical_note(self, r) -> str:
+        why = not_physical(self.measurements, r)
+        return f"; not physical ({why}): counts as failed" if why else ""
 
     def _rescaled_point(self, point, runs):
-        fs, fm, r = best_scales(self.measurements, runs, self._scale_bounds(point))
-        new = dict(point)
-        new[STRENGTH], new[MODULUS] = point[STRENGTH] * fs, point[MODULUS] * fm
-        if SHEAR in point:
-            new[SHEAR] = point[SHEAR] * fs
-        return new, fs, fm, r
+        fs, fm, r = best_scales(self.measurements, runs, scale_bounds(self.project, point))
+        return scaled_point(point, fs, fm), fs, fm, r
 
     # the loop ----------------------------------------------------------------------------
     def run(self, start: dict) -> RefitResult:
@@ -222,6 +358,11 @@ class ScaledRefit:
         self.log(history[-1])
         start_error = rms(r)
         point = start
+        why = not_physical(self.measurements, r)
+        if why:                 # nothing is fitted to a run that is not physical
+            history.append(f"start not physical ({why}): no scales fitted to it, no step")
+            self.log(history[-1])
+            return RefitResult(point, math.inf, start_error, r, history, self.points_run, start_not_physical=why)
         # 1. the scales in closed form from the start's runs (no run), then run there
         new, fs, fm, r_pred = self._rescaled_point(point, runs)
         if max(abs(fs - 1), abs(fm - 1)) > SCALE_STEP and rms(r_pred) < rms(r):
@@ -229,9 +370,9 @@ class ScaledRefit:
             r_new = relative_residuals(self.measurements, runs_new)
             history.append(f"scales in closed form: bond strengths x{fs:.3g}, contact modulus x{fm:.3g}: "
                            f"predicted {100 * rms(r_pred):.1f} %, run {100 * rms(r_new):.1f} % "
-                           f"[{_residuals(self.measurements, r_new)}]")
+                           f"[{_residuals(self.measurements, r_new)}]{self._unphysical_note(r_new)}")
             self.log(history[-1])
-            if rms(r_new) < rms(r):
+            if self._better(r_new, r):
                 point, runs, r = new, runs_new, r_new
         # 2. Gauss-Newton on the dimensionless factors and the two scales
         for it in range(1, self.iterations + 1):
@@ -247,8 +388,11 @@ class ScaledRefit:
                 signs.append(sign)
             fd = self._run(pts, f"scaled re-fit: Jacobian {it}")
             ok = np.isfinite(r)
-            cols = [np.nan_to_num((relative_residuals(self.measurements, fr) - r) / (s * STEP))
-                    for fr, s in zip(fd, signs)]
+            r_fd = [relative_residuals(self.measurements, fr) for fr in fd]
+            # a factor whose difference run is not physical is held this iteration (no slope fitted to it)
+            held = np.array([not_physical(self.measurements, rf) is not None for rf in r_fd])
+            cols = [np.zeros(len(r)) if h else np.nan_to_num((rf - r) / (s * STEP))
+                    for rf, s, h in zip(r_fd, signs, held)]
             h = 0.01
             for fs_, fm_ in ((math.exp(h), 1.0), (1.0, math.exp(h))):
                 cols.append(np.nan_to_num((relative_residuals(self.measurements, rescaled_runs(runs, fs_, fm_)) - r)
@@ -259,6 +403,7 @@ class ScaledRefit:
                 lb = np.concatenate([np.maximum(-u0, -trust), [-SCALE_TRUST, -SCALE_TRUST]])
                 ub = np.concatenate([np.minimum(1 - u0, trust), [SCALE_TRUST, SCALE_TRUST]])
                 lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+                lb[:-2][held], ub[:-2][held] = 0.0, 0.0
                 ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
                 x = lsq_linear(J[ok], -r[ok], bounds=(lb, ub)).x
                 if last is not None and np.allclose(x, last, atol=1e-6):
@@ -270,9 +415,10 @@ class ScaledRefit:
                 runs_new = self._run([new], f"scaled re-fit: step {it}")[0]
                 r_new = relative_residuals(self.measurements, runs_new)
                 history.append(f"step {it} (trust {trust:.2f}): predicted {100 * predicted:.1f} %, run "
-                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({fmt(new)})")
+                               f"{100 * rms(r_new):.1f} % [{_residuals(self.measurements, r_new)}] ({fmt(new)})"
+                               f"{self._unphysical_note(r_new)}")
                 self.log(history[-1])
-                if rms(r_new) < rms(r):
+                if self._better(r_new, r):     # a step to a run that is not physical failed: trust halves
                     point, runs, r, accepted = new, runs_new, r_new, True
                     break
             if not accepted:
