@@ -417,7 +417,7 @@ class Diagnoser:
             c.screened_point = best["point"]
             c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
                                   (b.response["levels"], b.response["shift"])], list(best["theta"])
-            c.evidence.append(f"pair projected from the two single screens (responses added"
+            c.evidence.append("pair projected from the two single screens (responses added"
                               + (" in log space, then the scales in closed form" if self.scaled_screen else "")
                               + f", no new run): rms error {100 * best['error']:.1f} % at "
                               + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}))
