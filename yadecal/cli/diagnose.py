@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -15,6 +18,31 @@ from yadecal.cli.options import out_dir_option, particles_option, setting_option
 
 
 BASE_SHARE = 0.4     # of the diagnose budget, for the base calibration when none is given
+
+
+@contextmanager
+def _sigterm_interrupts():
+    """SIGTERM stops the command like Ctrl-C (a KeyboardInterrupt), also between DEM batches
+    (inside a batch the lab's own handler stops the engines first), so that what was computed
+    is written before it exits."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _stop_interrupted(ctx, out: Path, stopped: str):
+    """One sentence on stderr and exit code 130 (the shell's for an interrupt)."""
+    click.echo(f"interrupted: {stopped}; what was computed is in {out / 'diagnosis.json'}, marked incomplete",
+               err=True)
+    ctx.exit(130)
 
 
 def _lab(store):
@@ -93,23 +121,37 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @store_option
 @out_dir_option(help="Output folder: diagnosis.json, report.md, report.html.")
 @click.option("--quiet", is_flag=True)
-def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, workers, store,
+@click.pass_context
+def diagnose_cmd(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, workers, store,
                  out_dir, quiet):
     """Which physical effect is missing?  Screen each candidate effect with a few DEM runs
     (its parameter's effect on the failing quantities, projected on the residual with the base
     re-tuned), confirm the best by recalibrating with the effect, rank by BIC (penalty for
     the extra parameters) and explain the ranking.  Writes diagnosis.json and report.md/html
-    with the error history base -> +effect and the residual plots before and after."""
+    with the error history base -> +effect and the residual plots before and after.
+
+    Without --calibration the base model is calibrated first, on at most 40 % of the budget.
+    The plan of every phase is said before its first run.  A diagnosis stopped by its budget
+    is written, marked incomplete, and the command exits 1; one stopped by Ctrl-C or SIGTERM
+    is written the same way, with the phases left undone, and exits 130.  Every finished DEM
+    run is in the run store: the same command resumes without repeating one."""
+    with _sigterm_interrupts():
+        _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, workers,
+                  store, out_dir, quiet)
+
+
+def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, workers, store,
+              out_dir, quiet):
     from yadecal.calibration.budget import BudgetExhausted
     from yadecal.cli.calibrate import plan_and_build, run_calibration
-    from yadecal.diagnosis.diagnose import Diagnoser
+    from yadecal.diagnosis.diagnose import Diagnoser, Diagnosis
     from yadecal.diagnosis.report import write_diagnosis
     meas = load_inputs(measurements, rock)
     names = list(effect_names(effects, "--effects")) or None
     lab = _lab(store)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    spent = 0
+    spent, base_info = 0, None
     if calibration:
         cal = _load_calibration(calibration)
         project, factors = cal["project"], cal["factors"]
@@ -128,10 +170,21 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
                                    f"a pilot and one validation round ({4 * tests}); give --budget at least "
                                    f"{math.ceil(4 * tests / BASE_SHARE)}, or a base --calibration")
         share = f"the base calibration's share of --budget {budget} ({base_budget} runs)"
-        project, pilot_runs = plan_and_build(meas, lab, None, particles, base_budget, workers, None, None, None, None,
-                                             progress=not quiet, log=click.echo, budget_name=share)
-        base = run_calibration(lab, project, meas, out, progress=not quiet, pilot_runs=pilot_runs,
-                               name="base_calibration.json", report=False, fail=False)
+        try:
+            project, pilot_runs = plan_and_build(meas, lab, None, particles, base_budget, workers, None, None, None,
+                                                 None, progress=not quiet, log=click.echo, budget_name=share)
+            base = run_calibration(lab, project, meas, out, progress=not quiet, pilot_runs=pilot_runs,
+                                   name="base_calibration.json", report=False, fail=False)
+        except KeyboardInterrupt as exc:            # Ctrl-C or SIGTERM before the diagnosis began
+            stopped = ("interrupted during the base calibration" + (f" ({exc})" if str(exc) else "")
+                       + "; every finished run is in the run store, and the same command resumes from it")
+            diag = Diagnosis("undecided", None, None, "base as given", None, [], 0, budget - base_budget,
+                             complete=False, stopped=stopped, interrupted=True,
+                             explanation=[f"no verdict: {stopped}"],
+                             left_undone=["base calibration (pilot included)", "the diagnosis (every phase)"])
+            write_diagnosis(diag, meas, out, base_calibration={"budget": base_budget, "dem_runs": None,
+                                                               "verdict": None, "interrupted": True})
+            _stop_interrupted(ctx, out, stopped)
         if base is None:
             raise click.ClickException(f"the base calibration produced nothing to diagnose; see "
                                        f"{out / 'base_calibration.json'}")
@@ -142,6 +195,8 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
         elif not base.validated:
             click.echo("base calibration: no validated point; the diagnosis starts from the best design point")
         factors = {k: base.parameters[k] for k in project.free}
+        base_info = {"budget": base_budget, "dem_runs": spent, "verdict": base.verdict,
+                     "validated": bool(base.validated)}
     left = budget - spent
     if left <= 0:
         raise click.ClickException(f"the base calibration used the whole budget ({spent} DEM runs of {budget}); "
@@ -153,7 +208,13 @@ def diagnose_cmd(measurements, rock, calibration, effects, budget, confirm, conf
     except BudgetExhausted as exc:
         raise click.ClickException(f"the diagnosis ran out of budget: {exc}; the base calibration is in "
                                    f"{out / 'base_calibration.json'}") from None
-    write_diagnosis(diag, meas, out)
+    write_diagnosis(diag, meas, out, base_calibration=base_info, total_budget=budget)
     click.echo("\n".join(diag.explanation))
     click.echo(f"verdict: {diag.verdict}{'' if diag.complete else ' (incomplete)'}; "
                f"missing effect: {diag.missing_effect}; wrote {out / 'diagnosis.json'} and {out / 'report.html'}")
+    if diag.interrupted:
+        _stop_interrupted(ctx, out, diag.stopped)
+    if not diag.complete:
+        raise click.ClickException(f"the diagnosis stopped early ({diag.stopped}); not done: "
+                                   f"{', '.join(diag.left_undone) or '-'}; what was computed is in "
+                                   f"{out / 'diagnosis.json'}, marked incomplete")

@@ -53,6 +53,9 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
      best partial candidates are listed.
    ``undecided`` only when the budget (or ``confirm=0``) stopped the diagnosis before any
    confirmation; the diagnosis is then marked incomplete, never a traceback.
+   An interrupt (Ctrl-C, SIGTERM) stops it the same way: the Diagnosis is marked incomplete
+   and ``interrupted``, ``left_undone`` names the plan's phases not finished, and every
+   finished run is in the run store (the same command resumes from it).
 """
 from __future__ import annotations
 
@@ -169,6 +172,10 @@ class Diagnosis:
     k_base: int = 0
     base_refit_point: dict | None = None
     warnings: list = field(default_factory=list)
+    interrupted: bool = False             # stopped by Ctrl-C or SIGTERM
+    left_undone: list = field(default_factory=list)   # the plan's phases not finished
+    plan: dict = field(default_factory=dict)          # new DEM runs per phase at most, as said
+    cached_runs: int = 0                  # runs read from the run store, not run again
 
     @property
     def baseline_error(self) -> float | None:
@@ -184,6 +191,8 @@ class Diagnosis:
 
     def to_json(self) -> dict:
         return {"verdict": self.verdict, "complete": self.complete, "stopped": self.stopped,
+                "interrupted": self.interrupted, "left_undone": self.left_undone, "plan": self.plan,
+                "runs_from_store": self.cached_runs,
                 "measure": "rms relative error; penalised score n ln(e^2) + k ln n",
                 "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
                 "baseline_error": self.baseline_error, "reference": self.reference_name,
@@ -217,7 +226,9 @@ class Diagnoser:
         self.confirm_from = {k: dict(v) for k, v in (confirm_from or {}).items()}
         self.refit_iterations = int(refit_iterations)
         self.budget, self.confirm, self.progress, self.log = int(budget), int(confirm), progress, log
-        self.dem_runs = 0
+        self.dem_runs = self.cached_runs = 0      # new runs; runs read from the run store
+        self.planned: dict = {}                 # the plan's runs per phase, once said
+        self.doing: str | None = None           # the batch being run (a stop says where)
         self.checked, self.check_steps = CHECKED, CHECK_STEPS
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
@@ -236,18 +247,22 @@ class Diagnoser:
     def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
         """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
         cal = self._calibrator(project)
+        self.doing = desc
         try:
             out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
         finally:
             self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
         return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
 
     def model_comparison(self, project: Project, factors: dict, desc: str) -> Comparison:
         cal = self._calibrator(project)
+        self.doing = desc
         try:
             mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
         finally:
             self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
         comp = compare(self.measurements, mean, std)
         comp.specimens = _specimens(cal.points)
         return comp
@@ -548,10 +563,12 @@ class Diagnoser:
     def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
         """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
         cal = self._calibrator(project)
+        self.doing = desc
         try:
             cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
         finally:
             self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
         return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
 
     def _scaled_start(self, c: Candidate, project: Project) -> dict:
@@ -670,6 +687,7 @@ class Diagnoser:
         self.log(f"diagnosis plan ({self.budget} new DEM runs, {tests} tests per point, {v} validation packings): "
                  + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
                  + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
+        self.planned = plan
         return plan
 
     def confirmation_cost(self, c: Candidate) -> int:
@@ -707,13 +725,22 @@ class Diagnoser:
     def run(self, base: Comparison | None = None) -> Diagnosis:
         self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
                        "cands": [], "base_refit": None}
-        complete, stopped = True, None
+        complete, stopped, interrupted = True, None, False
         try:
             self._run()
         except BudgetExhausted as exc:
             complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
             self.log(f"diagnosis incomplete: {stopped}")
+        except KeyboardInterrupt as exc:     # Ctrl-C or SIGTERM (lab.cluster.BatchInterrupted)
+            complete, interrupted = False, True
+            stopped = (f"interrupted during '{self.doing}', after {self.dem_runs} new DEM runs before that batch"
+                       + (f" ({exc})" if str(exc) else "") + "; every finished run is in the run store, "
+                       "and the same command resumes from it")
+            self.log(f"diagnosis incomplete: {stopped}")
         diag = self._verdict(complete, stopped)
+        diag.plan, diag.cached_runs = dict(self.planned), self.cached_runs
+        if not complete:
+            diag.interrupted, diag.left_undone = interrupted, left_undone(self.planned, self.doing)
         self.log(f"verdict: {diag.verdict}; {diag.explanation[0]} ({diag.dem_runs} new DEM runs)")
         return diag
 
@@ -915,6 +942,36 @@ class Diagnoser:
             words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
+
+
+def phase_of(desc: str | None) -> str | None:
+    """The plan's phase (a key of ``Diagnoser.plan``) a batch named ``desc`` belongs to."""
+    if desc is None:
+        return None
+    if desc == "baseline":
+        return "baseline"
+    if desc.startswith(("screen: the base", "re-fit the base")):
+        return "base re-fit (Jacobian, step)"
+    if desc.startswith("screen:"):
+        return "screen"
+    if desc.startswith("check "):
+        return "check"
+    if desc in ("confirm the re-fitted base", "confirm the base re-tuned by the screen"):
+        return "re-tuned base on the validation packings"
+    return "confirmations"
+
+
+def left_undone(plan: dict, doing: str | None) -> list[str]:
+    """The phases of ``plan`` not finished when the batch ``doing`` stopped: its own phase and
+    every later one that had runs planned (the whole plan if it stopped before any batch)."""
+    phases = [p for p, runs in plan.items() if runs]
+    here = phase_of(doing)
+    if here is None:
+        return phases
+    if here not in plan:
+        return [here]
+    later = list(plan)[list(plan).index(here) + 1:]
+    return [here] + [p for p in later if plan[p]]
 
 
 def _curve(levels, shift):

@@ -17,15 +17,83 @@ VERDICT_WORDS = {"base_fits": "the base model fits", "effect_missing": "an effec
                  "undecided": "no verdict (not enough confirmed runs)"}
 
 
-def write_diagnosis(diag, measurements, out_dir) -> Path:
+def _chosen(diag):
+    return next((c for c in diag.ranking if c.effect == diag.missing_effect and c.comparison is not None), None)
+
+
+def failing_words(comp) -> str:
+    """The quantities a comparison leaves outside their uncertainty, in the field's words."""
+    return "; ".join(f"{r['label']} {100 * r['relative_error']:+.1f} % (z = {r['z']:+.1f})"
+                     for r in comp.failing if r["relative_error"] is not None) or "none"
+
+
+def headline(diag) -> str:
+    """One sentence after the verdict: the error from the base as given to the named model
+    version, and which quantities still fail there."""
+    if diag.baseline is None:
+        return ""
+    steps = [f"rms error {100 * diag.baseline.error:.1f} % (base as given)"]
+    if diag.reference is not None and diag.reference_name != "base as given":
+        steps.append(f"{100 * diag.reference.error:.1f} % ({diag.reference_name})")
+    chosen, final = _chosen(diag), None
+    if chosen is not None:
+        steps.append(f"{100 * chosen.confirmed_error:.1f} % (base + {chosen.effect}, confirmed on the validation "
+                     "packings)")
+        final = chosen.comparison
+    elif diag.reference is not None:
+        final = diag.reference
+    n = len(final.rows) if final is not None else 0
+    failing = (f"; {len(final.failing)} of {n} quantities still fail (|z| > 2): {failing_words(final)}"
+               if final is not None and final.failing else
+               "; every quantity within its uncertainty (|z| ≤ 2)" if final is not None else "")
+    return " → ".join(steps) + failing + "."
+
+
+def budget_lines(diag, base_calibration: dict | None, total_budget: int) -> list[str]:
+    """The budget, what each phase was planned to cost, and what was spent (new runs and runs
+    read from the run store)."""
+    lines = []
+    base_runs = (base_calibration or {}).get("dem_runs") or 0
+    used = base_runs + diag.dem_runs + diag.cached_runs
+    spent = (f"- DEM runs: {used} of the budget of {total_budget}"
+             + (f" — base calibration {base_runs} (pilot included; at most {base_calibration['budget']})"
+                if base_calibration else "")
+             + f", diagnosis {diag.dem_runs + diag.cached_runs} of the {diag.budget} left"
+             + (f" ({diag.dem_runs} new, {diag.cached_runs} read from the run store)" if diag.cached_runs else "")
+             + ".")
+    lines.append(spent)
+    if base_calibration and base_calibration.get("verdict"):
+        lines.append(f"- Base calibration: {base_calibration['verdict']}")
+    if diag.plan:
+        lines.append("- Plan, said before the diagnosis's first run (new DEM runs at most): "
+                     + ", ".join(f"{p} {r}" for p, r in diag.plan.items()) + f"; {sum(diag.plan.values())} in all.")
+    checked = sorted((c for c in diag.ranking if c.checked_error is not None), key=lambda c: c.checked_error)
+    if checked:
+        lines.append("- Ranked after a check (each run at the screen's optimum and re-tuned on one packing; "
+                     "the screen's projection only chose what to check): "
+                     + ", ".join(f"{c.effect} {100 * c.checked_error:.1f} % (projected {100 * c.screened_error:.1f} %)"
+                                 for c in checked) + ".")
+    return lines
+
+
+def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None = None,
+                    total_budget: int | None = None) -> Path:
+    """``base_calibration``: the base calibration this command ran first (its budget share,
+    DEM runs, verdict), None when a calibration was given; ``total_budget``: the command's
+    whole --budget (the diagnosis's own ``diag.budget`` is what the base left)."""
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    (out / "diagnosis.json").write_text(json.dumps(diag.to_json(), indent=1, default=float))
+    data = diag.to_json()
+    data["base_calibration"] = base_calibration
+    data["total_budget"] = total_budget if total_budget is not None else diag.budget
+    (out / "diagnosis.json").write_text(json.dumps(data, indent=1, default=float))
     md = ["# Which physical effect is missing?", "", f"Measurements: `{measurements.path}`.", "",
           f"**Verdict: {VERDICT_WORDS[diag.verdict]}"
-          + (f": {diag.missing_effect}" if diag.missing_effect else "") + ".** "
-          + ("" if diag.complete else f"**Incomplete** ({diag.stopped}). ")
-          + f"DEM runs for the diagnosis: {diag.dem_runs} of a budget of {diag.budget}.", ""]
+          + (f": {diag.missing_effect}" if diag.missing_effect else "") + ".** " + headline(diag), ""]
+    if not diag.complete:
+        md += [f"**Incomplete:** {diag.stopped}."
+               + (f" Not done: {', '.join(diag.left_undone)}." if diag.left_undone else ""), ""]
+    md += budget_lines(diag, base_calibration, data["total_budget"]) + ["", "## How the verdict was reached", ""]
     md += [f"- {w}" for w in diag.explanation]
     if diag.baseline is None:
         (out / "report.md").write_text("\n".join(md))
@@ -64,14 +132,18 @@ def write_diagnosis(diag, measurements, out_dir) -> Path:
             cells.append("-" if e is None else f"{100 * e:+.1f} %")
         md.append(f"| {row['label']} | " + " | ".join(cells) + " |")
     md += ["", "## Specimens: porosity and bond coordination number", "",
-           "| model version | test | σ3 MPa | seed | spheres | porosity | bonds per sphere |",
-           "|---|---|---:|---:|---:|---:|---:|"]
+           "One row per packing; the tests that ran on it (σ3 in MPa) are listed.", "",
+           "| model version | seed | spheres | porosity | bonds per sphere | tests |",
+           "|---|---:|---:|---:|---:|---|"]
     for name, comp in versions.items():
+        packings: dict = {}
         for sp in comp.specimens:
-            z = sp["bond_coordination_number"]
-            por = sp["porosity"]
-            md.append(f"| {name} | {sp['test']} | {sp['confining_pressure_MPa']:g} | {sp['seed']} | {sp['spheres']} | "
-                      f"{'-' if por is None else f'{por:.3f}'} | {'-' if z is None else f'{z:.2f}'} |")
+            key = (sp["seed"], sp["spheres"], sp["porosity"], sp["bond_coordination_number"])
+            test = sp["test"] + (f" {sp['confining_pressure_MPa']:g}" if sp["confining_pressure_MPa"] else "")
+            packings.setdefault(key, []).append(test)
+        for (seed, spheres, por, z), tests in packings.items():
+            md.append(f"| {name} | {seed} | {spheres} | {'-' if por is None else f'{por:.3f}'} | "
+                      f"{'-' if z is None else f'{z:.2f}'} | {', '.join(tests)} |")
     plot_error_history([(k, v.error) for k, v in versions.items()], out / "figures" / "error_history.png")
     plot_residuals(versions, out / "figures" / "residuals.png", "normalised residuals before and after")
     md += ["", "## Baseline findings", ""] + [f"- {f}" for f in diag.baseline.findings]
