@@ -57,16 +57,27 @@ def main():
            "--out", str(out / "diagnosis"), "--workers", str(a.workers), "--quiet"]
     if a.particles != 500:              # the default specimen's sphere count; say when it is not
         cmd += ["--particles", str(a.particles)]
-    print("$ " + " ".join(cmd), f"(load {os.getloadavg()[0]:.2f})", flush=True)
+    load_start = os.getloadavg()[0]
+    print("$ " + " ".join(cmd), f"(load {load_start:.2f})", flush=True)
     t0 = time.perf_counter()
     rc = subprocess.call(cmd)
     wall = time.perf_counter() - t0
     diag_path = out / "diagnosis" / "diagnosis.json"
     d = json.loads(diag_path.read_text()) if diag_path.exists() else {}
-    summary = {"hidden": a.effect, "exit_code": rc, "wall_s": wall, "load_end": os.getloadavg()[0],
+    named = next((c for c in d.get("ranking", []) if c["effect"] == d.get("missing_effect")), {})
+    base = d.get("base_calibration") or {}
+    summary = {"hidden": a.effect, "command": " ".join(cmd), "exit_code": rc, "wall_s": wall,
+               "load_start": load_start, "load_end": os.getloadavg()[0],
                "verdict": d.get("verdict"), "missing_effect": d.get("missing_effect"),
-               "complete": d.get("complete"), "dem_runs_diagnosis": d.get("dem_runs"),
-               "baseline_error": d.get("baseline_error"), "reference_error": d.get("reference_error")}
+               "complete": d.get("complete"), "left_undone": d.get("left_undone"),
+               "budget": d.get("total_budget"), "dem_runs_base_calibration": base.get("dem_runs"),
+               "dem_runs_diagnosis": d.get("dem_runs"), "runs_from_store_diagnosis": d.get("runs_from_store"),
+               "plan": d.get("plan"),
+               "baseline_error": d.get("baseline_error"), "reference": d.get("reference"),
+               "reference_error": d.get("reference_error"), "confirmed_error": named.get("confirmed_error"),
+               "confirmed_parameters": named.get("confirmed_parameters"),
+               "still_failing": [f"{r['label']} {100 * r['relative_error']:+.1f} %" for r in named.get("rows", [])
+                                 if r.get("fails")]}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
 

@@ -124,13 +124,17 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @click.pass_context
 def diagnose_cmd(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, particles, workers, store,
                  out_dir, quiet):
-    """Which physical effect is missing?  Screen each candidate effect with a few DEM runs
-    (its parameter's effect on the failing quantities, projected on the residual with the base
-    re-tuned), confirm the best by recalibrating with the effect, rank by BIC (penalty for
-    the extra parameters) and explain the ranking.  Writes diagnosis.json and report.md/html
-    with the error history base -> +effect and the residual plots before and after.
+    """Which physical effect is missing?  Without --calibration the base model is calibrated
+    first, on at most 40 % of the budget (it stops early when quantities are out of its
+    reach).  Then the base is re-fitted, every candidate effect is screened at three levels on
+    one packing, the best are checked by real runs and ranked by that checked error, and the
+    best is confirmed (--confirm-by) on the validation packings, with the effect switched off
+    as a control.  One measure throughout: the rms relative error, penalised for the extra
+    parameters.  Verdict: base_fits, effect_missing (with the proof), unexplained (with the
+    best partial candidates), or undecided when stopped before a confirmation.  Writes
+    diagnosis.json and report.md/html: the verdict and the quantities still failing, the
+    budget per phase, the ranking, the error per quantity and model version, residual plots.
 
-    Without --calibration the base model is calibrated first, on at most 40 % of the budget.
     The plan of every phase is said before its first run.  A diagnosis stopped by its budget
     is written, marked incomplete, and the command exits 1; one stopped by Ctrl-C or SIGTERM
     is written the same way, with the phases left undone, and exits 130.  Every finished DEM

@@ -151,7 +151,8 @@ class Candidate:
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
                 "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
-                "specimens": self.comparison.specimens if self.comparison is not None else []}
+                "specimens": self.comparison.specimens if self.comparison is not None else [],
+                "rows": self.comparison.rows if self.comparison is not None else []}   # per quantity, confirmed
 
 
 @dataclass
