@@ -94,7 +94,7 @@ def test_the_command_writes_and_exits_130_on_an_interrupt(stand_in_cli, how):
     cls = type("Stopped", (StoppedAt,), {"how": how, "at": "check"})
     r = invoke(cls)
     assert r.exit_code == 130 and "Traceback" not in r.output, r.output
-    assert "interrupted: interrupted during 'check" in r.output and "marked incomplete" in r.output
+    assert "interrupted during 'check" in r.output and "marked incomplete" in r.output
     data = json.loads((out / "diagnosis.json").read_text())
     assert data["complete"] is False and data["interrupted"] is True
     assert data["left_undone"][0] == "check" and data["ranking"]          # the screen's results are kept

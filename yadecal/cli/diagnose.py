@@ -40,8 +40,7 @@ def _sigterm_interrupts():
 
 def _stop_interrupted(ctx, out: Path, stopped: str):
     """One sentence on stderr and exit code 130 (the shell's for an interrupt)."""
-    click.echo(f"interrupted: {stopped}; what was computed is in {out / 'diagnosis.json'}, marked incomplete",
-               err=True)
+    click.echo(f"{stopped}; what was computed is in {out / 'diagnosis.json'}, marked incomplete", err=True)
     ctx.exit(130)
 
 
