@@ -336,6 +336,12 @@ class Diagnoser:
         return best, rbest
 
     # -- the screen -----------------------------------------------------------------------------
+    def _levels_ran(self, rs: list, fin: np.ndarray) -> tuple[list, list]:
+        """The screen levels whose runs gave every quantity the base gave (``fin``) and a physical
+        reading: ([0, those levels...], one flag per level of LEVELS)."""
+        ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
+        return [0.0] + [t for t, k in zip(LEVELS, ran) if k], ran
+
     def _physical(self, r: np.ndarray) -> bool:
         """False when a run gave a Poisson's ratio above 0.5: no elastic solid has one; the
         lateral gauge saw the specimen dilate (bonds across gaps at 1.6 gave 1.48 on the
@@ -374,9 +380,7 @@ class Diagnoser:
                 rs = [relative_residuals(self.measurements, runs) for runs in level_runs]
             else:
                 rs = self._rel(proj, pts, f"screen: {name}")
-            fin = np.isfinite(r_base)
-            ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
-            levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
+            levels, ran = self._levels_ran(rs, np.isfinite(r_base))
             if len(levels) == 1:
                 c.evidence.append(f"not screened: its runs at {_fmt(e.value_at(LEVELS[0]))} failed")
                 continue
@@ -533,10 +537,8 @@ class Diagnoser:
         def at(t):
             return {**base_point, **{k: v for e, top in zip(effects, tops) for k, v in e.value_at(t * top).items()}}
         runs = self._runs(self._project_with(c), [at(t) for t in LEVELS], f"screen: the pair {c.effect} together")
-        fin = np.isfinite(relative_residuals(self.measurements, base_runs))
         rs = [relative_residuals(self.measurements, q) for q in runs]
-        ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
-        levels = [0.0] + [t for t, k in zip(LEVELS, ran) if k]
+        levels, ran = self._levels_ran(rs, np.isfinite(relative_residuals(self.measurements, base_runs)))
         if len(levels) == 1:
             c.evidence.append(f"its runs together at {_fmt(at(LEVELS[0]))} failed: the added projection stands")
             return
