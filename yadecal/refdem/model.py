@@ -38,7 +38,7 @@ What it implements (each item follows YADE 2023.02a where YADE defines it):
   ``lateral_wall_force_max``); the axial stress is the top platen's force over the initial
   cross-section (W^2 for a prism, pi D^2 / 4 for a cylinder);
 * tests: ``ucs`` (platens, lateral strain from a least-squares strain gauge on the middle
-  half, E as the tangent between 40 and 60 % of the peak), ``direct_tension`` (glued end
+  half, E as the tangent between 40 and 60 % of the intact peak: ``curves.compression_properties``), ``direct_tension`` (glued end
   layers moved apart).  The curve analysis - elastic window, strain gauge, cross-section and
   the post-peak stop rule (stress below stop_fraction x peak once at least
   curves.MIN_BROKEN_BONDS and MIN_BROKEN_FRACTION of the bonds are broken) - is the scene's own code,
@@ -66,7 +66,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from yadecal.lab.parameters import MATERIAL, validate_conditions, validate_material, validate_numerics
-from yadecal.lab.scenes.curves import (Peak, StrainGauge, cross_section_area, elastic_properties,
+from yadecal.lab.scenes.curves import (Peak, StrainGauge, compression_properties, cross_section_area,
                                        tension_modulus)
 
 AXIS = 1                        # load axis y, as in the YADE scene
@@ -433,12 +433,7 @@ def _ucs(asm: Assembly, spec: dict, cond: dict, numerics: dict, every: int, rows
             break
         if ax > max_strain:
             break
-    ipk = peak.index
-    e_tan, e_sec, nu = elastic_properties(rows, ipk)
-    return {"peak_stress": rows[ipk]["axial_stress"], "deviatoric_peak": peak.value, "youngs_modulus": e_tan,
-            "youngs_modulus_secant": e_sec, "poissons_ratio": nu,
-            "strain_at_peak": rows[ipk]["axial_strain"], "confining_pressure": rows[ipk]["lateral_stress"],
-            "lateral_wall_force_max": lateral_force_max}
+    return {**compression_properties(rows, asm.n_bonds), "lateral_wall_force_max": lateral_force_max}
 
 
 def _direct_tension(asm: Assembly, spec: dict, cond: dict, numerics: dict, every: int, rows: list) -> dict:

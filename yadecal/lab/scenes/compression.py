@@ -4,7 +4,7 @@ from yade.wrapper import O, NewtonIntegrator, TriaxialStressController
 from yade.utils import aabbWalls
 from yade.minieigenHP import Vector3
 
-from curves import Peak, StrainGauge, cross_section_area, elastic_properties, uniaxial_strain_moduli
+from curves import Peak, StrainGauge, compression_properties, cross_section_area, uniaxial_strain_moduli
 
 AXIS = 1
 
@@ -105,9 +105,4 @@ def compression_test(ctx):
         ctx.loop.run(tick, ctx.num["record_every"])
     if test == "uniaxial_strain":
         return uniaxial_strain_moduli(rows)
-    ipk = peak.index
-    e_tan, e_sec, nu = elastic_properties(rows, ipk)
-    return {"peak_stress": rows[ipk]["axial_stress"], "deviatoric_peak": peak.value,
-            "youngs_modulus": e_tan, "youngs_modulus_secant": e_sec, "poissons_ratio": nu,
-            "strain_at_peak": rows[ipk]["axial_strain"],
-            "confining_pressure": rows[ipk]["lateral_stress"]}
+    return compression_properties(rows, ctx.n_bonds)

@@ -48,25 +48,84 @@ def slope(xs, ys):
     return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sxx if sxx > 0 else float("nan")
 
 
-ELASTIC_WINDOW = (0.4, 0.6)     # fraction of the peak deviatoric stress: the tangent modulus window
+ELASTIC_WINDOW = (0.4, 0.6)     # fraction of the reference deviatoric stress: the tangent modulus window
+# E and nu are constants of the intact specimen: they are read on the part of the curve before
+# this fraction of the initial bonds has broken.  A specimen that breaks progressively (bonds
+# across gaps, interlocking clumps) can lose a third of its bonds before its peak; fitted there,
+# the lateral strain of the damage reads as a Poisson's ratio of 0.6-3 (docs/diagnosis.md).
+ELASTIC_DAMAGE_LIMIT = 0.05
+# The compressive strength is the peak before the first major failure: a load drop of this
+# fraction from a maximum of at least FAILURE_FLOOR x the curve's largest stress, once bonds
+# really break during the test (``failed_enough``).  What a specimen carries after that, when its fragments jam
+# between the platens and the load rises again, is not its strength.
+FAILURE_DROP = 0.10
+FAILURE_FLOOR = 0.2
 
 
-def elastic_properties(rows, ipk):
-    """(tangent Young's modulus, secant modulus at half the peak, Poisson's ratio) from the
-    pre-peak part of a compression curve (rows[0..ipk], deviatoric stress q).  The tangent
-    and nu are fitted in the ELASTIC_WINDOW of the peak q (the middle 4 points if it holds
-    fewer than 3); the secant is q / strain at the point nearest to half the peak."""
+def broken(row):
+    """Bonds broken so far at a curve point (tensile + shear)."""
+    return row.get("broken_bonds_tensile", 0) + row.get("broken_bonds_shear", 0)
+
+
+def intact_part(rows, n_bonds):
+    """The leading rows before ELASTIC_DAMAGE_LIMIT x n_bonds bonds have broken since the first
+    row (bonds broken while a triaxial cell was confined do not count); all rows when n_bonds
+    is unknown."""
+    if not n_bonds or not rows:
+        return rows
+    start = broken(rows[0])
+    for k, r in enumerate(rows):
+        if broken(r) - start >= ELASTIC_DAMAGE_LIMIT * n_bonds:
+            return rows[:k]
+    return rows
+
+
+def elastic_properties(rows, ipk, n_bonds=None):
+    """(tangent Young's modulus, secant modulus, Poisson's ratio) from the pre-peak part of a
+    compression curve (rows[0..ipk], deviatoric stress q), ISRM-style: the tangent and nu fitted
+    in the ELASTIC_WINDOW of a reference stress (the middle 4 points if it holds fewer than 3),
+    the secant q / strain at the point nearest to half of it.  The reference stress is the peak
+    q; when ELASTIC_DAMAGE_LIMIT of the ``n_bonds`` bonds have broken before the top of that
+    window, it is the largest q carried before they had (:func:`intact_part`)."""
     pre = rows[:ipk + 1]
-    qpk = pre[-1]["deviatoric_stress"]
     lo, hi = ELASTIC_WINDOW
-    window = [r for r in pre if lo * qpk <= r["deviatoric_stress"] <= hi * qpk]
+
+    def window_of(part, qref):
+        return [k for k, r in enumerate(part) if lo * qref <= r["deviatoric_stress"] <= hi * qref]
+
+    qref = pre[-1]["deviatoric_stress"]
+    window = window_of(pre, qref)
+    intact = intact_part(pre, n_bonds)
+    if len(intact) >= 3 and window and window[-1] >= len(intact):        # damage inside the window
+        pre = intact
+        qref = max(r["deviatoric_stress"] for r in pre)
+        window = window_of(pre, qref)
+    window = [pre[k] for k in window]
     if len(window) < 3:
         window = pre[max(0, len(pre) // 2 - 2): len(pre) // 2 + 2]
     e_tan = slope([r["axial_strain"] for r in window], [r["deviatoric_stress"] for r in window])
     nu = -slope([r["axial_strain"] for r in window], [r["lateral_strain"] for r in window])
-    half = min(pre, key=lambda r: abs(r["deviatoric_stress"] - 0.5 * qpk))
+    half = min(pre, key=lambda r: abs(r["deviatoric_stress"] - 0.5 * qref))
     e_sec = half["deviatoric_stress"] / half["axial_strain"] if half["axial_strain"] > 0 else float("nan")
     return e_tan, e_sec, nu
+
+
+def failure_index(rows, n_bonds):
+    """Index of the compressive strength on a compression curve: the peak deviatoric stress
+    before the first major failure (FAILURE_DROP, FAILURE_FLOOR), the curve's largest if it
+    never fails so."""
+    return first_drop_index(rows, FAILURE_DROP, n_bonds, key="deviatoric_stress", floor=FAILURE_FLOOR)
+
+
+def compression_properties(rows, n_bonds):
+    """What a compression test (UCS, triaxial) reports from its curve: the strength at the
+    first major failure (:func:`failure_index`) and the elastic constants of the intact
+    specimen (:func:`elastic_properties`).  SI units."""
+    ipk = failure_index(rows, n_bonds)
+    e_tan, e_sec, nu = elastic_properties(rows, ipk, n_bonds)
+    return {"peak_stress": rows[ipk]["axial_stress"], "deviatoric_peak": rows[ipk]["deviatoric_stress"],
+            "youngs_modulus": e_tan, "youngs_modulus_secant": e_sec, "poissons_ratio": nu,
+            "strain_at_peak": rows[ipk]["axial_strain"], "confining_pressure": rows[ipk]["lateral_stress"]}
 
 
 def tension_modulus(rows, ipk, peak):
@@ -196,17 +255,20 @@ def through_crack_iteration(cracks, centre, diameter):
     return None
 
 
-def first_drop_index(rows, drop_fraction, n_bonds, key="axial_stress"):
+def first_drop_index(rows, drop_fraction, n_bonds, key="axial_stress", floor=0.0):
     """Index of the running maximum of ``key`` before the curve first falls below
     (1 - drop_fraction) x that maximum once bonds have really started to break
-    (``failed_enough``: not the seating of the platens): the first major load drop.  The
-    whole curve's maximum if it never falls that far."""
+    since the first row (``failed_enough``: not the seating of the platens, nor bonds broken
+    while a triaxial cell was confined), from a maximum of at least ``floor``
+    x the whole curve's maximum: the first major load drop.  The whole curve's maximum if it
+    never falls that far."""
+    top, start = max(r[key] for r in rows), broken(rows[0])
     best = 0
     for k, r in enumerate(rows):
         v = r[key]
         if v > rows[best][key]:
             best = k
-        elif v < (1.0 - drop_fraction) * rows[best][key] and \
-                failed_enough(r["broken_bonds_tensile"] + r["broken_bonds_shear"], n_bonds):
+        elif v < (1.0 - drop_fraction) * rows[best][key] and rows[best][key] >= floor * top and \
+                failed_enough(broken(r) - start, n_bonds):
             return best
     return best
