@@ -77,8 +77,9 @@ from yadecal.calibration.project import Project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
-from yadecal.diagnosis.scaled_refit import (POISSON_MAX, LevelResponse, ScaledRefit, not_physical,
-                                            relative_residuals, scale_bounds, scaled_point, scaled_projection,
+from yadecal.diagnosis.scaled_refit import (POISSON_MAX, STEP as FACTOR_STEP, FactorResponse, Factors,
+                                            LevelResponse, ScaledRefit, factor_words, not_physical,
+                                            relative_residuals, scale_bounds, scaled_projection,
                                             with_free_stiffness_ratio)
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.lab.laboratory import Laboratory
@@ -130,6 +131,7 @@ class Candidate:
     curves: list | None = None           # screen responses (levels, shift) of each effect
     thetas: list | None = None           # the screen's optimum along each effect's path
     checked_error: float | None = None   # run (one packing) at the screen's optimum, then re-fitted
+    projected_factors: dict | None = None   # scaled screen: the base's dimensionless factors its projection chose
 
     @property
     def effect(self) -> str:
@@ -160,6 +162,7 @@ class Candidate:
                 "score": number(self.score), "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
+                "projected_factors": self.projected_factors,
                 "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
                 "specimens": self.comparison.specimens if self.comparison is not None else [],
                 "rows": self.comparison.rows if self.comparison is not None else []}   # per quantity, confirmed
@@ -220,7 +223,7 @@ class Diagnoser:
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
                  pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
-                 refit_iterations: int = 1):
+                 refit_iterations: int = 1, hold_factors: tuple = ()):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
@@ -241,8 +244,12 @@ class Diagnoser:
         self.planned: dict = {}                 # the plan's runs per phase, once said
         self.doing: str | None = None           # the batch being run (a stop says where)
         self.checked, self.check_steps = CHECKED, CHECK_STEPS
-        # the screen projects after the closed-form scales when the confirmation re-fits that way
+        # the screen projects after the closed-form scales when the confirmation re-fits that way,
+        # with the base's dimensionless factors free (kn/ks too when a Poisson's ratio is measured)
+        # but those in ``hold_factors`` (e.g. "friction_angle", "bond_strength_ratio")
         self.scaled_screen = confirm_by == "scaled"
+        self.screen_project = with_free_stiffness_ratio(project, measurements) if self.scaled_screen else project
+        self.screen_factors = Factors(self.screen_project, tuple(hold_factors))
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
@@ -363,6 +370,8 @@ class Diagnoser:
         u0 = self._u(self.project, base_point, names)
         cands = self._state["cands"]          # filled as it goes: a budget stop keeps what ran
         n, k_base = len(self.measurements), len(names)
+        if self.scaled_screen:
+            self.screen_base_factors(base_point)
         for name in sorted(self.effects, key=lambda e: e not in pointed):    # compare's candidates first
             e = get(name)
             ok, why = self.applicable(name)
@@ -387,10 +396,10 @@ class Diagnoser:
             g = np.array([np.zeros_like(r_base)] + [r - r_base for r, k in zip(rs, ran) if k])
             c.response = {"levels": levels, "shift": g}
             if self.scaled_screen:
-                base_runs = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
-                self._state["screen_base"], self._state["screen_base_runs"] = base_point, base_runs
+                base_runs = self._state["screen_base_runs"]
                 c.response["runs"] = LevelResponse(levels, [base_runs] + [q for q, k in zip(level_runs, ran) if k])
                 best = self.project_scaled(base_point, [c.response["runs"]], [e])
+                c.projected_factors = best["factors"]
             else:
                 best = self.project_residual(r_base, J, u0, [(levels, g)])
                 best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
@@ -405,7 +414,8 @@ class Diagnoser:
                               + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
                               + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %"
                               + (f" (bond strengths x{best['strength_factor']:.3g}, contact modulus "
-                                 f"x{best['modulus_factor']:.3g} in closed form)" if self.scaled_screen else ""))
+                                 f"x{best['modulus_factor']:.3g} in closed form; the base's factors "
+                                 f"{factor_words(best['factors']) or 'none free'})" if self.scaled_screen else ""))
             if best["theta"][0] == 0.0:
                 c.evidence.append("the screen's optimum leaves it off: it does not lower the error")
             self.log(f"screened {name}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
@@ -424,7 +434,7 @@ class Diagnoser:
             ea, eb = get(a.effects[0]), get(b.effects[0])
             if ea.model and eb.model and ea.model != eb.model:
                 continue
-            if self.scaled_screen:         # log-ratios added, then the closed-form scales
+            if self.scaled_screen:         # log-ratios added, then the closed-form scales and factors
                 best = self.project_scaled(base_point, [a.response["runs"], b.response["runs"]], [ea, eb])
             else:
                 best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
@@ -435,12 +445,15 @@ class Diagnoser:
                           pointed_at=a.pointed_at and b.pointed_at)
             c.screened_error = best["error"]
             c.screened_point = best["point"]
+            c.projected_factors = best.get("factors")
             c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
                                   (b.response["levels"], b.response["shift"])], list(best["theta"])
             c.evidence.append("pair projected from the two single screens (responses added"
                               + (" in log space, then the scales in closed form" if self.scaled_screen else "")
                               + f", no new run): rms error {100 * best['error']:.1f} % at "
-                              + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}))
+                              + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])})
+                              + (f", the base's factors {factor_words(best['factors'])}"
+                                 if best.get("factors") else ""))
             out.append(c)
             self.log(f"pair {c.effect}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
         return out
@@ -466,14 +479,63 @@ class Diagnoser:
                 best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
         return best
 
-    def project_scaled(self, base_point: dict, responses: list, effects: list) -> dict:
+    def screen_base_factors(self, base_point: dict):
+        """The scaled screen's base on one packing and one-sided finite differences of its free
+        dimensionless factors (one point per factor, ``scaled_refit.STEP`` of its range towards
+        the inside): the slopes every projection uses to re-tune the base's factors along with
+        its scales.  A factor whose run is not physical is held.  Then the base re-tuned alone,
+        projected the same way (``base_projection``): what every candidate is ranked against."""
+        s = self._state
+        base = self._with_factor_defaults(base_point)
+        s["screen_base"] = base
+        s["screen_base_runs"] = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
+        f = self.screen_factors
+        u0 = f.coords(base)
+        signs = f.step_signs(u0)
+        pts = []
+        for j, sign in enumerate(signs):
+            du = np.zeros(len(u0))
+            du[j] = sign * FACTOR_STEP
+            pts.append(f.point(base, u0 + du, base["bond_tensile_strength"], base["contact_modulus"]))
+        runs = self._runs(self.screen_project, pts, "screen: the base's factors") if pts else []
+        held = [not_physical(self.measurements, relative_residuals(self.measurements, q)) is not None for q in runs]
+        s["factor_response"] = FactorResponse(f.names, [sg * FACTOR_STEP for sg in signs], s["screen_base_runs"],
+                                              runs, held)
+        s["factor_bounds"] = f.trust_bounds(u0, TRUST, held)
+        if f.names:
+            self.log("screened the base's factors (one run each, towards the inside of the range): "
+                     + ", ".join(f"{n} {'held (not physical)' if h else 'free'}" for n, h in zip(f.names, held)))
+        best = self.project_scaled(base_point, [], [])
+        s["base_projection"] = best
+        self.log(f"the base re-tuned alone, projected: rms error {100 * best['error']:.1f} % "
+                 f"({factor_words(best['factors']) or 'no factor free'})")
+
+    def _with_factor_defaults(self, point: dict) -> dict:
+        """``point`` with every free factor of the screen given (kn/ks freed: its fixed value)."""
+        out = {k: float(v) for k, v in point.items()}
+        for n in self.screen_project.free:
+            if n not in out:
+                out[n] = float(self.project.fixed.get(n, MATERIAL[n].default))
+        return out
+
+    def project_scaled(self, base_point: dict, responses: list, effects: list, together=None) -> dict:
         """The scaled screen's projection (confirm_by 'scaled'): the effects' screened runs at
-        each theta (pairs: changes added in log space), then the bond-strength and contact-modulus
-        scales in closed form (scaled_refit.scaled_projection), instead of a linear re-tune
-        around a base whose strengths may be many times too low.  Adds the screened point."""
-        best = scaled_projection(self.measurements, responses, scale_bounds(self.project, base_point))
-        point = {**base_point, **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
-        best["point"] = scaled_point(point, best["strength_factor"], best["modulus_factor"])
+        each theta (pairs: changes added in log space, and their interaction when run
+        ``together``), then the bond-strength and contact-modulus scales and a bounded linear
+        change of the base's dimensionless factors (scaled_refit.scaled_projection), instead of
+        a linear re-tune around a base whose strengths may be many times too low.  Adds the
+        screened point (with those factors) and the factors in field units (``factors``)."""
+        s = self._state
+        best = scaled_projection(self.measurements, responses, scale_bounds(self.project, base_point),
+                                 together=together, factors=s.get("factor_response"),
+                                 factor_bounds=s.get("factor_bounds"))
+        base = self._with_factor_defaults(base_point)
+        point = {**base, **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
+        f = self.screen_factors
+        u = f.coords(base) + np.asarray(best["du"] or np.zeros(len(f.names)))
+        best["point"] = f.point(point, u, base["bond_tensile_strength"] * best["strength_factor"],
+                                base["contact_modulus"] * best["modulus_factor"])
+        best["factors"] = f.values(best["point"])
         return best
 
     # -- the check: rank only after a cheap re-fit -----------------------------------------------
@@ -543,19 +605,18 @@ class Diagnoser:
             c.evidence.append(f"its runs together at {_fmt(at(LEVELS[0]))} failed: the added projection stands")
             return
         together = LevelResponse(levels, [base_runs] + [q for q, k in zip(runs, ran) if k])
-        best = scaled_projection(self.measurements, [by[e].response["runs"] for e in c.effects],
-                                 scale_bounds(self.project, base_point), together=together)
-        point = {**base_point, **{k: v for e, th in zip(effects, best["theta"]) for k, v in e.value_at(th).items()}}
+        best = self.project_scaled(base_point, [by[e].response["runs"] for e in c.effects], effects, together)
         c.response = {"levels": levels, "together": together}
         c.screened_error = best["error"]
-        c.screened_point = scaled_point(point, best["strength_factor"], best["modulus_factor"])
+        c.screened_point = best["point"]
+        c.projected_factors = best["factors"]
         c.thetas = list(best["theta"])
         c.score = penalised(best["error"], len(self.project.free) + len(c.parameters), len(self.measurements))
         c.evidence.append(f"run together along the diagonal of its single screens (up to "
                           f"{_fmt({k: v for e, top in zip(effects, tops) for k, v in e.value_at(top).items()})}, "
                           f"{len(levels) - 1} level(s) ran): projected with their interaction, rms error "
                           f"{100 * best['error']:.1f} % "
-                          f"({_fmt(c.screened_point)})")
+                          f"({_fmt(c.screened_point)}; the base's factors {factor_words(best['factors'])})")
         self.log(f"pair {c.effect} screened together: projected rms error {100 * best['error']:.1f} % "
                  f"({_fmt(c.screened_point)})")
 
@@ -621,14 +682,19 @@ class Diagnoser:
         infinite checked error; a pair's is checked again from its two singles' checked points
         (on the granite the pair's point read nu 2.28).  Returns the better point and its
         residual, like ``check``."""
-        proj = self._project_with(c) if c is not None else self.project
+        proj = self.screen_project
+        for name in (c.effects if c is not None else ()):
+            proj = get(name).apply(proj)
         label = c.effect if c is not None else "the base"
-        start = dict(c.screened_point if c is not None else base_point)
+        projected = self._state.get("base_projection")
+        start = self._with_factor_defaults(c.screened_point if c is not None else
+                                           (projected["point"] if projected else base_point))
 
         def checked(start):
             refit = ScaledRefit(proj, self.measurements,
                                 lambda pts, desc: self._runs(proj, pts, f"check {label}: {desc}"),
                                 log=lambda line: self.log(f"check {label}: {line}"), iterations=0)
+            start = self._with_factor_defaults(start)
             result = refit.run({k: start[k] for k in proj.free})
             moved = result.error < result.start_error
             return result, ({**start, **result.point} if moved else start)
@@ -651,7 +717,8 @@ class Diagnoser:
                               f"(projected {100 * c.screened_error:.1f} %), "
                               f"{100 * result.error:.1f} % with the scales in closed form from its runs ({_fmt(point)})")
             return point, result.residual
-        return (point, result.residual) if result.error < result.start_error else (base_point, r_base)
+        # the base started from its own projection (factors and scales): kept if it beats the re-fit
+        return (point, result.residual) if result.error < _rms(r_base) else (base_point, r_base)
 
     # -- confirmation -----------------------------------------------------------------------------
     def _project_with(self, c: Candidate) -> Project:
@@ -814,7 +881,7 @@ class Diagnoser:
 
         def phases():
             return {"baseline": v * tests if self._state["baseline"] is None else 0, "base re-fit (Jacobian, step)": (1 + k + 2) * tests,
-                    "screen": len(LEVELS) * len(screened) * tests,
+                    "screen": (len(LEVELS) * len(screened) + self._factor_points()) * tests,
                     "check": self._check_points() * tests if self.confirm else 0,
                     "re-tuned base on the validation packings": 2 * v * tests if self.confirm else 0,
                     "confirmations": self.confirm * self._confirmation_runs(m) + self._scaled_base_runs()}
@@ -840,8 +907,12 @@ class Diagnoser:
         """Points the check runs at most: the base's steps, then per checked candidate its screened
         optimum and its steps (scaled: the closed-form scales, one point)."""
         if self.scaled_screen:                 # the pair is screened together first
-            return 1 + self.checked * 2 + int(self.pairs) * (len(LEVELS) + 2)
+            return 2 + self.checked * 2 + int(self.pairs) * (len(LEVELS) + 2)
         return self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)
+
+    def _factor_points(self) -> int:
+        """The scaled screen's finite differences of the base's factors: one point per factor."""
+        return len(self.screen_factors.names) if self.scaled_screen else 0
 
     def confirmation_cost(self, c: Candidate) -> int:
         """New DEM runs one confirmation needs at most (the plan's rule)."""
@@ -955,8 +1026,8 @@ class Diagnoser:
         if off and self.confirm > 0:
             c = min(off, key=lambda c: c.screened_error)
             if c.screened_error < s["reference"].error:
-                point = {k: c.screened_point[k] for k in names}
-                comp = self.model_comparison(self.project, point, "confirm the base re-tuned by the screen")
+                point = {k: v for k, v in c.screened_point.items() if k in self.screen_project.free}
+                comp = self.model_comparison(self.screen_project, point, "confirm the base re-tuned by the screen")
                 self.log(f"base re-tuned as the screen projects it: rms error {100 * comp.error:.1f} % "
                          "on the validation packings")
                 if comp.error < s["reference"].error:

@@ -12,6 +12,7 @@ from pathlib import Path
 from yadecal.calibration.report import markdown_to_html, plot_error_history
 from yadecal.diagnosis.compare import plot_residuals
 from yadecal.diagnosis.diagnose import required_error
+from yadecal.diagnosis.scaled_refit import factor_words
 
 VERDICT_WORDS = {"base_fits": "the base model fits", "effect_missing": "an effect is missing",
                  "unexplained": "the base does not fit and nothing in the catalogue explains it",
@@ -105,12 +106,13 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
     md += ["", "## Ranking (one measure: the rms relative error over the validation packings)", "",
            "Projected: the screen's linear projection; checked: run at the screen's optimum and "
            "re-tuned by quasi-Newton steps on one packing (what the ranking uses); confirmed: re-fitted "
-           "and run on the validation packings.", "",
-           "| model version | parameters | projected error | checked error | confirmed error | "
-           "needed to earn its penalty | penalised score |", "|---|---|---:|---:|---:|---:|---:|",
-           f"| base as given | | | | {100 * diag.baseline.error:.2f} % | | |"]
+           "and run on the validation packings; base factors: the base's dimensionless factors the "
+           "scaled screen's projection chose with the candidate.", "",
+           "| model version | parameters | base factors | projected error | checked error | confirmed error | "
+           "needed to earn its penalty | penalised score |", "|---|---|---|---:|---:|---:|---:|---:|",
+           f"| base as given | | | | | {100 * diag.baseline.error:.2f} % | | |"]
     if diag.reference_name != "base as given":
-        md.append(f"| {diag.reference_name} | | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
+        md.append(f"| {diag.reference_name} | | | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
     for c in diag.ranking:
         s = "-" if c.screened_error is None else f"{100 * c.screened_error:.2f} %"
         ch = ("-" if c.checked_error is None else f"{100 * c.checked_error:.2f} %" if math.isfinite(c.checked_error)
@@ -118,7 +120,8 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
         k = "-" if c.confirmed_error is None else f"{100 * c.confirmed_error:.2f} %"
         need = f"{100 * required_error(ref.error, len(c.parameters), n):.2f} %"
         b = "-" if c.score is None else f"{c.score:.1f}"
-        md.append(f"| {c.effect} | {', '.join(c.parameters)} | {s} | {ch} | {k} | {need} | {b} |")
+        f = factor_words(c.projected_factors) if c.projected_factors else "-"
+        md.append(f"| {c.effect} | {', '.join(c.parameters)} | {f} | {s} | {ch} | {k} | {need} | {b} |")
     versions = {"base": diag.baseline}
     if diag.reference_name != "base as given":
         versions[diag.reference_name] = ref

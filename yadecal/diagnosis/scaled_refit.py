@@ -170,6 +170,157 @@ def scaled_point(point: dict, strength_factor: float, modulus_factor: float) -> 
 
 
 # ------------------------------------------------------------------------------------------
+# The dimensionless factors: coordinates in [0, 1] over their ranges
+# ------------------------------------------------------------------------------------------
+FIELD_WORDS = {"friction_angle": ("friction", "{:.1f}°"), RATIO: ("σs/σt", "{:.3g}"),
+               STIFFNESS_RATIO: ("kn/ks", "{:.3g}")}
+
+
+class Factors:
+    """The dimensionless factors of ``project``: its free parameters but the two scales
+    (bond_tensile_strength, contact_modulus), the shear bond strength as its ratio to the tensile
+    one (``bond_strength_ratio``, in log over 0.5-50 within the two ranges), each mapped to [0, 1]
+    over its range; the names in ``hold`` left out."""
+
+    def __init__(self, project, hold: tuple = ()):
+        self.project = project
+        self.names = [RATIO if n == SHEAR else n for n in project.free
+                      if n not in (STRENGTH, MODULUS) and n not in hold and not (n == SHEAR and RATIO in hold)]
+
+    def bounds(self, name: str) -> tuple[float, float]:
+        if name == RATIO:
+            (slo, shi), (tlo, thi) = self.project.free[SHEAR], self.project.free[STRENGTH]
+            return math.log(max(0.5, slo / thi)), math.log(min(50.0, shi / tlo))
+        return tuple(map(float, self.project.free[name]))
+
+    def coords(self, point: dict) -> np.ndarray:
+        u = []
+        for n in self.names:
+            lo, hi = self.bounds(n)
+            v = math.log(point[SHEAR] / point[STRENGTH]) if n == RATIO else point[n]
+            u.append((v - lo) / (hi - lo))
+        return np.array(u)
+
+    def point(self, base: dict, u, strength: float, modulus: float) -> dict:
+        """``base`` with the factors at coordinates ``u`` (clipped to [0, 1]) and the two scales."""
+        out = dict(base)
+        ratio = base[SHEAR] / base[STRENGTH] if SHEAR in base else None
+        for n, v in zip(self.names, u):
+            lo, hi = self.bounds(n)
+            x = lo + float(np.clip(v, 0.0, 1.0)) * (hi - lo)
+            if n == RATIO:
+                ratio = math.exp(x)
+            else:
+                out[n] = float(x)
+        out[STRENGTH], out[MODULUS] = float(strength), float(modulus)
+        if ratio is not None:
+            out[SHEAR] = float(ratio * strength)
+        return out
+
+    @staticmethod
+    def step_signs(u0) -> list[float]:
+        """The one-sided finite difference of each factor, ``STEP`` of its range, towards the
+        inside of the range: +1, or -1 when a step up would leave it."""
+        return [1.0 if u + STEP <= 1.0 else -1.0 for u in u0]
+
+    @staticmethod
+    def trust_bounds(u0, trust: float = TRUST, held=None) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of a change du of the factors: within the range and the trust region, zero
+        for a factor ``held`` (its difference run was not physical)."""
+        u0 = np.asarray(u0, dtype=float)
+        lb, ub = np.minimum(np.maximum(-u0, -trust), 0.0), np.maximum(np.minimum(1 - u0, trust), 0.0)
+        if held is not None:
+            held = np.asarray(held, dtype=bool)
+            lb[held], ub[held] = 0.0, 0.0
+        return lb, ub
+
+    def values(self, point: dict) -> dict:
+        """The factors of ``point`` in the field's units: {name: degrees or ratio}."""
+        return {n: (point[SHEAR] / point[STRENGTH] if n == RATIO else float(point[n])) for n in self.names}
+
+
+def factor_words(values: dict) -> str:
+    """'friction 23.0°, σs/σt 12, kn/ks 1.57' of ``Factors.values``."""
+    return ", ".join(FIELD_WORDS.get(n, (n, "{:.3g}"))[0] + " " + FIELD_WORDS.get(n, (n, "{:.3g}"))[1].format(v)
+                     for n, v in values.items())
+
+
+class FactorResponse:
+    """The base's runs and one run per dimensionless factor a one-sided step away (``steps``,
+    normalised: +-STEP): every numeric property's change per unit change of each factor - in log
+    space where it stays positive, as a difference where not (a Poisson's ratio near 0).  The
+    change is linear in the factors' changes du: ``change(du)`` = sum_j slope_j du_j, added to an
+    effect's changes by :func:`combined_runs`.  A factor ``held`` (its run failed or was not
+    physical) has no slope."""
+
+    def __init__(self, names, steps, base_runs: dict, runs: list[dict], held=None):
+        if len(names) != len(steps) or len(names) != len(runs):
+            raise ValueError("a factor response needs one run set and one step per factor")
+        self.names, self.base = list(names), base_runs
+        self.held = np.zeros(len(names), dtype=bool) if held is None else np.asarray(held, dtype=bool)
+        self.slopes = {}
+        for c, r0 in base_runs.items():
+            if r0 is None or not r0.ok:
+                continue
+            for k, v0 in r0.properties.items():
+                if k == "confining_pressure" or not isinstance(v0, (int, float)) or not math.isfinite(v0):
+                    continue
+                vs = [_value(runs_j, c, k) for runs_j in runs]
+                log = v0 > 0 and all(v is None or v > 0 for v in vs)
+                f = math.log if log else float
+                slope = np.array([0.0 if v is None or h else (f(v) - f(v0)) / s
+                                  for v, s, h in zip(vs, steps, self.held)])
+                self.slopes[(c, k)] = (log, slope)
+
+    def change(self, du) -> dict:
+        """{(condition, property): (in log space?, change from the base)} at factor changes ``du``."""
+        du = np.asarray(du, dtype=float)
+        return {key: (log, float(slope @ du)) for key, (log, slope) in self.slopes.items()}
+
+
+def _value(runs: dict, c, k) -> float | None:
+    r = runs.get(c)
+    if r is None or not r.ok:
+        return None
+    v = r.properties.get(k)
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def fit_scales_and_factors(measurements, runs_at: Callable, bounds, factor_bounds) -> tuple:
+    """The two scales and a bounded change du of the dimensionless factors that minimise the rms
+    relative error of ``runs_at(du)`` rescaled (``rescaled_runs``): the scales from
+    :func:`best_scales` at du = 0, then a bounded least-squares problem over the log-scales and
+    du together (``factor_bounds`` = (lower, upper) of du: the range and trust region; a factor
+    whose bounds are both 0 is held).  (f_s, f_m, du, residuals there)."""
+    lb, ub = (np.asarray(b, dtype=float) for b in factor_bounds)
+    du0 = np.zeros(len(lb))
+    fs, fm, r = best_scales(measurements, runs_at(du0), bounds)
+    free = ub - lb > 1e-12
+    if not free.any() or not np.any(np.isfinite(r)):
+        return fs, fm, du0, r
+    (ls_lo, ls_hi), (lm_lo, lm_hi) = [(math.log(lo), math.log(hi)) for lo, hi in bounds]
+
+    def du_of(x):
+        du = du0.copy()
+        du[free] = x[2:]
+        return du
+
+    def fun(x):
+        res = relative_residuals(measurements, rescaled_runs(runs_at(du_of(x)), math.exp(x[0]), math.exp(x[1])))
+        return np.nan_to_num(res, nan=0.0)
+
+    lo = np.concatenate([[ls_lo, lm_lo], lb[free]])
+    hi = np.concatenate([[ls_hi, lm_hi], ub[free]])
+    x0 = np.clip(np.concatenate([[math.log(fs), math.log(fm)], np.zeros(int(free.sum()))]), lo, hi)
+    sol = least_squares(fun, x0, bounds=(lo, hi), diff_step=1e-4)
+    du = du_of(sol.x)
+    r_new = relative_residuals(measurements, rescaled_runs(runs_at(du), math.exp(sol.x[0]), math.exp(sol.x[1])))
+    if rms(r_new) < rms(r):
+        return math.exp(sol.x[0]), math.exp(sol.x[1]), du, r_new
+    return fs, fm, du0, r
+
+
+# ------------------------------------------------------------------------------------------
 # The scaled screen: an effect's screened runs between its levels, pairs added in log space
 # ------------------------------------------------------------------------------------------
 class LevelResponse:
@@ -232,36 +383,51 @@ def interaction(responses: list[LevelResponse], together: LevelResponse, thetas)
     return out
 
 
-def combined_runs(responses: list[LevelResponse], thetas, together: LevelResponse | None = None) -> dict:
+def combined_runs(responses: list[LevelResponse], thetas, together: LevelResponse | None = None,
+                  factors: FactorResponse | None = None, du=None) -> dict:
     """Run-like objects of the base with each effect's change at its theta added (log-ratios
     multiply, differences add), and their interaction (:func:`interaction`) when a screen ran
-    the two ``together``; the base is the first response's."""
-    base = responses[0].base
+    the two ``together``, and the base's dimensionless factors' linear change at ``du``
+    (``factors``); the base is the first response's (the factors' when there is none)."""
+    base = responses[0].base if responses else factors.base
     props = {c: dict(r.properties) for c, r in base.items() if r is not None and r.ok}
     changes = [resp.change(theta) for resp, theta in zip(responses, thetas)]
     if together is not None:
         changes.append(interaction(responses, together, thetas))
+    if factors is not None and du is not None:
+        changes.append(factors.change(du))
     for change in changes:
         for (c, k), (log, d) in change.items():
-            if c in props:
+            if c in props and k in props[c]:
                 props[c][k] = props[c][k] * math.exp(d) if log else props[c][k] + d
     return {c: SimpleNamespace(ok=c in props, properties=props.get(c, {})) for c in base}
 
 
 def scaled_projection(measurements, responses: list[LevelResponse], bounds, grid: int | None = None,
-                      together: LevelResponse | None = None) -> dict:
+                      together: LevelResponse | None = None, factors: FactorResponse | None = None,
+                      factor_bounds=None) -> dict:
     """The screen's projection after the closed-form scales: min over the effects' levels
     (a grid over [0, top] for each) of the rms error of the combined runs with the best strength
     and modulus scales (:func:`best_scales`); a pair screened ``together`` adds its interaction.
-    Returns error, theta (one per effect), the two scale factors and the residual there."""
+    With ``factors`` (the base's finite differences) the base's dimensionless factors change
+    too, linearly within ``factor_bounds`` (:func:`fit_scales_and_factors`).  No responses:
+    the base re-tuned alone.  Returns error, theta (one per effect), the two scale factors, du
+    (the factors' change, normalised) and the residual there."""
     grid = grid or (13 if len(responses) == 1 else 9)
+    n = len(factors.names) if factors is not None else 0
     best = None
     for thetas in itertools.product(*[np.linspace(0.0, r.top, grid) for r in responses]):
-        fs, fm, r = best_scales(measurements, combined_runs(responses, thetas, together), bounds)
+        if factors is None:
+            fs, fm, r = best_scales(measurements, combined_runs(responses, thetas, together), bounds)
+            du = np.zeros(0)
+        else:
+            fs, fm, du, r = fit_scales_and_factors(
+                measurements, lambda d: combined_runs(responses, thetas, together, factors, d), bounds,
+                factor_bounds if factor_bounds is not None else (np.zeros(n), np.zeros(n)))
         err = rms(r)
         if best is None or err < best["error"]:
             best = {"error": err, "theta": [float(t) for t in thetas], "strength_factor": fs,
-                    "modulus_factor": fm, "residual": r}
+                    "modulus_factor": fm, "du": [float(x) for x in du], "residual": r}
     return best
 
 
@@ -298,39 +464,16 @@ class ScaledRefit:
             raise ValueError("the scaled re-fit needs bond_tensile_strength and contact_modulus free")
         self.project, self.measurements, self.run_points, self.log = project, list(measurements), run_points, log
         self.iterations, self.hold = int(iterations), tuple(hold)
-        self.shape = [RATIO if n == SHEAR else n for n in project.free
-                      if n not in (STRENGTH, MODULUS) and n not in self.hold]
+        self.factors = Factors(project, self.hold)
+        self.shape = self.factors.names
         self.points_run = 0
 
-    # coordinates -------------------------------------------------------------------------
-    def _bounds(self, name):
-        if name == RATIO:
-            (slo, shi), (tlo, thi) = self.project.free[SHEAR], self.project.free[STRENGTH]
-            return math.log(max(0.5, slo / thi)), math.log(min(50.0, shi / tlo))
-        return tuple(map(float, self.project.free[name]))
-
+    # coordinates: the dimensionless factors (``Factors``) -------------------------------
     def _coords(self, point: dict) -> np.ndarray:
-        u = []
-        for n in self.shape:
-            lo, hi = self._bounds(n)
-            v = math.log(point[SHEAR] / point[STRENGTH]) if n == RATIO else point[n]
-            u.append((v - lo) / (hi - lo))
-        return np.array(u)
+        return self.factors.coords(point)
 
     def _point(self, base: dict, u, strength: float, modulus: float) -> dict:
-        out = dict(base)
-        ratio = base[SHEAR] / base[STRENGTH] if SHEAR in base else None
-        for n, v in zip(self.shape, u):
-            lo, hi = self._bounds(n)
-            x = lo + float(np.clip(v, 0.0, 1.0)) * (hi - lo)
-            if n == RATIO:
-                ratio = math.exp(x)
-            else:
-                out[n] = float(x)
-        out[STRENGTH], out[MODULUS] = float(strength), float(modulus)
-        if ratio is not None:
-            out[SHEAR] = float(ratio * strength)
-        return out
+        return self.factors.point(base, u, strength, modulus)
 
     def _run(self, points, desc):
         runs = self.run_points(points, desc)
@@ -380,8 +523,7 @@ class ScaledRefit:
                 break
             u0 = self._coords(point)
             pts, signs = [], []
-            for j, n in enumerate(self.shape):
-                sign = 1.0 if u0[j] + STEP <= 1.0 else -1.0
+            for j, sign in enumerate(self.factors.step_signs(u0)):
                 du = np.zeros(len(u0))
                 du[j] = sign * STEP
                 pts.append(self._point(point, u0 + du, point[STRENGTH], point[MODULUS]))
@@ -400,10 +542,9 @@ class ScaledRefit:
             J = np.column_stack(cols)
             accepted, last = False, None
             for trust in (TRUST, TRUST / 2, TRUST / 4):     # the responses are far from linear
-                lb = np.concatenate([np.maximum(-u0, -trust), [-SCALE_TRUST, -SCALE_TRUST]])
-                ub = np.concatenate([np.minimum(1 - u0, trust), [SCALE_TRUST, SCALE_TRUST]])
-                lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
-                lb[:-2][held], ub[:-2][held] = 0.0, 0.0
+                flb, fub = self.factors.trust_bounds(u0, trust, held)
+                lb = np.concatenate([flb, [-SCALE_TRUST, -SCALE_TRUST]])
+                ub = np.concatenate([fub, [SCALE_TRUST, SCALE_TRUST]])
                 ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
                 x = lsq_linear(J[ok], -r[ok], bounds=(lb, ub)).x
                 if last is not None and np.allclose(x, last, atol=1e-6):
