@@ -13,7 +13,7 @@ from yadecal.diagnosis.diagnose import Candidate
 from yadecal.diagnosis.scaled_refit import ScaledRefit, not_physical, relative_residuals, with_free_stiffness_ratio
 from yadecal.lab.specimen import Specimen
 
-from test_scaled_refit import at, granite, synthetic_runs        # noqa: F401  (fixture)
+from test_scaled_refit import at, synthetic_runs
 from test_scaled_screen import BASE, diagnoser, granite_data, rock
 
 UCS = ("ucs", 0.0, None)

@@ -47,17 +47,6 @@ def at(measurements, runs):
     return replace(measurements, rows=[replace(m, value=simulated_value(m, runs)) for m in measurements.rows])
 
 
-@pytest.fixture
-def granite(tmp_path):
-    rows = ["rock,source,test,confining_pressure_MPa,property,value,unit",
-            "g,x,ucs,0,youngs_modulus,55.23,GPa", "g,x,ucs,0,poissons_ratio,0.183,-",
-            "g,x,ucs,0,peak_stress,125.71,MPa", "g,x,triaxial_compression,10-25,cohesion,12.35,MPa",
-            "g,x,triaxial_compression,10-25,friction_angle,41.51,deg", "g,x,brazilian,0,tensile_strength,6.65,MPa"]
-    path = tmp_path / "m.csv"
-    path.write_text("\n".join(rows) + "\n")
-    return load_measurements(path)
-
-
 def test_rescaled_runs_follow_the_scaling_law():
     p = {"bond_tensile_strength": 10e6, "bond_shear_strength": 50e6, "contact_modulus": 100e9, "friction_angle": 30}
     runs = synthetic_runs(p)

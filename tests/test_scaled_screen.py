@@ -79,7 +79,7 @@ class StandIn(Diagnoser):
 
 
 @pytest.fixture
-def granite(tmp_path):
+def stand_in_granite(tmp_path):
     return granite_data(tmp_path)
 
 
@@ -128,13 +128,13 @@ def test_pair_changes_add_in_log_space_and_reproduce_a_multiplicative_model():
     assert got[("triaxial_compression", 10e6, None)].properties["confining_pressure"] == 10e6
 
 
-def test_the_scaled_screen_projects_the_pair_on_where_the_linear_one_leaves_it_off(granite):
+def test_the_scaled_screen_projects_the_pair_on_where_the_linear_one_leaves_it_off(stand_in_granite):
     """The screen around the same base: the linear projection r + J du + g(theta) cannot lower the
     strengths 5x and switches interaction range off in the pair; the scaled screen keeps both
     on, with the bond strength scaled down in closed form, and projects the pair the best."""
     found = {}
     for how in ("refit", "scaled"):
-        d = diagnoser(granite, how)
+        d = diagnoser(stand_in_granite, how)
         d._state = {"baseline": None, "reference": None, "reference_name": "base as given", "cands": [],
                     "base_refit": None}
         names = list(d.project.free)
@@ -151,15 +151,16 @@ def test_the_scaled_screen_projects_the_pair_on_where_the_linear_one_leaves_it_o
     assert pair.screened_error < 0.5 * lin_pair.screened_error
     # the closed-form scales took the bond strength below the project's box (10-150 MPa)
     assert pair.screened_point["bond_tensile_strength"] < 10e6
-    # (the effects' levels are not recovered: the screen holds friction and sigma_s/sigma_t at
-    # the base's, 10 deg and 21 against 30 deg and 10; the scaled re-fit moves those)
+    # (the effects' levels are not recovered: the projection trades them against the base's
+    # freed factors - friction, sigma_s/sigma_t, kn/ks - within the trust region; the check and
+    # the scaled re-fit run from there)
     assert "closed form" in " ".join(singles[0].evidence)
 
 
-def test_the_scaled_diagnosis_names_the_pair_by_its_own_path(granite):
+def test_the_scaled_diagnosis_names_the_pair_by_its_own_path(stand_in_granite):
     """No start given: screen, scaled check, the pair confirmed first because its checked score
     beats the singles', re-fitted by the scaled method; the verdict names the pair."""
-    d = diagnoser(granite, "scaled")
+    d = diagnoser(stand_in_granite, "scaled")
     diag = d.run()
     assert diag.verdict == "effect_missing" and diag.missing_effect == "interaction_range + grain_shape", \
         diag.explanation
@@ -199,3 +200,103 @@ def test_a_pair_run_together_corrects_the_added_singles_by_its_interaction():
     off = combined_runs([range_, shape], [1.0, 0.0], together)[ucs].properties["youngs_modulus"]
     alone = both({**BASE, "bond_detection_factor": 1.6}, pair)[ucs].properties["youngs_modulus"]
     assert off == pytest.approx(alone, rel=1e-9)          # one effect off: no interaction
+
+
+# ------------------------------------------------------------------------------------------
+# The base's dimensionless factors freed in the scaled screen
+# ------------------------------------------------------------------------------------------
+def frictional_rock(p: dict, effects, seed: int = 1) -> dict:
+    """A stand-in whose measured friction angle comes from the inter-particle friction and the
+    clumps only: interaction_range raises UCS/T alone (exp(3 (f - 1))), grain_shape raises the
+    UCS, the slope of the peaks and - its side effect - the Poisson's ratio.  Its 'granite' hides
+    interaction range at 1.3 with a friction of 22 deg, the base sits at 10 deg."""
+    s, M, phi = p["bond_tensile_strength"], p["contact_modulus"], p["friction_angle"]
+    f = p.get("bond_detection_factor", 1.0) if "interaction_range" in effects else 1.0
+    a = p.get("clump_aspect", 1.0) if "grain_shape" in effects else 1.0
+    noise = 1 + 0.01 * math.sin(7.3 * seed)
+    ucs = 2.0 * math.exp(3.0 * (f - 1)) * (1 + 1.5 * (a - 1))          # UCS / s
+    slope = (1.5 + 0.05 * phi) * (1 + 0.5 * (a - 1))
+    out = {}
+    for c in CONDITIONS:
+        props = {"confining_pressure": c[1]} if c[0] == "triaxial_compression" else {}
+        if c[0] == "brazilian":
+            props["tensile_strength"] = s * noise
+        else:
+            props["peak_stress"] = s * (ucs + slope * c[1] / s) * noise
+            props["youngs_modulus"] = M * 0.4 / noise
+            props["poissons_ratio"] = 0.2 * (1 + 0.25 * (a - 1)) * noise
+        out[c] = SimpleNamespace(ok=True, properties=props)
+    return out
+
+
+class FrictionalStandIn(StandIn):
+    def _runs(self, project, points, desc):
+        self._count(len(CONDITIONS) * len(points), desc)
+        return [frictional_rock(p, project.effects, self.seed) for p in points]
+
+
+def frictional_granite(tmp_path):
+    """The frictional stand-in's 'granite' (seeds 101-102, 3 % std), through the CSV loader."""
+    truth = {"bond_tensile_strength": 8e6, "bond_shear_strength": 80e6, "contact_modulus": 100e9,
+             "friction_angle": 22.0, "bond_detection_factor": 1.3}
+    keys = {"youngs_modulus": ("ucs", "0", "GPa", 1e9), "poissons_ratio": ("ucs", "0", "-", 1.0),
+            "peak_stress": ("ucs", "0", "MPa", 1e6), "cohesion": ("triaxial_compression", "10-25", "MPa", 1e6),
+            "friction_angle": ("triaxial_compression", "10-25", "deg", 1.0),
+            "tensile_strength": ("brazilian", "0", "MPa", 1e6)}
+    rows = ["rock,source,test,confining_pressure_MPa,property,value,unit,std"]
+    path = tmp_path / "frictional.csv"
+    path.write_text("\n".join(rows + [f"g,x,{t},{p},{prop},0.2,{u},0.01" for prop, (t, p, u, f) in keys.items()]) + "\n")
+    shape = load_measurements(path)
+    values = {m.property: np.mean([simulated_value(m, frictional_rock(truth, ("interaction_range",), s))
+                                   for s in (101, 102)]) for m in shape}
+    path.write_text("\n".join(rows + [f"g,x,{t},{p},{prop},{values[prop] / f:.6g},{u},{0.03 * abs(values[prop]) / f:.3g}"
+                                      for prop, (t, p, u, f) in keys.items()]) + "\n")
+    return load_measurements(path)
+
+
+def frictional_screen(meas, hold=()):
+    base = {"bond_tensile_strength": 24e6, "bond_shear_strength": 240e6, "contact_modulus": 290e9,
+            "friction_angle": 10.0}
+    d = FrictionalStandIn(None, meas, load_project(PROJECT), base, effects=["interaction_range", "grain_shape"],
+                          budget=3000, confirm=1, confirm_by="scaled", progress=False, log=lambda s: None,
+                          hold_factors=hold)
+    d._state = {"baseline": None, "reference": None, "reference_name": "base as given", "cands": [],
+                "base_refit": None}
+    r = d._rel(d.project, [base], "base")[0]
+    J = d._jacobian(d.project, base, list(d.project.free), r, "J")
+    singles = sorted(d.screen(base, r, J, set()), key=lambda c: c.screened_error)
+    return d, singles
+
+
+def test_an_effect_that_needs_the_friction_moved_ranks_first_only_with_the_factor_free(tmp_path):
+    """interaction_range explains the frictional granite only with the friction raised from 10
+    to ~22 deg; with the friction held at the base's the screen prefers grain_shape, which
+    steepens the envelope itself (at the price of its Poisson's ratio)."""
+    meas = frictional_granite(tmp_path)
+    d, free = frictional_screen(meas)
+    held_d, held = frictional_screen(meas, hold=("friction_angle",))
+    assert [c.effect for c in free][0] == "interaction_range", [(c.effect, c.screened_error) for c in free]
+    assert [c.effect for c in held][0] == "grain_shape", [(c.effect, c.screened_error) for c in held]
+    best = free[0]
+    assert best.screened_error < 0.05 < held[1].screened_error
+    # the factors the projection chose, in field units, and the point to check carries them
+    assert set(best.projected_factors) == {"friction_angle", "bond_strength_ratio", "stiffness_ratio"}
+    assert 14.0 < best.projected_factors["friction_angle"] <= 24.0 + 1e-9      # within the trust region
+    assert best.screened_point["friction_angle"] == pytest.approx(best.projected_factors["friction_angle"])
+    assert "friction_angle" not in held[0].projected_factors
+    assert held[0].screened_point["friction_angle"] == 10.0
+    assert "friction" in " ".join(best.evidence) and "°" in " ".join(best.evidence)
+    # the base's finite differences: one point per factor, said in the plan's screen phase
+    assert d._factor_points() == 3 and held_d._factor_points() == 2
+    # run at that point and re-tuned by its closed-form scales, the stand-in agrees with the projection
+    point, r = d.check_scaled(best, d._state["screen_base"], np.zeros(len(meas)))
+    assert point["friction_angle"] == pytest.approx(best.projected_factors["friction_angle"])
+    assert best.checked_error < 0.1
+    assert best.to_json()["projected_factors"]["friction_angle"] == pytest.approx(point["friction_angle"])
+
+
+def test_factor_steps_point_inside_and_the_trust_region_stays_in_the_range():
+    from yadecal.diagnosis.scaled_refit import Factors
+    assert Factors.step_signs([0.0, 0.5, 0.95]) == [1.0, 1.0, -1.0]
+    lb, ub = Factors.trust_bounds(np.array([0.0, 0.5, 0.9]), 0.35, held=[False, False, True])
+    assert lb.tolist() == [0.0, -0.35, 0.0] and ub[:2].tolist() == [0.35, 0.35] and ub[2] == 0.0
