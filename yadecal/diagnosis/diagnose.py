@@ -491,20 +491,30 @@ class Diagnoser:
         s["screen_base_runs"] = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
         f = self.screen_factors
         u0 = f.coords(base)
-        signs = f.step_signs(u0)
+        signs = f.centre_signs(u0)
         pts = []
         for j, sign in enumerate(signs):
             du = np.zeros(len(u0))
             du[j] = sign * FACTOR_STEP
             pts.append(f.point(base, u0 + du, base["bond_tensile_strength"], base["contact_modulus"]))
         runs = self._runs(self.screen_project, pts, "screen: the base's factors") if pts else []
-        held = [not_physical(self.measurements, relative_residuals(self.measurements, q)) is not None for q in runs]
+        r0 = relative_residuals(self.measurements, s["screen_base_runs"])
+        why = []
+        for q in runs:                 # a run that is not physical, or that moved nothing measured: held
+            r = relative_residuals(self.measurements, q)
+            bad = not_physical(self.measurements, r)
+            why.append(f"held, not physical ({bad})" if bad else
+                       "held, no measured quantity changed" if np.allclose(np.nan_to_num(r), np.nan_to_num(r0),
+                                                                          rtol=0, atol=1e-9) else None)
+        held = [w is not None for w in why]
         s["factor_response"] = FactorResponse(f.names, [sg * FACTOR_STEP for sg in signs], s["screen_base_runs"],
                                               runs, held)
         s["factor_bounds"] = f.trust_bounds(u0, TRUST, held)
+        s["factor_notes"] = {n: w for n, w in zip(f.names, why) if w}
         if f.names:
-            self.log("screened the base's factors (one run each, towards the inside of the range): "
-                     + ", ".join(f"{n} {'held (not physical)' if h else 'free'}" for n, h in zip(f.names, held)))
+            self.log("screened the base's factors (one run each, a tenth of the range towards its centre): "
+                     + ", ".join(f"{n} {'at ' + factor_words({n: f.values(q_pt)[n]})} {w or 'free'}"
+                                 for n, w, q_pt in zip(f.names, why, pts)))
         best = self.project_scaled(base_point, [], [])
         s["base_projection"] = best
         self.log(f"the base re-tuned alone, projected: rms error {100 * best['error']:.1f} % "
@@ -1005,7 +1015,8 @@ class Diagnoser:
             # at their screened optimum and moved by quasi-Newton steps (one packing)
             refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
             if refit2 is not refit:
-                how = "the closed-form scales" if self.scaled_screen else f"{self.check_steps} quasi-Newton step(s)"
+                how = ("its projection (the factors, then the closed-form scales from its runs)" if self.scaled_screen
+                       else f"{self.check_steps} quasi-Newton step(s)")
                 self.log(f"base re-tuned by {how}: rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2

@@ -32,6 +32,7 @@ from yadecal.calibration.calibrate import simulated_value
 from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH, dimension
 
 STEP = 0.1          # finite-difference step of a dimensionless factor, fraction of its range
+RIDGE = 1e-3        # weight of a factor change in the screen's projection (pins what no run constrains)
 TRUST = 0.35        # largest step of a dimensionless factor, fraction of its range
 SCALE_TRUST = 1.0   # largest step of a scale in one Gauss-Newton step, in ln (a factor of e)
 SCALE_STEP = 0.05   # a closed-form scale change below this (relative) is not run separately
@@ -224,6 +225,14 @@ class Factors:
         return [1.0 if u + STEP <= 1.0 else -1.0 for u in u0]
 
     @staticmethod
+    def centre_signs(u0) -> list[float]:
+        """The one-sided difference of the screen's base, towards the centre of each range: +1
+        below it, -1 from it up.  On the granite a step up of the bond strength ratio from 20.6
+        changed no reading (no bond broke in shear either way): a base near the top of a range
+        learns its slope from below, where the range's other end lies."""
+        return [1.0 if u < 0.5 else -1.0 for u in u0]
+
+    @staticmethod
     def trust_bounds(u0, trust: float = TRUST, held=None) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of a change du of the factors: within the range and the trust region, zero
         for a factor ``held`` (its difference run was not physical)."""
@@ -263,7 +272,8 @@ class FactorResponse:
             if r0 is None or not r0.ok:
                 continue
             for k, v0 in r0.properties.items():
-                if k == "confining_pressure" or not isinstance(v0, (int, float)) or not math.isfinite(v0):
+                if (k == "confining_pressure" or isinstance(v0, bool) or not isinstance(v0, (int, float))
+                        or not math.isfinite(v0)):
                     continue
                 vs = [_value(runs_j, c, k) for runs_j in runs]
                 log = v0 > 0 and all(v is None or v > 0 for v in vs)
@@ -283,7 +293,7 @@ def _value(runs: dict, c, k) -> float | None:
     if r is None or not r.ok:
         return None
     v = r.properties.get(k)
-    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
 
 
 def fit_scales_and_factors(measurements, runs_at: Callable, bounds, factor_bounds) -> tuple:
@@ -305,9 +315,9 @@ def fit_scales_and_factors(measurements, runs_at: Callable, bounds, factor_bound
         du[free] = x[2:]
         return du
 
-    def fun(x):
+    def fun(x):         # a tiny ridge keeps a factor the residuals do not see where it is
         res = relative_residuals(measurements, rescaled_runs(runs_at(du_of(x)), math.exp(x[0]), math.exp(x[1])))
-        return np.nan_to_num(res, nan=0.0)
+        return np.concatenate([np.nan_to_num(res, nan=0.0), RIDGE * x[2:]])
 
     lo = np.concatenate([[ls_lo, lm_lo], lb[free]])
     hi = np.concatenate([[ls_hi, lm_hi], ub[free]])
