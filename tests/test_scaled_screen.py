@@ -56,6 +56,7 @@ def rock(p: dict, effects, seed: int = 1) -> dict:
 
 class StandIn(Diagnoser):
     """The Diagnoser with its DEM entry points replaced by the stand-in rock (5 runs a point)."""
+    rock = staticmethod(rock)
 
     def _count(self, n, desc):
         if n > self.budget - self.dem_runs:
@@ -64,7 +65,7 @@ class StandIn(Diagnoser):
 
     def _runs(self, project, points, desc):
         self._count(len(CONDITIONS) * len(points), desc)
-        return [rock(p, project.effects, self.seed) for p in points]
+        return [self.rock(p, project.effects, self.seed) for p in points]
 
     def _rel(self, project, points, desc):
         return [relative_residuals(self.measurements, runs) for runs in self._runs(project, points, desc)]
@@ -72,7 +73,8 @@ class StandIn(Diagnoser):
     def model_comparison(self, project, factors, desc):
         seeds = [self.seed + j for j in range(project.validation_seeds)]
         self._count(len(CONDITIONS) * len(seeds), desc)
-        vals = [{m.key: simulated_value(m, rock(factors, project.effects, s)) for m in self.measurements} for s in seeds]
+        vals = [{m.key: simulated_value(m, self.rock(factors, project.effects, s)) for m in self.measurements}
+                for s in seeds]
         keys = [m.key for m in self.measurements]
         return compare(self.measurements, {k: float(np.mean([v[k] for v in vals])) for k in keys},
                        {k: float(np.std([v[k] for v in vals], ddof=1)) for k in keys})
@@ -230,9 +232,8 @@ def frictional_rock(p: dict, effects, seed: int = 1) -> dict:
 
 
 class FrictionalStandIn(StandIn):
-    def _runs(self, project, points, desc):
-        self._count(len(CONDITIONS) * len(points), desc)
-        return [frictional_rock(p, project.effects, self.seed) for p in points]
+    """The Diagnoser on the frictional stand-in (screen packing and validation packings)."""
+    rock = staticmethod(frictional_rock)
 
 
 def frictional_granite(tmp_path):
@@ -300,3 +301,27 @@ def test_factor_steps_point_inside_and_the_trust_region_stays_in_the_range():
     assert Factors.step_signs([0.0, 0.5, 0.95]) == [1.0, 1.0, -1.0]
     lb, ub = Factors.trust_bounds(np.array([0.0, 0.5, 0.9]), 0.35, held=[False, False, True])
     assert lb.tolist() == [0.0, -0.35, 0.0] and ub[:2].tolist() == [0.35, 0.35] and ub[2] == 0.0
+
+
+def test_the_report_shows_the_factors_each_projection_chose(tmp_path):
+    """The whole scaled diagnosis on the frictional granite, written: the ranking table has the
+    base factors each candidate's projection chose (° and ratios) and diagnosis.json holds them,
+    with the base's own projection."""
+    import json
+    from yadecal.diagnosis.report import write_diagnosis
+    meas = frictional_granite(tmp_path)
+    base = {"bond_tensile_strength": 24e6, "bond_shear_strength": 240e6, "contact_modulus": 290e9,
+            "friction_angle": 10.0}
+    d = FrictionalStandIn(None, meas, load_project(PROJECT), base, effects=["interaction_range", "grain_shape"],
+                          budget=3000, confirm=1, confirm_by="scaled", progress=False, log=lambda s: None)
+    diag = d.run()
+    write_diagnosis(diag, meas, tmp_path / "out")
+    data = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    rng = next(c for c in data["ranking"] if c["effect"] == "interaction_range")
+    assert rng["projected_factors"]["friction_angle"] > 14.0
+    assert set(data["base_projection"]["factors"]) == {"friction_angle", "bond_strength_ratio", "stiffness_ratio"}
+    md = (tmp_path / "out" / "report.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| interaction_range |"))
+    assert "friction" in row and "°" in row and "σs/σt" in row and "kn/ks" in row
+    assert "| base re-tuned alone (screen) |" in md
+    assert diag.missing_effect == "interaction_range", diag.explanation

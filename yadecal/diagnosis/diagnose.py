@@ -190,6 +190,7 @@ class Diagnosis:
     left_undone: list = field(default_factory=list)   # the plan's phases not finished
     plan: dict = field(default_factory=dict)          # new DEM runs per phase at most, as said
     cached_runs: int = 0                  # runs read from the run store, not run again
+    base_projection: dict | None = None   # scaled screen: the base re-tuned alone (factors, scales), projected
 
     @property
     def baseline_error(self) -> float | None:
@@ -211,7 +212,7 @@ class Diagnosis:
                 "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
                 "baseline_error": self.baseline_error, "reference": self.reference_name,
                 "reference_error": self.reference_error, "baseline_score": self.baseline_score,
-                "base_refit_point": self.base_refit_point,
+                "base_refit_point": self.base_refit_point, "base_projection": self.base_projection,
                 "ranking": [c.to_json() for c in self.ranking], "dem_runs": self.dem_runs,
                 "budget": self.budget, "explanation": self.explanation, "warnings": self.warnings,
                 "baseline_findings": self.baseline.findings if self.baseline else [],
@@ -973,6 +974,10 @@ class Diagnoser:
             self.log(f"diagnosis incomplete: {stopped}")
         diag = self._verdict(complete, stopped)
         diag.plan, diag.cached_runs = dict(self.planned), self.cached_runs
+        projected = self._state.get("base_projection")
+        if projected is not None:
+            diag.base_projection = {"projected_error": projected["error"], "factors": projected["factors"],
+                                    "held": self._state.get("factor_notes", {}), "point": projected["point"]}
         if not complete:
             diag.interrupted, diag.left_undone = interrupted, left_undone(self.planned, self.doing)
         self.log(f"verdict: {diag.verdict}; {diag.explanation[0]} ({diag.dem_runs} new DEM runs)")

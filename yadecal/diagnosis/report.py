@@ -111,6 +111,10 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
            "| model version | parameters | base factors | projected error | checked error | confirmed error | "
            "needed to earn its penalty | penalised score |", "|---|---|---|---:|---:|---:|---:|---:|",
            f"| base as given | | | | | {100 * diag.baseline.error:.2f} % | | |"]
+    if diag.base_projection:
+        bp = diag.base_projection
+        md.append(f"| base re-tuned alone (screen) | | {factor_words(bp['factors']) or '-'} | "
+                  f"{100 * bp['projected_error']:.2f} % | | | | |")
     if diag.reference_name != "base as given":
         md.append(f"| {diag.reference_name} | | | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
     for c in diag.ranking:
