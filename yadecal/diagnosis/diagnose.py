@@ -22,6 +22,12 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
    are interpolated (in log space; a pair's two changes added) and rescaled by the closed-form
    bond-strength and contact-modulus scales (``scaled_refit.scaled_projection``) instead of
    the linear re-tune, and the check runs the closed-form scales instead of Broyden steps.
+   The base's free dimensionless factors (friction, sigma_s / sigma_t, kn/ks when nu is
+   measured) get one-sided finite differences at the base (one point each, a tenth of the
+   range towards its centre), and every projection - the base alone, each single, each pair -
+   fits a bounded linear change of them (trust region, ranges) with the two scales: it says
+   what the candidate gives with the base re-tuned in its factors and scales, and its checked
+   point carries those factors.
 3b. Check, then rank: the projection only orders what to run (from a base far from its
    optimum it is 8-40x too optimistic).  The best ``CHECKED`` singles, the pair of the two
    best checked singles and the base are run at their screened optimum (one packing) and
