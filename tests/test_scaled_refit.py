@@ -153,3 +153,35 @@ def test_the_scaled_confirmation_refuses_a_project_without_both_scales_before_an
                       specimen=Specimen(n_particles=200))
     with pytest.raises(ValueError, match="needs contact_modulus free"):
         Diagnoser(None, granite, project, {"bond_tensile_strength": 20e6, "friction_angle": 30}, confirm_by="scaled")
+
+
+def test_the_ratio_learns_its_slope_towards_the_centre_of_its_range(granite):
+    """Above sigma_s/sigma_t 15 no bond breaks in shear (as on the granite at 20.6): a step up
+    from 20.6 reads exactly what the start read.  The difference runs step towards the centre of
+    each range, here down to 13.0, where the ratio does matter: the re-fit moves the ratio down
+    towards the data's 7."""
+    def saturated(p):
+        q = dict(p)
+        q["bond_shear_strength"] = min(p["bond_shear_strength"], 15 * p["bond_tensile_strength"])
+        return synthetic_runs(q)
+
+    truth = {"bond_tensile_strength": 6e6, "bond_shear_strength": 42e6, "contact_modulus": 80e9,
+             "friction_angle": 35.0, "stiffness_ratio": 1.6}
+    granite = at(granite, saturated(truth))
+    project = with_free_stiffness_ratio(Project(
+        free={"bond_tensile_strength": (10e6, 150e6), "bond_shear_strength": (50e6, 800e6),
+              "contact_modulus": (100e9, 400e9), "friction_angle": (10, 50)},
+        fixed={"stiffness_ratio": 2.0}, specimen=Specimen(n_particles=200)), granite)
+    seen = []
+
+    def run_points(points, desc):
+        seen.extend(points)
+        return [saturated(p) for p in points]
+
+    start = {"bond_tensile_strength": 9e6, "bond_shear_strength": 185e6, "contact_modulus": 95e9,
+             "friction_angle": 28.0, "stiffness_ratio": 2.1}          # sigma_s/sigma_t 20.6
+    result = ScaledRefit(project, granite, run_points, log=lambda s: None, iterations=1).run(start)
+    ratio = result.point["bond_shear_strength"] / result.point["bond_tensile_strength"]
+    assert any(12.5 < p["bond_shear_strength"] / p["bond_tensile_strength"] < 13.5 for p in seen)   # the step down
+    assert ratio < 0.8 * 185 / 9, ratio
+    assert result.error < 0.5 * result.start_error

@@ -298,7 +298,7 @@ def test_an_effect_that_needs_the_friction_moved_ranks_first_only_with_the_facto
 
 def test_factor_steps_point_inside_and_the_trust_region_stays_in_the_range():
     from yadecal.diagnosis.scaled_refit import Factors
-    assert Factors.step_signs([0.0, 0.5, 0.95]) == [1.0, 1.0, -1.0]
+    assert Factors.centre_signs([0.0, 0.49, 0.5, 0.95]) == [1.0, 1.0, -1.0, -1.0]
     lb, ub = Factors.trust_bounds(np.array([0.0, 0.5, 0.9]), 0.35, held=[False, False, True])
     assert lb.tolist() == [0.0, -0.35, 0.0] and ub[:2].tolist() == [0.35, 0.35] and ub[2] == 0.0
 

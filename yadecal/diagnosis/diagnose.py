@@ -85,7 +85,7 @@ from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
 from yadecal.diagnosis.scaled_refit import (POISSON_MAX, STEP as FACTOR_STEP, FactorResponse, Factors,
                                             LevelResponse, ScaledRefit, factor_words, not_physical,
-                                            relative_residuals, scale_bounds, scaled_projection,
+                                            relative_residuals, scale_bounds, scaled_projection, unchanged,
                                             with_free_stiffness_ratio)
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.lab.laboratory import Laboratory
@@ -511,8 +511,7 @@ class Diagnoser:
             r = relative_residuals(self.measurements, q)
             bad = not_physical(self.measurements, r)
             why.append(f"held, not physical ({bad})" if bad else
-                       "held, no measured quantity changed" if np.allclose(np.nan_to_num(r), np.nan_to_num(r0),
-                                                                          rtol=0, atol=1e-9) else None)
+                       "held, no measured quantity changed" if unchanged(r, r0) else None)
         held = [w is not None for w in why]
         s["factor_response"] = FactorResponse(f.names, [sg * FACTOR_STEP for sg in signs], s["screen_base_runs"],
                                               runs, held)

@@ -219,17 +219,11 @@ class Factors:
         return out
 
     @staticmethod
-    def step_signs(u0) -> list[float]:
-        """The one-sided finite difference of each factor, ``STEP`` of its range, towards the
-        inside of the range: +1, or -1 when a step up would leave it."""
-        return [1.0 if u + STEP <= 1.0 else -1.0 for u in u0]
-
-    @staticmethod
     def centre_signs(u0) -> list[float]:
-        """The one-sided difference of the screen's base, towards the centre of each range: +1
-        below it, -1 from it up.  On the granite a step up of the bond strength ratio from 20.6
-        changed no reading (no bond broke in shear either way): a base near the top of a range
-        learns its slope from below, where the range's other end lies."""
+        """The one-sided finite difference of each factor (``STEP`` of its range), towards the
+        centre of its range: +1 below it, -1 from it up.  On the granite a step up of the bond
+        strength ratio from 20.6 changed no reading (no bond broke in shear either way): a point
+        near the top of a range learns its slope from below, where the range's other end lies."""
         return [1.0 if u < 0.5 else -1.0 for u in u0]
 
     @staticmethod
@@ -533,7 +527,7 @@ class ScaledRefit:
                 break
             u0 = self._coords(point)
             pts, signs = [], []
-            for j, sign in enumerate(self.factors.step_signs(u0)):
+            for j, sign in enumerate(self.factors.centre_signs(u0)):
                 du = np.zeros(len(u0))
                 du[j] = sign * STEP
                 pts.append(self._point(point, u0 + du, point[STRENGTH], point[MODULUS]))
@@ -542,7 +536,9 @@ class ScaledRefit:
             ok = np.isfinite(r)
             r_fd = [relative_residuals(self.measurements, fr) for fr in fd]
             # a factor whose difference run is not physical is held this iteration (no slope fitted to it)
-            held = np.array([not_physical(self.measurements, rf) is not None for rf in r_fd])
+            # ... and so is one whose run moved no measured quantity: a zero column lets the bounded
+            # step take it anywhere (on the granite sigma_s/sigma_t 20.6 -> 4.7 in one step, phi -87 %)
+            held = np.array([not_physical(self.measurements, rf) is not None or unchanged(rf, r) for rf in r_fd])
             cols = [np.zeros(len(r)) if h else np.nan_to_num((rf - r) / (s * STEP))
                     for rf, s, h in zip(r_fd, signs, held)]
             h = 0.01
@@ -575,6 +571,12 @@ class ScaledRefit:
             if not accepted:
                 break
         return RefitResult(point, rms(r), start_error, r, history, self.points_run)
+
+
+def unchanged(r_new, r) -> bool:
+    """Whether two runs' residuals are the same in every measured quantity (a factor's
+    difference run that moved nothing: its slope is not known to be zero, only not seen)."""
+    return bool(np.allclose(np.nan_to_num(r_new), np.nan_to_num(r), rtol=0.0, atol=1e-9))
 
 
 def with_free_stiffness_ratio(project, measurements):
