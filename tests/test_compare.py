@@ -102,3 +102,38 @@ def test_strength_envelopes():
             s1v = b + 2 * tau_of(0.5 * (s1v + 0.2 * a + b))
         s1m.append(s1v)
     assert mogi(s1m, s2m, s3m)["beta"] == pytest.approx(0.2, abs=0.02)
+
+
+def test_a_ucs_above_its_own_triaxial_envelope_is_said_before_any_run(granite):
+    """The granite: c 12.35 MPa and phi 41.5 deg over 10-25 MPa give sigma1 = 104.2 MPa at 10 MPa,
+    below its UCS of 125.7 MPa.  The closest (UCS, c, phi) that a strength rising with confinement
+    allows satisfies UCS = sigma1(10 MPa) and is nearer than any other consistent triple tried."""
+    from yadecal.stats.strength import closest_monotone, confinement_gain, mohr_coulomb_sigma1
+    gain = confinement_gain(125.71e6, 12.35e6, 41.51, 10e6)
+    assert gain * 125.71e6 == pytest.approx(mohr_coulomb_sigma1(12.35e6, 41.51, 10e6)) and gain < 0.85
+    best = closest_monotone(125.71e6, 12.35e6, 41.51, 10e6)
+    assert best["ucs"] == pytest.approx(mohr_coulomb_sigma1(best["cohesion"], best["friction_angle"], 10e6), rel=1e-5)
+    rng = np.random.default_rng(1)
+    for _ in range(2000):                                  # random consistent triples are all farther
+        x = rng.uniform(-0.4, 0.4, 3)
+        u, c, phi = 125.71e6 * (1 + x[0]), 12.35e6 * (1 + x[1]), 41.51 * (1 + x[2])
+        if u <= mohr_coulomb_sigma1(c, phi, 10e6):
+            assert np.dot(x, x) >= 3 * best["rms"] ** 2 - 1e-9
+    sim = {m.key: m.value for m in granite}                # even a model that matched every row
+    comp = compare(granite, sim, {})
+    text = " | ".join(comp.findings)
+    assert ("the UCS (125.7 MPa) lies above the triaxial envelope's strength at σ3 = 10 MPa "
+            f"({gain * 125.71:.1f} MPa)") in text
+    assert f"rms {100 * best['rms']:.1f} % over the three" in text
+    row = {d["name"]: d for d in comp.derived}["σ1 at σ3 = 10 MPa on the envelope / UCS"]
+    assert row["measured"] == pytest.approx(gain) and row["model"] == pytest.approx(gain)
+
+
+def test_consistent_measurements_get_no_such_finding(tmp_path):
+    from yadecal.diagnosis.compare import consistency_findings
+    from yadecal.stats.strength import closest_monotone
+    m = meas(tmp_path, ["ucs,0,peak_stress,95,MPa,2,",          # below sigma1(10 MPa) = 104.1 MPa
+                        "triaxial_compression,10-25,cohesion,12.35,MPa,0.5,",
+                        "triaxial_compression,10-25,friction_angle,41.51,deg,1,"])
+    assert consistency_findings(m) == []
+    assert closest_monotone(95e6, 12.35e6, 41.51, 10e6)["rms"] == 0.0

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from yadecal.calibration.measurements import Measurements
-from yadecal.stats.strength import mohr_coulomb_triaxial
+from yadecal.stats.strength import closest_monotone, confinement_gain, mohr_coulomb_triaxial
 
 Z_FAIL = 2.0
 NAMES = {"peak_stress": "peak stress", "youngs_modulus": "Young's modulus", "poissons_ratio": "Poisson's ratio",
@@ -200,6 +200,14 @@ def derived_quantities(measurements: Measurements, simulated: dict, extra_runs: 
             scale = 1e6 if m.property == "cohesion" else 1.0
             out.append({"name": f"{m.label} (envelope)", "measured": m.value / scale,
                         "model": None if sim is None else sim / scale})
+    triple = envelope_rows(measurements)
+    if triple:
+        u, c, phi = triple
+        lo = c.confining_range[0]
+        sims = [simulated.get(m.key) for m in triple]
+        model = confinement_gain(*sims, lo) if all(v is not None and math.isfinite(v) for v in sims) else None
+        out.append({"name": f"σ1 at σ3 = {lo / 1e6:g} MPa on the envelope / UCS",
+                    "measured": confinement_gain(u.value, c.value, phi.value, lo), "model": model})
     by_dip = [m for m in measurements if m.joint_dip is not None and m.property == "peak_stress"]
     if len({m.joint_dip for m in by_dip}) >= 2:
         mv = [m.value for m in by_dip]
@@ -217,6 +225,38 @@ def derived_quantities(measurements: Measurements, simulated: dict, extra_runs: 
             out.append({"name": f"d({NAMES[prop]})/dσ3 per MPa" + (" (GPa)" if unit > 1 else ""),
                         "measured": slope_m / unit, "model": None if slope_s is None else slope_s / unit})
     return out
+
+
+def envelope_rows(measurements: Measurements) -> tuple | None:
+    """(UCS peak, cohesion, friction angle) when the UCS and a triaxial envelope fitted over a
+    range of confinement were both measured (the granite's kind of data), else None."""
+    def one(test, prop, envelope):
+        ms = [m for m in measurements if m.test == test and m.property == prop and m.joint_dip is None
+              and bool(m.confining_range) == envelope]
+        return ms[0] if ms else None
+    u = one("ucs", "peak_stress", False)
+    c, phi = one("triaxial_compression", "cohesion", True), one("triaxial_compression", "friction_angle", True)
+    return (u, c, phi) if u and c and phi else None
+
+
+def consistency_findings(measurements: Measurements) -> list[str]:
+    """What the measurements say of each other before any run: a UCS above the strength of the
+    triaxial envelope at its lowest confinement, and what the closest model whose strength rises
+    with confinement can match of UCS, c and phi then (``strength.closest_monotone``)."""
+    triple = envelope_rows(measurements)
+    if not triple:
+        return []
+    u, c, phi = triple
+    lo = c.confining_range[0]
+    gain = confinement_gain(u.value, c.value, phi.value, lo)
+    if gain >= 1.0:
+        return []
+    best = closest_monotone(u.value, c.value, phi.value, lo)
+    du, dc, dphi = (100 * v for v in best["relative_changes"])
+    return [f"the measurements disagree with each other: the UCS ({u.value / 1e6:.1f} MPa) lies above the "
+            f"triaxial envelope's strength at σ3 = {lo / 1e6:g} MPa ({gain * u.value / 1e6:.1f} MPa), which no "
+            f"strength rising with confinement can do; the closest model that does is off by UCS {du:+.1f} %, "
+            f"cohesion {dc:+.1f} %, friction angle {dphi:+.1f} % (rms {100 * best['rms']:.1f} % over the three)"]
 
 
 def symptoms_of(rows: list[dict], derived: list[dict]) -> list[str]:
@@ -277,7 +317,7 @@ def compare(measurements: Measurements, simulated: dict, simulated_std: dict) ->
     err = math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
     chi2 = float(sum(r["z"] ** 2 for r in rows if r["z"] is not None))
     derived = derived_quantities(measurements, simulated)
-    findings = findings_for(rows)
+    findings = findings_for(rows) + consistency_findings(measurements)
     symptoms = symptoms_of(rows, derived) if any(r["fails"] for r in rows) else []
     cands = [{"effect": e, "cures": [SYMPTOMS[s] for s in hit]} for e, hit in candidates_for(symptoms)]
     if symptoms:

@@ -3,6 +3,9 @@
 - Mohr–Coulomb from triaxial peaks: sigma1 = UCS + q sigma3, q = (1 + sin phi)/(1 - sin phi),
   cohesion c = UCS / (2 sqrt q).
 - Mohr–Coulomb from direct shear: tau = c + sigma_n tan phi.
+- Consistency of a UCS with an envelope fitted at higher confinement: a rock's strength can only
+  rise with confinement, so UCS <= sigma1(sigma3_low) on that envelope (``confinement_gain``,
+  ``closest_monotone``).
 - Hoek–Brown (intact rock, s = 1, a = 0.5): sigma1 = sigma3 + sigma_c sqrt(m_i sigma3/sigma_c + 1).
 - Mogi (1967), 003_da92f10f9c887c06.txt Eq. 3: (sigma1 - sigma3)/2 = f[(sigma1 + beta sigma2 + sigma3)/2],
   f parabolic (A x^2 + B x + C); beta chosen to minimise the misfit.
@@ -12,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize, minimize_scalar
 
 
 def mohr_coulomb_triaxial(sigma3, sigma1) -> dict:
@@ -25,6 +28,46 @@ def mohr_coulomb_triaxial(sigma3, sigma1) -> dict:
     sin_phi = (q - 1.0) / (q + 1.0)
     return {"friction_angle": math.degrees(math.asin(sin_phi)), "cohesion": a / (2.0 * math.sqrt(q)),
             "intercept_ucs": a, "slope_q": q}
+
+
+def mohr_coulomb_sigma1(cohesion: float, friction_angle: float, sigma3: float) -> float:
+    """sigma1 at failure on the Mohr–Coulomb line: 2 c sqrt(q) + q sigma3 (friction angle in deg)."""
+    s = math.sin(math.radians(friction_angle))
+    q = (1.0 + s) / (1.0 - s)
+    return 2.0 * cohesion * math.sqrt(q) + q * sigma3
+
+
+def confinement_gain(ucs: float, cohesion: float, friction_angle: float, sigma3_low: float) -> float:
+    """sigma1 at the lowest confinement of an envelope fitted over [sigma3_low, ...], over the
+    UCS.  Below 1 the UCS lies above that envelope, which no strength rising with confinement
+    can do; bonded-particle models give well above 1 (their envelope is concave)."""
+    return mohr_coulomb_sigma1(cohesion, friction_angle, sigma3_low) / ucs
+
+
+def closest_monotone(ucs: float, cohesion: float, friction_angle: float, sigma3_low: float) -> dict:
+    """The (UCS, c, phi) nearest in relative terms (least squares of the three relative changes)
+    to the given ones with UCS <= sigma1(sigma3_low): what the best model whose strength rises
+    with confinement can match of these three.  Already consistent -> no change."""
+    if confinement_gain(ucs, cohesion, friction_angle, sigma3_low) >= 1.0:
+        return {"ucs": ucs, "cohesion": cohesion, "friction_angle": friction_angle,
+                "relative_changes": (0.0, 0.0, 0.0), "rms": 0.0}
+
+    def at(x):
+        return ucs * (1 + x[0]), cohesion * (1 + x[1]), friction_angle * (1 + x[2])
+
+    def slack(x):                                      # >= 0: consistent (in units of the UCS)
+        u, c, phi = at(x)
+        return (mohr_coulomb_sigma1(c, phi, sigma3_low) - u) / ucs
+
+    res = minimize(lambda x: float(np.dot(x, x)), np.zeros(3), method="SLSQP",
+                   bounds=[(-0.9, 2.0), (-0.9, 2.0), (-0.9, min(2.0, 89.0 / friction_angle - 1))],
+                   constraints=[{"type": "ineq", "fun": slack}])
+    if not res.success or slack(res.x) < -1e-6:
+        raise ValueError(f"no consistent (UCS, c, phi) found near {ucs:g}, {cohesion:g}, {friction_angle:g}: "
+                         f"{res.message}")
+    u, c, phi = (float(v) for v in at(res.x))
+    return {"ucs": u, "cohesion": c, "friction_angle": phi, "relative_changes": tuple(float(v) for v in res.x),
+            "rms": float(math.sqrt(np.dot(res.x, res.x) / 3))}
 
 
 def mohr_coulomb_shear(normal_stress, shear_stress) -> dict:
