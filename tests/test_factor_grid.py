@@ -1,0 +1,39 @@
+"""``workflows/factor_grid.py``: the full-factorial grid over a candidate's dimensionless factors
+(pure parts, and its refusals before any DEM run)."""
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+WORKFLOW = Path(__file__).resolve().parent.parent / "workflows" / "factor_grid.py"
+
+
+@pytest.fixture(scope="module")
+def grid():
+    spec = importlib.util.spec_from_file_location("factor_grid", WORKFLOW)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_combination_with_the_shear_bond_strength_from_its_ratio(grid):
+    at = grid.parse_point("bond_tensile_strength=4e6,bond_shear_strength=50e6,friction_angle=23,clump_aspect=1.5")
+    points = grid.grid_points(at, grid.parse_grid("stiffness_ratio=3,5; bond_strength_ratio=4,12"))
+    assert len(points) == 4
+    assert [(p["stiffness_ratio"], p["bond_shear_strength"]) for p in points] == \
+        [(3, 16e6), (3, 48e6), (5, 16e6), (5, 48e6)]
+    assert all(p["friction_angle"] == 23 and "bond_strength_ratio" not in p for p in points)
+    assert grid.effects_of(points[0]) == ["grain_shape"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--at", "bond_tensile_strength=4e6", "--grid", "kn_ks=1,2"], "'kn_ks' is not a micro-parameter"),
+    (["--at", "friction_angle=20", "--grid", "bond_strength_ratio=4"], "needs bond_tensile_strength in --at"),
+    (["--at", "friction_angle=twenty", "--grid", "stiffness_ratio=2"], "--at: 'friction_angle=twenty'"),
+    (["--at", "friction_angle=20", "--grid", "stiffness_ratio="], "gives no value"),
+])
+def test_bad_input_is_refused_in_one_sentence_before_any_run(grid, args, words, tmp_path):
+    with pytest.raises(SystemExit) as stop:
+        grid.main(args + ["--store", str(tmp_path / "store")])
+    assert words in str(stop.value)
+    assert not (tmp_path / "store").exists()

@@ -1,0 +1,174 @@
+"""A small full-factorial design over a candidate's dimensionless factors, each point's two scales
+(bond strength, contact modulus) fitted in closed form: what the candidate can reach at all,
+beyond what one linear step from a point sees (issue 15: "a small design per candidate over the
+dimensionless factors").
+
+Every grid point is run once on one packing (every test of the measurements); its runs are
+rescaled by the closed-form scales (``scaled_refit.best_scales``: strengths times f_s, moduli
+times f_m, a triaxial peak at s3 read at s3 / f_s) and the rms relative error there is the
+point's "scaled" error.  The best ``--confirm`` points are then run at their scales on the
+project's validation packings, so the table's prediction is checked by DEM runs.
+
+    python workflows/factor_grid.py --at "bond_tensile_strength=4.08e6,bond_shear_strength=49.4e6,\\
+    contact_modulus=72.8e9,friction_angle=23,bond_detection_factor=1.29,clump_aspect=1.75,stiffness_ratio=1.57" \\
+        --grid "stiffness_ratio=3,4.5,6;bond_strength_ratio=3,6,12" --store DIR --out out/grid
+
+Defaults: the Shuichang granite (``../shared/reference/lab_measurements.csv``) and its 500-sphere
+project (``workflows/granite/project_500.yaml``).  ``bond_strength_ratio`` on the grid sets the
+shear bond strength to that multiple of the tensile one; an effect's parameter (e.g.
+``bond_detection_factor``) in ``--at`` or ``--grid`` switches that effect on.  ``--budget``
+bounds the new DEM runs; the grid is refused before any run if it does not fit.
+"""
+import argparse
+import itertools
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from yadecal.calibration.calibrate import Calibrator, simulated_value
+from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.project import load_project
+from yadecal.diagnosis.compare import compare
+from yadecal.diagnosis.effects import EFFECTS, apply_effects
+from yadecal.diagnosis.scaled_refit import (RATIO, best_scales, relative_residuals, rescaled_runs, rms,
+                                            scale_bounds, scaled_point)
+from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.parameters import MATERIAL, NUMERICS
+from yadecal.stats.strength import confinement_gain
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE.parent.parent / "shared" / "reference" / "lab_measurements.csv"
+
+
+def parse_point(text: str) -> dict:
+    """'name=value,...' -> {name: float}."""
+    try:
+        return {k.strip(): float(v) for k, v in (item.split("=") for item in text.split(",") if item.strip())}
+    except ValueError as err:
+        raise SystemExit(f"--at: '{text}' is not name=value,... ({err})")
+
+
+def parse_grid(text: str) -> dict:
+    """'a=1,2;b=3,4' -> {a: [1, 2], b: [3, 4]}."""
+    grid = {}
+    for part in filter(None, (p.strip() for p in text.split(";"))):
+        name, _, values = part.partition("=")
+        try:
+            grid[name.strip()] = [float(v) for v in values.split(",") if v.strip()]
+        except ValueError as err:
+            raise SystemExit(f"--grid: '{part}' is not name=v1,v2,... ({err})")
+        if not grid[name.strip()]:
+            raise SystemExit(f"--grid: '{part}' gives no value")
+    return grid
+
+
+def grid_points(at: dict, grid: dict) -> list[dict]:
+    """Every combination of the grid's values on top of ``at``; a bond strength ratio sets the
+    shear bond strength from the tensile one."""
+    points = []
+    for values in itertools.product(*grid.values()):
+        p = {**at, **dict(zip(grid, values))}
+        ratio = p.pop(RATIO, None)
+        if ratio is not None:
+            p["bond_shear_strength"] = ratio * p["bond_tensile_strength"]
+        points.append(p)
+    return points
+
+
+def effects_of(point: dict) -> list[str]:
+    return [name for name, e in EFFECTS.items() if set(e.free) & set(point)]
+
+
+def derived(meas, runs) -> dict:
+    """nu, UCS/T and the confinement gain of one point's (rescaled) runs, where measured."""
+    by = {m.property: simulated_value(m, runs) for m in meas}
+    out = {"poissons_ratio": by.get("poissons_ratio")}
+    t = by.get("tensile_strength")
+    out["ucs_over_t"] = by["peak_stress"] / t if "peak_stress" in by and t else None
+    envelope = [m for m in meas if m.property == "cohesion" and m.confining_range]
+    if envelope and all(k in by for k in ("peak_stress", "cohesion", "friction_angle")) and \
+            all(math.isfinite(by[k]) for k in ("peak_stress", "cohesion", "friction_angle")):
+        out["gain"] = confinement_gain(by["peak_stress"], by["cohesion"], by["friction_angle"],
+                                       envelope[0].confining_range[0])
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--at", required=True, help="the candidate's point, name=value,...")
+    ap.add_argument("--grid", required=True, help="name=v1,v2;name=v1,v2 (full factorial)")
+    ap.add_argument("--measurements", default=str(DATA))
+    ap.add_argument("--rock", default="shuichang_granite")
+    ap.add_argument("--project", default=str(HERE / "granite" / "project_500.yaml"))
+    ap.add_argument("--seed", type=int, default=1, help="the packing every grid point runs on")
+    ap.add_argument("--confirm", type=int, default=1, help="best scaled points run on the validation packings")
+    ap.add_argument("--budget", type=int, default=100, help="new DEM runs at most")
+    ap.add_argument("--store", default=None)
+    ap.add_argument("--out", default="out/factor_grid")
+    a = ap.parse_args(argv)
+    meas = load_measurements(a.measurements, rock=a.rock)
+    at, grid = parse_point(a.at), parse_grid(a.grid)
+    known = set(MATERIAL) | set(NUMERICS) | {RATIO} | {k for e in EFFECTS.values() for k in e.free}
+    for name in [*at, *grid]:
+        if name not in known:
+            raise SystemExit(f"factor_grid: '{name}' is not a micro-parameter, an effect's parameter or {RATIO}")
+    if RATIO in grid and "bond_tensile_strength" not in at:
+        raise SystemExit(f"factor_grid: {RATIO} on the grid needs bond_tensile_strength in --at")
+    points = grid_points(at, grid)
+    effects = sorted({e for p in points for e in effects_of(p)})
+    project = apply_effects(load_project(a.project), effects)
+    cal = Calibrator(Laboratory(a.store), project, meas, progress=True, log=print)
+    per_point = len(cal.conditions)
+    seeds = cal.validation_seeds()
+    need = per_point * (len(points) + a.confirm * len(seeds))
+    if need > a.budget:
+        print(f"factor_grid: the grid needs up to {need} DEM runs ({len(points)} points x {per_point} tests, "
+              f"plus {a.confirm} confirmation(s)), more than --budget {a.budget}", file=sys.stderr)
+        return 2
+    print(f"grid: {len(points)} points x {per_point} tests on packing {a.seed}, effects {', '.join(effects) or 'none'}")
+    cal.evaluate([(p, a.seed) for p in points], "grid", a.budget)
+    rows = []
+    for p in points:
+        runs = next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == a.seed)
+        r_run = relative_residuals(meas, runs)
+        fs, fm, r_scaled = best_scales(meas, runs, scale_bounds(project, p))
+        rows.append({"point": p, "rms_run": rms(r_run), "strength_factor": fs, "modulus_factor": fm,
+                     "rms_scaled": rms(r_scaled), "residuals_scaled": [float(x) for x in r_scaled],
+                     **{k: v for k, v in derived(meas, rescaled_runs(runs, fs, fm)).items()}})
+    rows.sort(key=lambda r: r["rms_scaled"])
+    names = list(grid)
+    quantities = [m.label for m in meas]
+    print("\n| " + " | ".join(names) + " | rms as run | f_s | f_m | rms scaled | ν | UCS/T | σ1(σ3 low)/UCS | "
+          + " | ".join(quantities) + " |")
+    print("|" + "---:|" * (len(names) + 7 + len(quantities)))
+    for r in rows:
+        vals = [r["point"]["bond_shear_strength"] / r["point"]["bond_tensile_strength"] if n == RATIO
+                else r["point"].get(n) for n in names]
+        fmt = lambda v, f="{:.3g}": "-" if v is None or not math.isfinite(v) else f.format(v)
+        print("| " + " | ".join(fmt(v) for v in vals) + f" | {100 * r['rms_run']:.1f} % | {r['strength_factor']:.3g} | "
+              f"{r['modulus_factor']:.3g} | {100 * r['rms_scaled']:.1f} % | {fmt(r['poissons_ratio'])} | "
+              f"{fmt(r['ucs_over_t'])} | {fmt(r.get('gain'))} | "
+              + " | ".join(fmt(100 * x, "{:+.0f} %") for x in r["residuals_scaled"]) + " |")
+    confirmed = []
+    for r in rows[:a.confirm]:
+        point = scaled_point(r["point"], r["strength_factor"], r["modulus_factor"])
+        mean, std, _ = cal.seed_statistics(point, "confirm", a.budget - cal.dem_runs)
+        comp = compare(meas, mean, std)
+        confirmed.append({"point": point, "predicted": r["rms_scaled"], "error": comp.error,
+                          "failing": len(comp.failing), "seeds": seeds})
+        print(f"\nconfirmed at its scales on packings {seeds}: rms error {100 * comp.error:.1f} % "
+              f"(predicted {100 * r['rms_scaled']:.1f} % from packing {a.seed}), {len(comp.failing)} of {len(meas)} fail")
+        print("\n".join(comp.markdown()))
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    (Path(a.out) / "grid.json").write_text(json.dumps({"at": at, "grid": grid, "rows": rows, "confirmed": confirmed,
+                                                       "new_dem_runs": cal.dem_runs}, indent=1, default=float))
+    print(f"\n{cal.dem_runs} new DEM runs, {cal.cached_runs} from the store; wrote {a.out}/grid.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
