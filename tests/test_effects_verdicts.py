@@ -17,6 +17,7 @@ from yadecal.calibration.measurements import load_measurements
 from yadecal.diagnosis.compare import compare
 from yadecal.diagnosis.diagnose import Diagnoser, penalised
 from yadecal.diagnosis.report import write_diagnosis
+from yadecal.diagnosis.screen import physical
 from yadecal.diagnosis.twin import base_project
 
 BASE = {"bond_tensile_strength": 20e6, "contact_modulus": 20e9}
@@ -136,12 +137,11 @@ def test_a_base_the_screen_re_tunes_to_a_fit_says_so(tmp_path):
 
 def test_a_screened_level_with_a_poisson_ratio_above_one_half_is_not_physical():
     # bonds across gaps at 1.6 gave nu = 1.48 on the granite's UCS prism: that level is dropped
-    d = Diagnoser.__new__(Diagnoser)
-    d.measurements = [SimpleNamespace(key="ucs_p0_poissons_ratio", property="poissons_ratio", value=0.183),
-                      SimpleNamespace(key="ucs_p0_peak_stress", property="peak_stress", value=125.7e6)]
-    assert d._physical(np.array([(0.40 - 0.183) / 0.183, 0.5]))
-    assert not d._physical(np.array([(1.475 - 0.183) / 0.183, 0.5]))
-    assert d._physical(np.array([np.nan, 0.5]))          # a failed run is judged elsewhere
+    meas = [SimpleNamespace(key="ucs_p0_poissons_ratio", property="poissons_ratio", value=0.183),
+            SimpleNamespace(key="ucs_p0_peak_stress", property="peak_stress", value=125.7e6)]
+    assert physical(meas, np.array([(0.40 - 0.183) / 0.183, 0.5]))
+    assert not physical(meas, np.array([(1.475 - 0.183) / 0.183, 0.5]))
+    assert physical(meas, np.array([np.nan, 0.5]))          # a failed run is judged elsewhere
 
 
 def test_the_plan_is_said_first_and_shrinks_confirmations_before_the_check(tmp_path):
@@ -173,8 +173,8 @@ def test_the_plan_prices_a_scaled_confirmation_and_the_base_s_scaled_refit_once(
     tests = len(meas.conditions())
     scaled = StandIn(None, meas, base_project(150), BASE, confirm_by="scaled", **kw)
     scaled._state = {"baseline": None}
-    per_candidate = scaled._scaled_points(2) * tests     # rolling resistance: two parameters
-    base_refit = scaled._scaled_points(0) * tests + scaled.project.validation_seeds * tests
+    per_candidate = scaled.costs.scaled_points(2) * tests     # rolling resistance: two parameters
+    base_refit = scaled.costs.scaled_points(0) * tests + scaled.project.validation_seeds * tests
     extra = plans["scaled"]["confirmations"] - plans["screened_optimum"]["confirmations"]
     assert extra == scaled.confirm * per_candidate + base_refit
     scaled._state["scaled_base_done"] = True             # paid with the first scaled confirmation

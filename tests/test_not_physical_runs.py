@@ -117,7 +117,7 @@ def test_a_pair_whose_point_is_not_physical_is_checked_from_its_singles(tmp_path
                      screened_point={**base, "bond_tensile_strength": 5.2e6, "bond_shear_strength": 106e6,
                                      "contact_modulus": 75e9, "bond_detection_factor": 1.2, "clump_aspect": bad_aspect})
     d._state = {"cands": [rng, shape, pair]}
-    d.check_scaled(pair, base, np.zeros(len(meas)))
+    d.screener.check(pair, base, np.zeros(len(meas)))
     assert ran[0]["clump_aspect"] == bad_aspect
     # nothing was fitted to the dilating run: every later point is the singles' combination, rescaled
     assert all(p["clump_aspect"] == 1.52 and p["bond_detection_factor"] == 1.23 for p in ran[1:]) and len(ran) >= 2

@@ -288,9 +288,9 @@ def test_an_effect_that_needs_the_friction_moved_ranks_first_only_with_the_facto
     assert held[0].screened_point["friction_angle"] == 10.0
     assert "friction" in " ".join(best.evidence) and "°" in " ".join(best.evidence)
     # the base's finite differences: one point per factor, said in the plan's screen phase
-    assert d._factor_points() == 3 and held_d._factor_points() == 2
+    assert d.screener.factor_points() == 3 and held_d.screener.factor_points() == 2
     # run at that point and re-tuned by its closed-form scales, the stand-in agrees with the projection
-    point, r = d.check_scaled(best, d._state["screen_base"], np.zeros(len(meas)))
+    point, r = d.screener.check(best, d._state["screen_base"], np.zeros(len(meas)))
     assert point["friction_angle"] == pytest.approx(best.projected_factors["friction_angle"])
     assert best.checked_error < 0.1
     assert best.to_json()["projected_factors"]["friction_angle"] == pytest.approx(point["friction_angle"])

@@ -1,41 +1,28 @@
 """Which physical effect is missing?  Re-fit the base, screen every candidate around the
-re-fitted base, re-fit and confirm the best, judge with one measure of fit, explain in words.
-
-One measure of fit, everywhere: the rms relative error e over the n measured quantities
-(what the tables print).  Its penalised form, used to rank and to judge, is the Gaussian BIC
-with unknown common variance, ``n ln(e^2) + k ln n`` (k free parameters): an effect with m
-extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2n)``
-(``required_error``), and every sentence that says so quotes those two errors.
+re-fitted base, check the best on one packing, confirm them on the validation packings, judge
+with one measure of fit (results.py: the rms relative error and its penalised score), explain
+in words.  The parts live in their own modules: the screen (screen.py, linear_screen.py,
+scaled_screen.py), the budget plan (plan.py), the re-fit steps (gauss_newton.py), the
+results (results.py); this module runs them in order, top to bottom (``Diagnoser.run``).
 
 1. Baseline: the given base model over the validation seeds -> residuals (compare.py).  If
-   every |z| <= 2 the verdict is ``base_fits`` and no run is spent.
+   every |z| <= 2 the verdict is ``base_fits`` and no run is spent.  The budget plan
+   (``plan``) is said before the first run and shrinks confirmations, then check steps, then
+   checked candidates to fit.
 2. Re-fit the base: finite differences of the base parameters (10 % of each range, one
    packing) give the Jacobian; a bounded Gauss-Newton step (a trust region in the range-
    normalised box) is run and kept if it lowers the error.  The candidates are screened
    around this re-fitted base, not around a base that may sit far from its own optimum.
-3. Screen (one packing): each effect at three levels (1/3, 2/3 and all of the way from 'off'
-   to the top of its range; every parameter of a multi-parameter effect together).  Each
-   quantity's response is a monotone cubic (PCHIP) through off and the levels that ran; the
-   residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change db -> the
-   projected error.  Pairs of effects are projected from their single screens (responses
-   added, no new run).  With ``confirm_by="scaled"`` the screen is scaled: each level's runs
-   are interpolated (in log space; a pair's two changes added) and rescaled by the closed-form
-   bond-strength and contact-modulus scales (``scaled_refit.scaled_projection``) instead of
-   the linear re-tune, and the check runs the closed-form scales instead of Broyden steps.
-   The base's free dimensionless factors (friction, sigma_s / sigma_t, kn/ks when nu is
-   measured) get one-sided finite differences at the base (one point each, a tenth of the
-   range towards its centre), and every projection - the base alone, each single, each pair -
-   fits a bounded linear change of them (trust region, ranges) with the two scales: it says
-   what the candidate gives with the base re-tuned in its factors and scales, and its checked
-   point carries those factors.
+3. Screen (one packing): each effect at three levels, projected with the base re-tuned; pairs
+   projected from their single screens (no new run).  ``confirm_by="scaled"`` picks the
+   scaled screen (closed-form scales and the base's factors, scaled_screen.py), every other
+   way the linear one (PCHIP curves and a linear re-tune, linear_screen.py).
 3b. Check, then rank: the projection only orders what to run (from a base far from its
-   optimum it is 8-40x too optimistic).  The best ``CHECKED`` singles, the pair of the two
-   best checked singles and the base are run at their screened optimum (one packing) and
-   moved by ``CHECK_STEPS`` quasi-Newton steps (Broyden-corrected base Jacobian, the
-   screen's curves for the effects; one point per step).  Candidates are ranked by the
-   penalised score of this checked error, and a checked pair that outranks every checked
-   single is confirmed first.  The budget plan (``plan``) is said before the
-   first run and shrinks confirmations, then steps, then checked candidates to fit.
+   optimum it is 8-40x too optimistic).  The base, the best ``CHECKED`` singles and the pair
+   of the two best checked singles are run at their screened optimum (one packing) and
+   re-tuned there by the screen's check.  Candidates are ranked by the penalised score of
+   this checked error, and a checked pair that outranks every checked single is confirmed
+   first.
 4. Re-fit and confirm the best candidates (``confirm_by``):
    - ``refit`` (default): a Gauss-Newton step on every parameter (base and effect) from the
      screen's optimum, with a fresh Jacobian there, then the validation seeds at the better
@@ -69,161 +56,37 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
 """
 from __future__ import annotations
 
-import itertools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
-from scipy.optimize import lsq_linear
 
 from yadecal.calibration.calibrate import BudgetExhausted, Calibrator
 from yadecal.calibration.measurements import Measurements
 from yadecal.calibration.project import Project
 from yadecal.diagnosis import CONFIRM_BY
+from yadecal.diagnosis import gauss_newton
 from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, get
-from yadecal.diagnosis.scaled_refit import (POISSON_MAX, STEP as FACTOR_STEP, FactorResponse, Factors,
-                                            LevelResponse, ScaledRefit, factor_words, not_physical,
-                                            relative_residuals, scale_bounds, scaled_projection, unchanged,
-                                            with_free_stiffness_ratio)
+from yadecal.diagnosis.linear_screen import LinearScreen, project_residual
+from yadecal.diagnosis.plan import BudgetPlan, Costs, Effort, left_undone, phase_of
+from yadecal.diagnosis.results import VERDICTS, Candidate, Diagnosis, bic, penalised, required_error, specimens_of
+from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
+from yadecal.diagnosis.scaled_screen import ScaledScreen
+from yadecal.diagnosis.screen import start_from_singles, with_effects
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
-from yadecal.lab.specimen import bond_coordination_number, disc_resolution
+from yadecal.lab.specimen import disc_resolution
 
-VERDICTS = ("base_fits", "effect_missing", "unexplained", "undecided")
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
-LEVELS = (1 / 3, 2 / 3, 1.0)
-STEP = 0.1              # finite-difference step, fraction of each parameter's range
-TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
 CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
-ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off' 
+ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off'
 
-
-def penalised(error: float, k: int, n: int) -> float:
-    """The one score: n ln(e^2) + k ln n (BIC with unknown common variance)."""
-    return n * math.log(max(error, 1e-12) ** 2) + k * math.log(max(n, 2))
-
-
-def required_error(reference_error: float, extra_parameters: int, n: int) -> float:
-    """The error below which ``extra_parameters`` more parameters earn their penalty."""
-    return reference_error * max(n, 2) ** (-extra_parameters / (2 * max(n, 2)))
-
-
-def bic(chi2: float, k: int, n: int) -> float:       # kept for callers of the old score
-    return chi2 + k * math.log(max(n, 2))
-
-
-@dataclass
-class Candidate:
-    effects: tuple
-    parameters: list
-    screened_error: float | None = None
-    confirmed_error: float | None = None
-    score: float | None = None           # penalised(confirmed or else projected error)
-    evidence: list = field(default_factory=list)
-    applicable: bool = True
-    pointed_at: bool = False             # compare's symptoms point at it
-    calibration: object = None           # the confirming Calibration (recalibration only)
-    comparison: Comparison | None = None
-    screened_point: dict | None = None   # the screen's optimum: re-fitted base + effect values
-    confirmed_point: dict | None = None
-    earns_penalty: bool | None = None
-    explains: bool | None = None
-    response: dict | None = None         # screen: levels and responses (for pairs)
-    judgement: str = ""                  # earns its penalty / explains, against the final reference
-    curves: list | None = None           # screen responses (levels, shift) of each effect
-    thetas: list | None = None           # the screen's optimum along each effect's path
-    checked_error: float | None = None   # run (one packing) at the screen's optimum, then re-fitted
-    projected_factors: dict | None = None   # scaled screen: the base's dimensionless factors its projection chose
-
-    @property
-    def effect(self) -> str:
-        return " + ".join(self.effects)
-
-    @property
-    def ranked_error(self) -> float | None:
-        """The error the screen ranks by: run and re-tuned on one packing if checked, else projected."""
-        return self.checked_error if self.checked_error is not None else self.screened_error
-
-    def rank_key(self):
-        """Checked candidates before those only projected, then by the penalised score."""
-        return (self.checked_error is None, self.score if self.score is not None else math.inf)
-
-    @property
-    def is_pair(self) -> bool:
-        return len(self.effects) > 1
-
-    def to_json(self) -> dict:
-        """The candidate for diagnosis.json; an error that is not finite (its check's runs were
-        not physical) is null there, with checked_physical false."""
-        def number(x):
-            return x if x is None or math.isfinite(x) else None
-        return {"effect": self.effect, "effects": list(self.effects), "parameters": self.parameters,
-                "screened_error": number(self.screened_error), "checked_error": number(self.checked_error),
-                "checked_physical": self.checked_error is None or math.isfinite(self.checked_error),
-                "confirmed_error": number(self.confirmed_error),
-                "score": number(self.score), "earns_penalty": self.earns_penalty, "explains": self.explains,
-                "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
-                "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
-                "projected_factors": self.projected_factors,
-                "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
-                "specimens": self.comparison.specimens if self.comparison is not None else [],
-                "rows": self.comparison.rows if self.comparison is not None else []}   # per quantity, confirmed
-
-
-@dataclass
-class Diagnosis:
-    verdict: str
-    baseline: Comparison | None
-    reference: Comparison | None          # the best base version (as given or re-fitted)
-    reference_name: str
-    missing_effect: str | None
-    ranking: list
-    dem_runs: int
-    budget: int
-    complete: bool = True
-    stopped: str | None = None
-    explanation: list = field(default_factory=list)
-    best_partial: list = field(default_factory=list)
-    n_quantities: int = 0
-    k_base: int = 0
-    base_refit_point: dict | None = None
-    warnings: list = field(default_factory=list)
-    interrupted: bool = False             # stopped by Ctrl-C or SIGTERM
-    left_undone: list = field(default_factory=list)   # the plan's phases not finished
-    plan: dict = field(default_factory=dict)          # new DEM runs per phase at most, as said
-    cached_runs: int = 0                  # runs read from the run store, not run again
-    base_projection: dict | None = None   # scaled screen: the base re-tuned alone (factors, scales), projected
-
-    @property
-    def baseline_error(self) -> float | None:
-        return self.baseline.error if self.baseline else None
-
-    @property
-    def reference_error(self) -> float | None:
-        return self.reference.error if self.reference else None
-
-    @property
-    def baseline_score(self) -> float | None:
-        return penalised(self.reference.error, self.k_base, self.n_quantities) if self.reference else None
-
-    def to_json(self) -> dict:
-        return {"verdict": self.verdict, "complete": self.complete, "stopped": self.stopped,
-                "interrupted": self.interrupted, "left_undone": self.left_undone, "plan": self.plan,
-                "runs_from_store": self.cached_runs,
-                "measure": "rms relative error; penalised score n ln(e^2) + k ln n",
-                "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
-                "baseline_error": self.baseline_error, "reference": self.reference_name,
-                "reference_error": self.reference_error, "baseline_score": self.baseline_score,
-                "base_refit_point": self.base_refit_point, "base_projection": self.base_projection,
-                "ranking": [c.to_json() for c in self.ranking], "dem_runs": self.dem_runs,
-                "budget": self.budget, "explanation": self.explanation, "warnings": self.warnings,
-                "baseline_findings": self.baseline.findings if self.baseline else [],
-                "baseline_candidates": self.baseline.candidates if self.baseline else [],
-                "baseline_specimens": self.baseline.specimens if self.baseline else []}
+# what callers import from here (workflows/, the CLI, report.py, twin.py, tests)
+__all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "required_error", "bic",
+           "left_undone", "phase_of"]
 
 
 class Diagnoser:
@@ -251,12 +114,10 @@ class Diagnoser:
         self.planned: dict = {}                 # the plan's runs per phase, once said
         self.doing: str | None = None           # the batch being run (a stop says where)
         self.checked, self.check_steps = CHECKED, CHECK_STEPS
-        # the screen projects after the closed-form scales when the confirmation re-fits that way,
-        # with the base's dimensionless factors free (kn/ks too when a Poisson's ratio is measured)
-        # but those in ``hold_factors`` (e.g. "friction_angle", "bond_strength_ratio")
-        self.scaled_screen = confirm_by == "scaled"
-        self.screen_project = with_free_stiffness_ratio(project, measurements) if self.scaled_screen else project
-        self.screen_factors = Factors(self.screen_project, tuple(hold_factors))
+        # the screen: scaled when the confirmation re-fits that way (its factors but those in
+        # ``hold_factors`` free), else linear; the project it re-tunes the base in
+        self.screener = ScaledScreen(self, hold_factors) if confirm_by == "scaled" else LinearScreen(self, project)
+        self.screen_project = self.screener.project
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
@@ -291,77 +152,30 @@ class Diagnoser:
             self.dem_runs += cal.dem_runs
             self.cached_runs += cal.cached_runs
         comp = compare(self.measurements, mean, std)
-        comp.specimens = _specimens(cal.points)
+        comp.specimens = specimens_of(cal.points)
         return comp
 
-    # -- coordinates: each free parameter's range mapped to [0, 1] ----------------------------
-    @staticmethod
-    def _box(project: Project, names) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.array([float(project.free[n][0]) for n in names])
-        hi = np.array([float(project.free[n][1]) for n in names])
-        return lo, hi
+    def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
+        """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
+        cal = self._calibrator(project)
+        self.doing = desc
+        try:
+            cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
+        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
 
     def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
-        """d(relative residual) / d(normalised parameter), forward differences into the box."""
-        lo, hi = self._box(project, names)
-        pts, signs = [], []
-        for n, a, b in zip(names, lo, hi):
-            h = STEP * (b - a)
-            sign = 1.0 if point[n] + h <= b else -1.0
-            pts.append({**point, n: point[n] + sign * h})
-            signs.append(sign)
-        rs = self._rel(project, pts, desc)
-        J = np.column_stack([(r - r0) / (s * STEP) for r, s in zip(rs, signs)]) if rs else np.zeros((len(r0), 0))
-        return np.nan_to_num(J, nan=0.0)      # a failed step run: that parameter is not moved
-
-    @staticmethod
-    def _step(r0, J, u0, trust=TRUST):
-        """Bounded least-squares step du: min |r0 + J du|, u0 + du in [0, 1], |du| <= trust."""
-        ok = np.isfinite(r0)
-        if not J.size:
-            return np.zeros(len(u0))
-        lb = np.maximum(-u0, -trust)
-        ub = np.minimum(1 - u0, trust)
-        lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
-        ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
-        return lsq_linear(J[ok], -r0[ok], bounds=(lb, ub)).x
-
-    def _u(self, project, point, names):
-        lo, hi = self._box(project, names)
-        return np.clip((np.array([point[n] for n in names]) - lo) / (hi - lo), 0.0, 1.0)
-
-    def _at(self, project, point, names, u):
-        lo, hi = self._box(project, names)
-        return {**point, **{n: float(a + v * (b - a)) for n, a, b, v in zip(names, lo, hi, u)}}
+        """d(relative residual) / d(normalised parameter) on one packing (gauss_newton.jacobian)."""
+        return gauss_newton.jacobian(self._rel, project, point, names, r0, desc)
 
     def gauss_newton(self, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
                      desc: str) -> tuple[dict, np.ndarray]:
-        """One bounded Gauss-Newton step (halved once if it does not help); the better point."""
-        u0 = self._u(project, point, names)
-        best, rbest = point, r0
-        for trust in (TRUST, TRUST / 2):
-            du = self._step(r0, J, u0, trust)
-            if np.max(np.abs(du), initial=0.0) < 1e-3:
-                break
-            new = self._at(project, point, names, u0 + du)
-            r = self._rel(project, [new], desc)[0]
-            if _rms(r) < _rms(rbest):
-                return new, r
-        return best, rbest
+        """One bounded Gauss-Newton step on one packing (gauss_newton.gauss_newton); the better point."""
+        return gauss_newton.gauss_newton(self._rel, project, point, names, r0, J, desc)
 
-    # -- the screen -----------------------------------------------------------------------------
-    def _levels_ran(self, rs: list, fin: np.ndarray) -> tuple[list, list]:
-        """The screen levels whose runs gave every quantity the base gave (``fin``) and a physical
-        reading: ([0, those levels...], one flag per level of LEVELS)."""
-        ran = [bool(np.all(np.isfinite(r[fin]))) and self._physical(r) for r in rs]
-        return [0.0] + [t for t, k in zip(LEVELS, ran) if k], ran
-
-    def _physical(self, r: np.ndarray) -> bool:
-        """False when a run gave a Poisson's ratio above 0.5: no elastic solid has one; the
-        lateral gauge saw the specimen dilate (bonds across gaps at 1.6 gave 1.48 on the
-        granite).  Such a level is dropped from the screen like a failed run."""
-        return not_physical(self.measurements, r, expected=np.zeros(len(r), dtype=bool)) is None
-
+    # -- the screen (screen.py) -----------------------------------------------------------------
     def applicable(self, name: str) -> tuple[bool, str]:
         e = get(name)
         if e.needs_joint_dip and not any(m.joint_dip is not None for m in self.measurements):
@@ -373,186 +187,14 @@ class Diagnoser:
         return True, ""
 
     def screen(self, base_point: dict, r_base: np.ndarray, J: np.ndarray, pointed: set) -> list[Candidate]:
-        names = list(self.project.free)
-        u0 = self._u(self.project, base_point, names)
-        cands = self._state["cands"]          # filled as it goes: a budget stop keeps what ran
-        n, k_base = len(self.measurements), len(names)
-        if self.scaled_screen:
-            self.screen_base_factors(base_point)
-        for name in sorted(self.effects, key=lambda e: e not in pointed):    # compare's candidates first
-            e = get(name)
-            ok, why = self.applicable(name)
-            c = Candidate((name,), list(e.free), applicable=ok, pointed_at=name in pointed)
-            if name in pointed:
-                c.evidence.append("compare's symptoms point at it")
-            cands.append(c)
-            if not ok:
-                c.evidence.append(f"not applicable: {why}")
-                continue
-            proj = e.apply(self.project)
-            pts = [{**base_point, **e.value_at(t)} for t in LEVELS]
-            if self.scaled_screen:             # the runs themselves: the projection rescales them
-                level_runs = self._runs(proj, pts, f"screen: {name}")
-                rs = [relative_residuals(self.measurements, runs) for runs in level_runs]
-            else:
-                rs = self._rel(proj, pts, f"screen: {name}")
-            levels, ran = self._levels_ran(rs, np.isfinite(r_base))
-            if len(levels) == 1:
-                c.evidence.append(f"not screened: its runs at {_fmt(e.value_at(LEVELS[0]))} failed")
-                continue
-            g = np.array([np.zeros_like(r_base)] + [r - r_base for r, k in zip(rs, ran) if k])
-            c.response = {"levels": levels, "shift": g}
-            if self.scaled_screen:
-                base_runs = self._state["screen_base_runs"]
-                c.response["runs"] = LevelResponse(levels, [base_runs] + [q for q, k in zip(level_runs, ran) if k])
-                best = self.project_scaled(base_point, [c.response["runs"]], [e])
-                c.projected_factors = best["factors"]
-            else:
-                best = self.project_residual(r_base, J, u0, [(levels, g)])
-                best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
-                                 **e.value_at(best["theta"][0])}
-            c.screened_error = best["error"]
-            c.score = penalised(best["error"], k_base + len(c.parameters), n)
-            c.screened_point = best["point"]
-            c.curves, c.thetas = [(levels, g)], list(best["theta"])
-            top = np.nan_to_num(g[-1])
-            moved = sorted(zip(self.keys, top), key=lambda t: -abs(t[1]))[:3]
-            c.evidence.append(f"screen: at {_fmt(e.value_at(levels[-1]))} it moves "
-                              + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in moved)
-                              + f"; projected rms error with the base re-tuned {100 * best['error']:.1f} %"
-                              + (f" (bond strengths x{best['strength_factor']:.3g}, contact modulus "
-                                 f"x{best['modulus_factor']:.3g} in closed form; the base's factors "
-                                 f"{factor_words(best['factors']) or 'none free'})" if self.scaled_screen else ""))
-            if best["theta"][0] == 0.0:
-                c.evidence.append("the screen's optimum leaves it off: it does not lower the error")
-            self.log(f"screened {name}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
-            failed = [t for t, k in zip(LEVELS, ran) if not k]
-            if failed:
-                c.evidence.append("the runs at " + ", ".join(_fmt(e.value_at(t)) for t in failed)
-                                  + f" failed (or gave a Poisson's ratio above {POISSON_MAX:g}), so it was screened only up to {_fmt(e.value_at(levels[-1]))}")
-        return cands
+        """Every effect screened around ``base_point`` (the screen's ``screen_singles``)."""
+        return self.screener.screen_singles(base_point, r_base, J, pointed)
 
     def pair_candidates(self, singles: list[Candidate], base_point, r_base, J) -> list[Candidate]:
-        names = list(self.project.free)
-        u0 = self._u(self.project, base_point, names)
-        pool = [c for c in singles if c.response is not None]
-        out = []
-        for a, b in itertools.combinations(pool, 2):
-            ea, eb = get(a.effects[0]), get(b.effects[0])
-            if ea.model and eb.model and ea.model != eb.model:
-                continue
-            if self.scaled_screen:         # log-ratios added, then the closed-form scales and factors
-                best = self.project_scaled(base_point, [a.response["runs"], b.response["runs"]], [ea, eb])
-            else:
-                best = self.project_residual(r_base, J, u0, [(a.response["levels"], a.response["shift"]),
-                                                             (b.response["levels"], b.response["shift"])])
-                best["point"] = {**self._at(self.project, base_point, names, u0 + best["du"]),
-                                 **ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])}
-            c = Candidate((ea.name, eb.name), a.parameters + b.parameters,
-                          pointed_at=a.pointed_at and b.pointed_at)
-            c.screened_error = best["error"]
-            c.screened_point = best["point"]
-            c.projected_factors = best.get("factors")
-            c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
-                                  (b.response["levels"], b.response["shift"])], list(best["theta"])
-            c.evidence.append("pair projected from the two single screens (responses added"
-                              + (" in log space, then the scales in closed form" if self.scaled_screen else "")
-                              + f", no new run): rms error {100 * best['error']:.1f} % at "
-                              + _fmt({**ea.value_at(best["theta"][0]), **eb.value_at(best["theta"][1])})
-                              + (f", the base's factors {factor_words(best['factors'])}"
-                                 if best.get("factors") else ""))
-            out.append(c)
-            self.log(f"pair {c.effect}: projected rms error {100 * best['error']:.1f} % ({_fmt(c.screened_point)})")
-        return out
+        """Every pair projected from its single screens (the screen's ``project_pairs``)."""
+        return self.screener.project_pairs(singles, base_point, r_base, J)
 
-    @staticmethod
-    def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
-        """min over theta (one per effect, in [0, top level that ran]) and the base change du of
-        |r0 + J du + sum g_i(theta_i)|, each g_i the PCHIP through its screen levels.  Quantities
-        the base could not simulate (NaN) are left out."""
-        ok = np.isfinite(r0)
-        curves = [_curve(levels, np.asarray(shift)[:, ok]) for levels, shift in effects]
-        grids = [np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9) for levels, _ in effects]
-        best = None
-        for thetas in itertools.product(*grids) if grids else [()]:
-            shift = sum((f(th) for f, th in zip(curves, thetas)), np.zeros(int(ok.sum())))
-            r = r0[ok] + shift
-            du = Diagnoser._step(r, J[ok], u0, trust=trust) if J.size else np.zeros(len(u0))
-            res = r + (J[ok] @ du if J.size else 0.0)
-            err = float(np.sqrt(np.mean(res ** 2)))
-            if best is None or err < best["error"]:
-                full = np.full(ok.shape, np.nan)
-                full[ok] = res
-                best = {"error": err, "theta": [float(t) for t in thetas], "residual": full, "du": du}
-        return best
-
-    def screen_base_factors(self, base_point: dict):
-        """The scaled screen's base on one packing and one-sided finite differences of its free
-        dimensionless factors (one point per factor, ``scaled_refit.STEP`` of its range towards
-        the inside): the slopes every projection uses to re-tune the base's factors along with
-        its scales.  A factor whose run is not physical is held.  Then the base re-tuned alone,
-        projected the same way (``base_projection``): what every candidate is ranked against."""
-        s = self._state
-        base = self._with_factor_defaults(base_point)
-        s["screen_base"] = base
-        s["screen_base_runs"] = self._runs(self.project, [base_point], "screen: the base on one packing")[0]
-        f = self.screen_factors
-        u0 = f.coords(base)
-        signs = f.centre_signs(u0)
-        pts = []
-        for j, sign in enumerate(signs):
-            du = np.zeros(len(u0))
-            du[j] = sign * FACTOR_STEP
-            pts.append(f.point(base, u0 + du, base["bond_tensile_strength"], base["contact_modulus"]))
-        runs = self._runs(self.screen_project, pts, "screen: the base's factors") if pts else []
-        r0 = relative_residuals(self.measurements, s["screen_base_runs"])
-        why = []
-        for q in runs:                 # a run that is not physical, or that moved nothing measured: held
-            r = relative_residuals(self.measurements, q)
-            bad = not_physical(self.measurements, r)
-            why.append(f"held, not physical ({bad})" if bad else
-                       "held, no measured quantity changed" if unchanged(r, r0) else None)
-        held = [w is not None for w in why]
-        s["factor_response"] = FactorResponse(f.names, [sg * FACTOR_STEP for sg in signs], s["screen_base_runs"],
-                                              runs, held)
-        s["factor_bounds"] = f.trust_bounds(u0, TRUST, held)
-        s["factor_notes"] = {n: w for n, w in zip(f.names, why) if w}
-        if f.names:
-            self.log("screened the base's factors (one run each, a tenth of the range towards its centre): "
-                     + ", ".join(f"{n} {'at ' + factor_words({n: f.values(q_pt)[n]})} {w or 'free'}"
-                                 for n, w, q_pt in zip(f.names, why, pts)))
-        best = self.project_scaled(base_point, [], [])
-        s["base_projection"] = best
-        self.log(f"the base re-tuned alone, projected: rms error {100 * best['error']:.1f} % "
-                 f"({factor_words(best['factors']) or 'no factor free'})")
-
-    def _with_factor_defaults(self, point: dict) -> dict:
-        """``point`` with every free factor of the screen given (kn/ks freed: its fixed value)."""
-        out = {k: float(v) for k, v in point.items()}
-        for n in self.screen_project.free:
-            if n not in out:
-                out[n] = float(self.project.fixed.get(n, MATERIAL[n].default))
-        return out
-
-    def project_scaled(self, base_point: dict, responses: list, effects: list, together=None) -> dict:
-        """The scaled screen's projection (confirm_by 'scaled'): the effects' screened runs at
-        each theta (pairs: changes added in log space, and their interaction when run
-        ``together``), then the bond-strength and contact-modulus scales and a bounded linear
-        change of the base's dimensionless factors (scaled_refit.scaled_projection), instead of
-        a linear re-tune around a base whose strengths may be many times too low.  Adds the
-        screened point (with those factors) and the factors in field units (``factors``)."""
-        s = self._state
-        best = scaled_projection(self.measurements, responses, scale_bounds(self.project, base_point),
-                                 together=together, factors=s.get("factor_response"),
-                                 factor_bounds=s.get("factor_bounds"))
-        base = self._with_factor_defaults(base_point)
-        point = {**base, **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
-        f = self.screen_factors
-        u = f.coords(base) + np.asarray(best["du"] or np.zeros(len(f.names)))
-        best["point"] = f.point(point, u, base["bond_tensile_strength"] * best["strength_factor"],
-                                base["contact_modulus"] * best["modulus_factor"])
-        best["factors"] = f.values(best["point"])
-        return best
+    project_residual = staticmethod(project_residual)       # the linear projection (linear_screen.py)
 
     # -- the check: rank only after a cheap re-fit -----------------------------------------------
     def to_check(self, singles: list[Candidate]) -> list[Candidate]:
@@ -571,181 +213,26 @@ class Diagnoser:
             pick = next((c for c in pairs if set(c.effects) == {a.effects[0], b.effects[0]}), None)
         if pick is None:
             picked = sorted(on, key=lambda c: c.score)[:1]
-            if self.scaled_screen:
-                for c in picked:
-                    self.screen_diagonal(c, singles)
+            for c in picked:
+                self.screener.ready_pair(c, singles)
             return picked
         if not self._on(pick):
             # the pair's projection switched one effect off: start it where the two were checked
-            self._from_singles(pick, a, b)
+            start_from_singles(pick, a, b, self.project.free)
             pick.evidence.append("its projection left one effect off: checked from the two singles' checked points")
-        if self.scaled_screen:
-            self.screen_diagonal(pick, singles)
+        self.screener.ready_pair(pick, singles)
         return [pick]
-
-    def _from_singles(self, pair: Candidate, a: Candidate, b: Candidate):
-        """Start ``pair`` where its two singles were checked: the better one's (``a``) base
-        point, each effect at its own checked value."""
-        names = set(self.project.free)
-        pair.screened_point = {**a.screened_point,
-                               **{k: v for k, v in b.screened_point.items() if k not in names}}
-        pair.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pair.effects]
-
-    def _checked_singles_of(self, pair: Candidate) -> tuple[Candidate, Candidate] | None:
-        """The pair's two singles, both checked, the better first; None if one is not."""
-        by = {c.effects[0]: c for c in self._state["cands"] if len(c.effects) == 1 and c.checked_error is not None}
-        if not all(e in by for e in pair.effects):
-            return None
-        return tuple(sorted((by[e] for e in pair.effects), key=lambda c: c.checked_error))
-
-    def screen_diagonal(self, c: Candidate, singles: list[Candidate]):
-        """The scaled screen of a pair with its own runs: the two effects run together along the
-        diagonal of their single screens (at level t each effect is t of the way from 'off' to
-        the top level its own screen ran), three levels.  Two effects need not multiply: on the
-        granite, range 1.3 with clumps 1.23 projected 29 % from the added singles and ran
-        150 %.  The pair is projected again over both levels with the singles' changes added
-        and the interaction these runs measure (scaled_refit.interaction), after the
-        closed-form scales."""
-        base_point, base_runs = self._state["screen_base"], self._state["screen_base_runs"]
-        by = {x.effects[0]: x for x in singles if x.response is not None}
-        if not all(e in by for e in c.effects):
-            return
-        effects, tops = [get(e) for e in c.effects], [by[e].response["levels"][-1] for e in c.effects]
-
-        def at(t):
-            return {**base_point, **{k: v for e, top in zip(effects, tops) for k, v in e.value_at(t * top).items()}}
-        runs = self._runs(self._project_with(c), [at(t) for t in LEVELS], f"screen: the pair {c.effect} together")
-        rs = [relative_residuals(self.measurements, q) for q in runs]
-        levels, ran = self._levels_ran(rs, np.isfinite(relative_residuals(self.measurements, base_runs)))
-        if len(levels) == 1:
-            c.evidence.append(f"its runs together at {_fmt(at(LEVELS[0]))} failed: the added projection stands")
-            return
-        together = LevelResponse(levels, [base_runs] + [q for q, k in zip(runs, ran) if k])
-        best = self.project_scaled(base_point, [by[e].response["runs"] for e in c.effects], effects, together)
-        c.response = {"levels": levels, "together": together}
-        c.screened_error = best["error"]
-        c.screened_point = best["point"]
-        c.projected_factors = best["factors"]
-        c.thetas = list(best["theta"])
-        c.score = penalised(best["error"], len(self.project.free) + len(c.parameters), len(self.measurements))
-        c.evidence.append(f"run together along the diagonal of its single screens (up to "
-                          f"{_fmt({k: v for e, top in zip(effects, tops) for k, v in e.value_at(top).items()})}, "
-                          f"{len(levels) - 1} level(s) ran): projected with their interaction, rms error "
-                          f"{100 * best['error']:.1f} % "
-                          f"({_fmt(c.screened_point)}; the base's factors {factor_words(best['factors'])})")
-        self.log(f"pair {c.effect} screened together: projected rms error {100 * best['error']:.1f} % "
-                 f"({_fmt(c.screened_point)})")
 
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int = CHECK_STEPS) -> tuple[dict, np.ndarray]:
         """Run the screen's optimum of ``c`` (None: the base re-tuned, no effect) on the screen
-        packing, then ``steps`` trust-region steps on a surrogate that passes through the last
-        run: residual = r_k + J_k (u - u_k) + sum g_i(theta_i) - g_i(theta_i,k), the base
-        Jacobian J_k corrected after every run by Broyden's rank-one update (no new Jacobian
-        runs), the effects' responses the screen's curves.  The linear projection from a base
-        far from its optimum is 8-40x too optimistic (docs/diagnosis.md); this is the real
-        error one packing gives, after the projection's own steps.  Returns the best point and
-        its residual; for a candidate, sets checked_error and moves screened_point there.
-        With the scaled screen the check is scaled too (``check_scaled``)."""
-        if self.scaled_screen:
-            return self.check_scaled(c, base_point, r_base)
-        names = list(self.project.free)
-        proj = self._project_with(c) if c is not None else self.project
-        effects = [get(e) for e in c.effects] if c is not None else []
-        curves = [(lv, np.asarray(sh)) for lv, sh in (c.curves or [])] if c is not None else []
-        fns = [_curve(lv, sh) for lv, sh in curves]
-        g = (lambda th: sum((f(t) for f, t in zip(fns, th)), np.zeros(len(r_base))))
-        u = self._u(self.project, base_point, names)      # a candidate's: its screened point
-        theta = list(c.thetas) if c is not None else []
-        point = c.screened_point if c is not None else base_point
-        label = c.effect if c is not None else "the base"
-        r = self._rel(proj, [point], f"check {label}: the screen's optimum")[0] if c is not None else r_base
-        first = _rms(r)
-        Jk, trust = np.array(J, dtype=float), TRUST
-        best = (point, r)
-        for _ in range(steps):
-            if not np.isfinite(_rms(r)):
-                break
-            fit = self.project_residual(r - g(theta), Jk, u, curves, trust=trust)
-            du, th_new = np.asarray(fit["du"]), fit["theta"]
-            if max(np.max(np.abs(du), initial=0.0), *(abs(a - b) for a, b in zip(th_new, theta)), 0.0) < 1e-3:
-                break
-            new = self._at(self.project, point, names, u + du)
-            for e, t in zip(effects, th_new):
-                new.update(e.value_at(t))
-            r_new = self._rel(proj, [new], f"check {label}: step")[0]
-            ok = np.isfinite(r_new) & np.isfinite(r)
-            if du @ du > 1e-12 and ok.any():       # Broyden: the model's change the curves did not explain
-                delta = (r_new - r) - (g(th_new) - g(theta))
-                Jk[ok] += np.outer(delta[ok] - Jk[ok] @ du, du) / (du @ du)
-            if _rms(r_new) < _rms(r):
-                point, r, u, theta, best = new, r_new, u + du, list(th_new), (new, r_new)
-            else:
-                trust /= 2
-        if c is not None:
-            c.checked_error, c.screened_point, c.thetas = _rms(best[1]), best[0], theta
-            c.evidence.append(f"checked on one packing: rms error {100 * first:.1f} % at the screen's optimum "
-                              f"(projected {100 * c.screened_error:.1f} %), {100 * c.checked_error:.1f} % after "
-                              f"{steps} quasi-Newton step(s) ({_fmt({k: v for k, v in best[0].items() if k not in names})})")
-        return best
-
-    def check_scaled(self, c: Candidate | None, base_point: dict, r_base: np.ndarray) -> tuple[dict, np.ndarray]:
-        """The check of the scaled screen: run the screened optimum of ``c`` (None: the base) on
-        the screen packing, then the closed-form scales from its own runs, run if they promise
-        a better fit - the first two steps of the scaled re-fit (ScaledRefit with no
-        Gauss-Newton iteration), so that the confirmation starts where the check ended, from the
-        store.  A start that is not physical (scaled_refit.not_physical) gets no scales and an
-        infinite checked error; a pair's is checked again from its two singles' checked points
-        (on the granite the pair's point read nu 2.28).  Returns the better point and its
-        residual, like ``check``."""
-        proj = self.screen_project
-        for name in (c.effects if c is not None else ()):
-            proj = get(name).apply(proj)
-        label = c.effect if c is not None else "the base"
-        projected = self._state.get("base_projection")
-        start = self._with_factor_defaults(c.screened_point if c is not None else
-                                           (projected["point"] if projected else base_point))
-
-        def checked(start):
-            refit = ScaledRefit(proj, self.measurements,
-                                lambda pts, desc: self._runs(proj, pts, f"check {label}: {desc}"),
-                                log=lambda line: self.log(f"check {label}: {line}"), iterations=0)
-            start = self._with_factor_defaults(start)
-            result = refit.run({k: start[k] for k in proj.free})
-            moved = result.error < result.start_error
-            return result, ({**start, **result.point} if moved else start)
-        result, point = checked(start)
-        if c is not None:
-            where = "at the scaled screen's optimum"
-            singles = self._checked_singles_of(c) if len(c.effects) == 2 else None
-            if not result.start_physical and singles:
-                # its own point is not physical: start again where its two singles were checked
-                c.evidence.append(f"its run at the scaled screen's optimum is not physical "
-                                  f"({result.start_not_physical}): checked from the "
-                                  f"two singles' checked points instead")
-                self._from_singles(c, *singles)
-                start = dict(c.screened_point)
-                result, point = checked(start)
-                where = "at the two singles' checked points"
-            shown = f"{100 * result.start_error:.1f} %" + ("" if result.start_physical else " (not physical)")
-            c.checked_error, c.screened_point = result.error, point
-            c.evidence.append(f"checked on one packing: rms error {shown} {where} "
-                              f"(projected {100 * c.screened_error:.1f} %), "
-                              f"{100 * result.error:.1f} % with the scales in closed form from its runs ({_fmt(point)})")
-            return point, result.residual
-        # the base started from its own projection (factors and scales): kept if it beats the re-fit
-        return (point, result.residual) if result.error < _rms(r_base) else (base_point, r_base)
+        packing and re-tune it there (the screen's ``check``); the best point and its residual."""
+        return self.screener.check(c, base_point, r_base, J, steps)
 
     # -- confirmation -----------------------------------------------------------------------------
-    def _project_with(self, c: Candidate) -> Project:
-        proj = self.project
-        for name in c.effects:
-            proj = get(name).apply(proj)
-        return proj
-
     def refit(self, c: Candidate) -> dict:
         """A Gauss-Newton step on every parameter (base and effect) from the screen's optimum."""
-        proj = self._project_with(c)
+        proj = with_effects(self.project, c.effects)
         names = list(proj.free)
         start = dict(c.screened_point)
         r0 = self._rel(proj, [start], f"refit {c.effect}: start")[0]
@@ -757,7 +244,7 @@ class Diagnoser:
         return point
 
     def confirm_candidate(self, c: Candidate):
-        proj = self._project_with(c)
+        proj = with_effects(self.project, c.effects)
         if self.confirm_by == "recalibration":
             cal = self._calibrator(replace(proj, budget=max(0, self.budget - self.dem_runs)))
             cal.log = self.log
@@ -790,17 +277,6 @@ class Diagnoser:
             self.switched_off(c)
 
     # -- the scaled re-fit (confirm_by "scaled") ---------------------------------------------
-    def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
-        """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
-        cal = self._calibrator(project)
-        self.doing = desc
-        try:
-            cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
-        finally:
-            self.dem_runs += cal.dem_runs
-            self.cached_runs += cal.cached_runs
-        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
-
     def _scaled_start(self, c: Candidate, project: Project) -> dict:
         """Where a candidate's scaled re-fit starts: the point given for it (``confirm_from``),
         else the screen's optimum; kn/ks at its fixed value when the re-fit frees it."""
@@ -883,83 +359,38 @@ class Diagnoser:
             self.log(f"diagnosis incomplete: {stopped}")
         return self._verdict(complete, stopped)
 
-    # -- the budget plan ------------------------------------------------------------------------
+
+    # -- the budget plan (plan.py) ----------------------------------------------------------------
+    @property
+    def costs(self) -> Costs:
+        return Costs.of(self.measurements, self.project, self.confirm_by, self.refit_iterations)
+
     def plan(self) -> dict:
         """New DEM runs per phase at most (a point = every test once; the validation seeds for
-        every comparison).  What does not fit the budget is shrunk, in this order: fewer
-        candidates confirmed (down to one), fewer quasi-Newton steps in the check, fewer
-        candidates checked; the plan
-        is said before the screen."""
-        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
-        k = len(self.project.free)
+        every comparison), said before the screen; ``confirm``, ``check_steps`` and ``checked``
+        shrunk to fit the budget (plan.py)."""
+        costs = self.costs
         screened = [e for e in self.effects if self.applicable(e)[0]]
-        m = max([len(get(e).free) for e in screened], default=1)
-
-        def phases():
-            return {"baseline": v * tests if self._state["baseline"] is None else 0, "base re-fit (Jacobian, step)": (1 + k + 2) * tests,
-                    "screen": (len(LEVELS) * len(screened) + self._factor_points()) * tests,
-                    "check": self._check_points() * tests if self.confirm else 0,
-                    "re-tuned base on the validation packings": 2 * v * tests if self.confirm else 0,
-                    "confirmations": self.confirm * self._confirmation_runs(m) + self._scaled_base_runs()}
-        shrunk = []
-        while sum(phases().values()) > self.budget - self.dem_runs:
-            if self.confirm > 1:          # the check ranks by real runs: one confirmation suffices
-                self.confirm -= 1
-            elif self.check_steps > 1:
-                self.check_steps -= 1
-            elif self.checked > 1:
-                self.checked -= 1
-            else:
-                break
-            shrunk.append(f"{self.checked} checked with {self.check_steps} step(s), {self.confirm} confirmed")
-        plan = phases()
-        self.log(f"diagnosis plan ({self.budget} new DEM runs, {tests} tests per point, {v} validation packings): "
+        budget_plan = BudgetPlan(costs, self.screener, self.pairs, len(screened),
+                                 max([len(get(e).free) for e in screened], default=1),
+                                 self._state["baseline"] is None, self._scaled_base_runs())
+        effort = Effort(self.confirm, self.checked, self.check_steps)
+        plan, shrunk = budget_plan.fit(effort, self.budget - self.dem_runs)
+        self.confirm, self.checked, self.check_steps = effort.confirm, effort.checked, effort.check_steps
+        self.log(f"diagnosis plan ({self.budget} new DEM runs, {costs.tests} tests per point, "
+                 f"{costs.validation_seeds} validation packings): "
                  + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
                  + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
         self.planned = plan
         return plan
 
-    def _check_points(self) -> int:
-        """Points the check runs at most: the base's steps, then per checked candidate its screened
-        optimum and its steps (scaled: the closed-form scales, one point)."""
-        if self.scaled_screen:                 # the pair is screened together first
-            return 2 + self.checked * 2 + int(self.pairs) * (len(LEVELS) + 2)
-        return self.check_steps + (self.checked + int(self.pairs)) * (1 + self.check_steps)
-
-    def _factor_points(self) -> int:
-        """The scaled screen's finite differences of the base's factors: one point per factor."""
-        return len(self.screen_factors.names) if self.scaled_screen else 0
-
     def confirmation_cost(self, c: Candidate) -> int:
         """New DEM runs one confirmation needs at most (the plan's rule)."""
-        return self._confirmation_runs(len(c.parameters)) + self._scaled_base_runs()
-
-    def _confirmation_runs(self, effect_parameters: int) -> int:
-        """At most: the re-fit of a candidate with that many effect parameters, its comparison on
-        the validation packings and the switched-off control.  A point is every test once."""
-        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
-        if self.confirm_by == "refit":           # start, Jacobian, step (and one retry)
-            refit = 1 + len(self.project.free) + effect_parameters + 2
-        elif self.confirm_by == "scaled":
-            refit = self._scaled_points(effect_parameters)
-        else:                                    # screened_optimum; recalibration has its own budget
-            refit = 0
-        return refit * tests + 2 * v * tests
-
-    def _scaled_points(self, effect_parameters: int) -> int:
-        """Points a scaled re-fit runs at most (scaled_refit.ScaledRefit.run): the start, the
-        closed-form scales, then per iteration one point per dimensionless factor and up to three
-        trust-region steps.  The factors: the free parameters but the two scales (kn/ks freed
-        when nu is measured), plus the effect's."""
-        factors = len(with_free_stiffness_ratio(self.project, self.measurements).free) - 2 + effect_parameters
-        return 2 + self.refit_iterations * (factors + 3)
+        return self.costs.confirmation(len(c.parameters)) + self._scaled_base_runs()
 
     def _scaled_base_runs(self) -> int:
         """The base's scaled re-fit and its comparison, paid once with the first scaled confirmation."""
-        if self.confirm_by != "scaled" or self._state.get("scaled_base_done"):
-            return 0
-        tests, v = len(self.measurements.conditions()), self.project.validation_seeds
-        return self._scaled_points(0) * tests + v * tests
+        return 0 if self._state.get("scaled_base_done") else self.costs.scaled_base()
 
     # -- the diagnosis --------------------------------------------------------------------------
     def run(self, base: Comparison | None = None) -> Diagnosis:
@@ -1025,9 +456,7 @@ class Diagnoser:
             # at their screened optimum and moved by quasi-Newton steps (one packing)
             refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
             if refit2 is not refit:
-                how = ("its projection (the factors, then the closed-form scales from its runs)" if self.scaled_screen
-                       else f"{self.check_steps} quasi-Newton step(s)")
-                self.log(f"base re-tuned by {how}: rms error "
+                self.log(f"base re-tuned by {self.screener.check_words(self.check_steps)}: rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
             for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
@@ -1211,58 +640,3 @@ class Diagnoser:
             words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
-
-
-def phase_of(desc: str | None) -> str | None:
-    """The plan's phase (a key of ``Diagnoser.plan``) a batch named ``desc`` belongs to."""
-    if desc is None:
-        return None
-    if desc == "baseline":
-        return "baseline"
-    if desc.startswith(("screen: the base", "re-fit the base")):
-        return "base re-fit (Jacobian, step)"
-    if desc.startswith("screen:"):
-        return "screen"
-    if desc.startswith("check "):
-        return "check"
-    if desc in ("confirm the re-fitted base", "confirm the base re-tuned by the screen"):
-        return "re-tuned base on the validation packings"
-    return "confirmations"
-
-
-def left_undone(plan: dict, doing: str | None) -> list[str]:
-    """The phases of ``plan`` not finished when the batch ``doing`` stopped: its own phase and
-    every later one that had runs planned (the whole plan if it stopped before any batch)."""
-    phases = [p for p, runs in plan.items() if runs]
-    here = phase_of(doing)
-    if here is None:
-        return phases
-    if here not in plan:
-        return [here]
-    later = list(plan)[list(plan).index(here) + 1:]
-    return [here] + [p for p in later if plan[p]]
-
-
-def _curve(levels, shift):
-    """An effect's screened response as a function of its level: linear through two levels,
-    a monotone cubic (PCHIP) through more."""
-    shift = np.nan_to_num(np.asarray(shift, dtype=float))
-    if len(levels) == 2:
-        return lambda th: shift[0] + (shift[1] - shift[0]) * th / levels[1]
-    return PchipInterpolator(levels, shift, axis=0)
-
-
-def _specimens(points: list) -> list[dict]:
-    """Every specimen a comparison ran on: test, seed, spheres, porosity, bond coordination number."""
-    out, seen = [], set()
-    for p in points:
-        for cond, run in p["runs"].items():
-            if run is None or not getattr(run, "ok", False) or run.key in seen:
-                continue
-            seen.add(run.key)
-            pr = run.properties
-            out.append({"test": cond[0], "confining_pressure_MPa": cond[1] / 1e6, "seed": p["seed"],
-                        "spheres": pr.get("n_particles"), "porosity": pr.get("porosity"),
-                        "bond_coordination_number": bond_coordination_number(pr.get("n_bonds"),
-                                                                             pr.get("n_particles"))})
-    return out

@@ -1,0 +1,81 @@
+"""Coordinates and steps of the diagnosis's re-fits: each free parameter's range mapped to
+[0, 1], forward-difference Jacobians of the relative residuals in those coordinates, and
+bounded (trust-region) Gauss-Newton steps.
+
+The functions that run points take ``rel(project, points, desc) -> [relative residual]``,
+the diagnosis's DEM entry point (``Diagnoser._rel``: one packing, within the budget)."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from yadecal.calibration.project import Project
+from yadecal.diagnosis.scaled_refit import rms
+
+STEP = 0.1              # finite-difference step, fraction of each parameter's range
+TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
+
+Residuals = Callable[[Project, list, str], list]
+
+
+def box(project: Project, names) -> tuple[np.ndarray, np.ndarray]:
+    """The lower and upper ends of the ranges of ``names``."""
+    lo = np.array([float(project.free[n][0]) for n in names])
+    hi = np.array([float(project.free[n][1]) for n in names])
+    return lo, hi
+
+
+def coordinates(project: Project, point: dict, names) -> np.ndarray:
+    """``point``'s values of ``names`` in [0, 1] over their ranges (clipped)."""
+    lo, hi = box(project, names)
+    return np.clip((np.array([point[n] for n in names]) - lo) / (hi - lo), 0.0, 1.0)
+
+
+def point_at(project: Project, point: dict, names, u) -> dict:
+    """``point`` with ``names`` at the coordinates ``u``."""
+    lo, hi = box(project, names)
+    return {**point, **{n: float(a + v * (b - a)) for n, a, b, v in zip(names, lo, hi, u)}}
+
+
+def jacobian(rel: Residuals, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
+    """d(relative residual) / d(normalised parameter), forward differences into the box."""
+    lo, hi = box(project, names)
+    pts, signs = [], []
+    for n, a, b in zip(names, lo, hi):
+        h = STEP * (b - a)
+        sign = 1.0 if point[n] + h <= b else -1.0
+        pts.append({**point, n: point[n] + sign * h})
+        signs.append(sign)
+    rs = rel(project, pts, desc)
+    J = np.column_stack([(r - r0) / (s * STEP) for r, s in zip(rs, signs)]) if rs else np.zeros((len(r0), 0))
+    return np.nan_to_num(J, nan=0.0)      # a failed step run: that parameter is not moved
+
+
+def bounded_step(r0, J, u0, trust=TRUST):
+    """Bounded least-squares step du: min |r0 + J du|, u0 + du in [0, 1], |du| <= trust."""
+    ok = np.isfinite(r0)
+    if not J.size:
+        return np.zeros(len(u0))
+    lb = np.maximum(-u0, -trust)
+    ub = np.minimum(1 - u0, trust)
+    lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+    ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
+    return lsq_linear(J[ok], -r0[ok], bounds=(lb, ub)).x
+
+
+def gauss_newton(rel: Residuals, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
+                 desc: str) -> tuple[dict, np.ndarray]:
+    """One bounded Gauss-Newton step (halved once if it does not help); the better point."""
+    u0 = coordinates(project, point, names)
+    best, rbest = point, r0
+    for trust in (TRUST, TRUST / 2):
+        du = bounded_step(r0, J, u0, trust)
+        if np.max(np.abs(du), initial=0.0) < 1e-3:
+            break
+        new = point_at(project, point, names, u0 + du)
+        r = rel(project, [new], desc)[0]
+        if rms(r) < rms(rbest):
+            return new, r
+    return best, rbest

@@ -1,0 +1,139 @@
+"""The budget plan of a diagnosis: the new DEM runs each phase needs at most, said before the
+first run and shrunk to fit the budget; and, when a diagnosis stops, the phases left undone.
+
+A point is every test once on one packing; a comparison runs every test on each validation
+packing.  What does not fit the budget is shrunk, in this order: fewer candidates confirmed
+(down to one: the check ranks by real runs), fewer quasi-Newton steps in the check, fewer
+candidates checked.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from yadecal.diagnosis.scaled_refit import with_free_stiffness_ratio
+from yadecal.diagnosis.screen import LEVELS, Screen
+
+
+@dataclass(frozen=True)
+class Costs:
+    """The counts the phases' runs are made of, and the runs of one confirmation."""
+    tests: int                  # tests per point
+    validation_seeds: int
+    base_parameters: int        # the base's free parameters
+    confirm_by: str
+    refit_iterations: int       # Gauss-Newton iterations of a scaled re-fit
+    scaled_base_factors: int    # the base's dimensionless factors in a scaled re-fit (kn/ks freed when nu is measured)
+
+    @classmethod
+    def of(cls, measurements, project, confirm_by: str, refit_iterations: int) -> Costs:
+        return cls(len(measurements.conditions()), project.validation_seeds, len(project.free), confirm_by,
+                   refit_iterations, len(with_free_stiffness_ratio(project, measurements).free) - 2)
+
+    def confirmation(self, effect_parameters: int) -> int:
+        """At most: the re-fit of a candidate with that many effect parameters, its comparison on
+        the validation packings and the switched-off control.  A point is every test once."""
+        tests, v = self.tests, self.validation_seeds
+        if self.confirm_by == "refit":           # start, Jacobian, step (and one retry)
+            refit = 1 + self.base_parameters + effect_parameters + 2
+        elif self.confirm_by == "scaled":
+            refit = self.scaled_points(effect_parameters)
+        else:                                    # screened_optimum; recalibration has its own budget
+            refit = 0
+        return refit * tests + 2 * v * tests
+
+    def scaled_points(self, effect_parameters: int) -> int:
+        """Points a scaled re-fit runs at most (scaled_refit.ScaledRefit.run): the start, the
+        closed-form scales, then per iteration one point per dimensionless factor and up to three
+        trust-region steps.  The factors: the free parameters but the two scales (kn/ks freed
+        when nu is measured), plus the effect's."""
+        factors = self.scaled_base_factors + effect_parameters
+        return 2 + self.refit_iterations * (factors + 3)
+
+    def scaled_base(self) -> int:
+        """The base's scaled re-fit and its comparison (confirm_by "scaled" only), paid once."""
+        if self.confirm_by != "scaled":
+            return 0
+        return self.scaled_points(0) * self.tests + self.validation_seeds * self.tests
+
+
+@dataclass
+class Effort:
+    """What the diagnosis spends its runs on, the part a budget may shrink."""
+    confirm: int                # candidates confirmed
+    checked: int                # single candidates checked before ranking
+    check_steps: int            # quasi-Newton steps per check
+
+    def shrink(self) -> bool:
+        """One less, in the plan's order; False when nothing is left to shrink."""
+        if self.confirm > 1:
+            self.confirm -= 1
+        elif self.check_steps > 1:
+            self.check_steps -= 1
+        elif self.checked > 1:
+            self.checked -= 1
+        else:
+            return False
+        return True
+
+    def __str__(self) -> str:
+        return f"{self.checked} checked with {self.check_steps} step(s), {self.confirm} confirmed"
+
+
+@dataclass
+class BudgetPlan:
+    """The phases of one diagnosis and what they cost, for a given ``Effort``."""
+    costs: Costs
+    screen: Screen              # what its check and the base's factors cost
+    pairs: bool
+    screened: int               # effects that are screened (applicable)
+    largest_effect: int         # parameters of the largest screened effect
+    baseline_to_run: bool
+    scaled_base_runs: int       # the base's scaled re-fit, while not yet paid
+
+    def phases(self, effort: Effort) -> dict:
+        """New DEM runs per phase at most."""
+        tests, v = self.costs.tests, self.costs.validation_seeds
+        return {"baseline": v * tests if self.baseline_to_run else 0,
+                "base re-fit (Jacobian, step)": (1 + self.costs.base_parameters + 2) * tests,
+                "screen": (len(LEVELS) * self.screened + self.screen.factor_points()) * tests,
+                "check": (self.screen.check_points(effort.checked, effort.check_steps, self.pairs) * tests
+                          if effort.confirm else 0),
+                "re-tuned base on the validation packings": 2 * v * tests if effort.confirm else 0,
+                "confirmations": effort.confirm * self.costs.confirmation(self.largest_effect) + self.scaled_base_runs}
+
+    def fit(self, effort: Effort, left: int) -> tuple[dict, list[str]]:
+        """The phases once ``effort`` is shrunk (in place) to fit ``left`` runs, and each shrink said."""
+        shrunk = []
+        while sum(self.phases(effort).values()) > left and effort.shrink():
+            shrunk.append(str(effort))
+        return self.phases(effort), shrunk
+
+
+def phase_of(desc: str | None) -> str | None:
+    """The plan's phase (a key of ``BudgetPlan.phases``) a batch named ``desc`` belongs to."""
+    if desc is None:
+        return None
+    if desc == "baseline":
+        return "baseline"
+    if desc.startswith(("screen: the base", "re-fit the base")):
+        return "base re-fit (Jacobian, step)"
+    if desc.startswith("screen:"):
+        return "screen"
+    if desc.startswith("check "):
+        return "check"
+    if desc in ("confirm the re-fitted base", "confirm the base re-tuned by the screen"):
+        return "re-tuned base on the validation packings"
+    return "confirmations"
+
+
+def left_undone(plan: dict, doing: str | None) -> list[str]:
+    """The phases of ``plan`` not finished when the batch ``doing`` stopped: its own phase and
+    every later one that had runs planned (the whole plan if it stopped before any batch)."""
+    phases = [p for p, runs in plan.items() if runs]
+    here = phase_of(doing)
+    if here is None:
+        return phases
+    if here not in plan:
+        return [here]
+    later = list(plan)[list(plan).index(here) + 1:]
+    return [here] + [p for p in later if plan[p]]
