@@ -128,54 +128,145 @@ class Diagnoser:
                 self.warnings.append(warning)
                 log(f"warning: {warning}")
 
-    # -- DEM evaluation, always within the budget ---------------------------------------------
-    def _calibrator(self, project: Project) -> Calibrator:
-        return Calibrator(self.lab, project, self.measurements, progress=self.progress, log=lambda s: None)
-
-    def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
-        """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
-        cal = self._calibrator(project)
-        self.doing = desc
+    # -- the diagnosis, top to bottom --------------------------------------------------------
+    def run(self, base: Comparison | None = None) -> Diagnosis:
+        """The whole diagnosis (``base``: the baseline comparison if already run); a stop by the
+        budget or an interrupt gives an incomplete Diagnosis, never a traceback."""
+        self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
+                       "cands": [], "base_refit": None}
+        complete, stopped, interrupted = True, None, False
         try:
-            out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
-        finally:
-            self.dem_runs += cal.dem_runs
-            self.cached_runs += cal.cached_runs
-        return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
+            self._run()
+        except BudgetExhausted as exc:
+            complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
+            self.log(f"diagnosis incomplete: {stopped}")
+        except KeyboardInterrupt as exc:     # Ctrl-C or SIGTERM (lab.cluster.BatchInterrupted)
+            complete, interrupted = False, True
+            stopped = (f"interrupted during '{self.doing}', after {self.dem_runs} new DEM runs before that batch"
+                       + (f" ({exc})" if str(exc) else "") + "; every finished run is in the run store, "
+                       "and the same command resumes from it")
+            self.log(f"diagnosis incomplete: {stopped}")
+        diag = self._verdict(complete, stopped)
+        diag.plan, diag.cached_runs = dict(self.planned), self.cached_runs
+        projected = self._state.get("base_projection")
+        if projected is not None:
+            diag.base_projection = {"projected_error": projected["error"], "factors": projected["factors"],
+                                    "held": self._state.get("factor_notes", {}), "point": projected["point"]}
+        if not complete:
+            diag.interrupted, diag.left_undone = interrupted, left_undone(self.planned, self.doing)
+        self.log(f"verdict: {diag.verdict}; {diag.explanation[0]} ({diag.dem_runs} new DEM runs)")
+        return diag
 
-    def model_comparison(self, project: Project, factors: dict, desc: str) -> Comparison:
-        cal = self._calibrator(project)
-        self.doing = desc
-        try:
-            mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
-        finally:
-            self.dem_runs += cal.dem_runs
-            self.cached_runs += cal.cached_runs
-        comp = compare(self.measurements, mean, std)
-        comp.specimens = specimens_of(cal.points)
-        return comp
+    def _run(self):
+        s = self._state
+        n = len(self.measurements)
+        self.plan()
+        # 1. baseline
+        if s["baseline"] is None:
+            s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
+        base = s["baseline"]
+        self.log(f"baseline: rms error {100 * base.error:.1f} %, {len(base.failing)} of {n} quantities fail; "
+                 + "; ".join(base.findings))
+        if not base.failing:
+            s["cands"] = [Candidate((e,), list(get(e).free), evidence=["not screened: the base model fits"])
+                          for e in self.effects]
+            return
+        pointed = {c["effect"] for c in base.candidates}
+        # 2. re-fit the base (one packing)
+        names = list(self.project.free)
+        point = {k: float(v) for k, v in self.factors.items()}
+        r_given = self._rel(self.project, [point], "screen: the base on one packing")[0]
+        J = self._jacobian(self.project, point, names, r_given, "screen: the base's Jacobian")
+        refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base")
+        moved = refit is not point
+        if moved:
+            s["base_refit"] = refit
+            self.log(f"base re-fitted on one packing: rms error {100 * _rms(r_given):.1f} % -> "
+                     f"{100 * _rms(r_base):.1f} % ({_fmt(refit)})")
+        # 3. screen the singles around the re-fitted base, project the pairs
+        self.screen(refit, r_base, J, pointed)
+        singles = [c for c in s["cands"] if c.screened_error is not None]
+        pairs = self.pair_candidates(singles, refit, r_base, J) if self.pairs else []
+        s["cands"] += pairs
+        k_base = len(names)
+        for c in s["cands"]:
+            if c.screened_error is not None:
+                c.score = penalised(c.screened_error, k_base + len(c.parameters), n)
+        if self.confirm > 0 and self.check_steps > 0:
+            # 3b. rank only after a cheap re-fit: the base, the best singles and the best pair are
+            # run at their screened optimum and re-tuned by the screen's check (one packing)
+            refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
+            if refit2 is not refit:
+                self.log(f"base re-tuned by {self.screener.check_words(self.check_steps)}: rms error "
+                         f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
+                refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
+            for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
+                for c in group():           # the pair is chosen once the singles have been checked
+                    self.check(c, c.screened_point, r_base, J, self.check_steps)
+                    c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
+                    self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
+                             f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
+        # 4. confirm the re-tuned base, then the best candidates (validation packings)
+        if moved and self.confirm > 0:
+            comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
+            self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
+            if comp.error < s["reference"].error:
+                s["reference"], s["reference_name"] = comp, "base re-fitted"
+        # the screen's projection may say that the base, re-tuned further, fits better than any
+        # effect (its optimum leaves the effect off): that base point is confirmed too
+        off = [c for c in singles if c.screened_point and not self._on(c)]
+        if off and self.confirm > 0:
+            c = min(off, key=lambda c: c.screened_error)
+            if c.screened_error < s["reference"].error:
+                point = {k: v for k, v in c.screened_point.items() if k in self.screen_project.free}
+                comp = self.model_comparison(self.screen_project, point, "confirm the base re-tuned by the screen")
+                self.log(f"base re-tuned as the screen projects it: rms error {100 * comp.error:.1f} % "
+                         "on the validation packings")
+                if comp.error < s["reference"].error:
+                    s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
+        ref_err = s["reference"].error
+        if self.pair_first(singles, pairs):
+            self.confirm_pairs(singles, pairs, ref_err, why="the checked pair outranks every checked single")
+            if not any(c.explains for c in pairs):
+                self.confirm_singles(singles, ref_err)
+        else:
+            self.confirm_singles(singles, ref_err)
+            if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
+                self.confirm_pairs(singles, pairs, ref_err, why="no single effect fits every quantity")
 
-    def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
-        """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
-        cal = self._calibrator(project)
-        self.doing = desc
-        try:
-            cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
-        finally:
-            self.dem_runs += cal.dem_runs
-            self.cached_runs += cal.cached_runs
-        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
+    # -- the budget plan (plan.py) -----------------------------------------------------------
+    @property
+    def costs(self) -> Costs:
+        return Costs.of(self.measurements, self.project, self.confirm_by, self.refit_iterations)
 
-    def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
-        """d(relative residual) / d(normalised parameter) on one packing (gauss_newton.jacobian)."""
-        return gauss_newton.jacobian(self._rel, project, point, names, r0, desc)
+    def plan(self) -> dict:
+        """New DEM runs per phase at most (a point = every test once; the validation seeds for
+        every comparison), said before the screen; ``confirm``, ``check_steps`` and ``checked``
+        shrunk to fit the budget (plan.py)."""
+        costs = self.costs
+        screened = [e for e in self.effects if self.applicable(e)[0]]
+        budget_plan = BudgetPlan(costs, self.screener, self.pairs, len(screened),
+                                 max([len(get(e).free) for e in screened], default=1),
+                                 self._state["baseline"] is None, self._scaled_base_runs())
+        effort = Effort(self.confirm, self.checked, self.check_steps)
+        plan, shrunk = budget_plan.fit(effort, self.budget - self.dem_runs)
+        self.confirm, self.checked, self.check_steps = effort.confirm, effort.checked, effort.check_steps
+        self.log(f"diagnosis plan ({self.budget} new DEM runs, {costs.tests} tests per point, "
+                 f"{costs.validation_seeds} validation packings): "
+                 + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
+                 + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
+        self.planned = plan
+        return plan
 
-    def gauss_newton(self, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
-                     desc: str) -> tuple[dict, np.ndarray]:
-        """One bounded Gauss-Newton step on one packing (gauss_newton.gauss_newton); the better point."""
-        return gauss_newton.gauss_newton(self._rel, project, point, names, r0, J, desc)
+    def confirmation_cost(self, c: Candidate) -> int:
+        """New DEM runs one confirmation needs at most (the plan's rule)."""
+        return self.costs.confirmation(len(c.parameters)) + self._scaled_base_runs()
 
-    # -- the screen (screen.py) -----------------------------------------------------------------
+    def _scaled_base_runs(self) -> int:
+        """The base's scaled re-fit and its comparison, paid once with the first scaled confirmation."""
+        return 0 if self._state.get("scaled_base_done") else self.costs.scaled_base()
+
+    # -- the screen (screen.py, linear_screen.py, scaled_screen.py) --------------------------
     def applicable(self, name: str) -> tuple[bool, str]:
         e = get(name)
         if e.needs_joint_dip and not any(m.joint_dip is not None for m in self.measurements):
@@ -196,7 +287,7 @@ class Diagnoser:
 
     project_residual = staticmethod(project_residual)       # the linear projection (linear_screen.py)
 
-    # -- the check: rank only after a cheap re-fit -----------------------------------------------
+    # -- the check: rank only after a cheap re-fit -------------------------------------------
     def to_check(self, singles: list[Candidate]) -> list[Candidate]:
         """The best ``checked`` singles by projected score whose optimum switches them on."""
         on = [c for c in singles if c.response is not None and self._on(c)]
@@ -229,19 +320,51 @@ class Diagnoser:
         packing and re-tune it there (the screen's ``check``); the best point and its residual."""
         return self.screener.check(c, base_point, r_base, J, steps)
 
-    # -- confirmation -----------------------------------------------------------------------------
-    def refit(self, c: Candidate) -> dict:
-        """A Gauss-Newton step on every parameter (base and effect) from the screen's optimum."""
-        proj = with_effects(self.project, c.effects)
-        names = list(proj.free)
-        start = dict(c.screened_point)
-        r0 = self._rel(proj, [start], f"refit {c.effect}: start")[0]
-        J = self._jacobian(proj, start, names, r0, f"refit {c.effect}: Jacobian")
-        point, r = self.gauss_newton(proj, start, names, r0, J, f"refit {c.effect}: step")
-        c.evidence.append(f"re-fitted on one packing: rms error {100 * _rms(r0):.1f} % at the screen's "
-                          f"optimum, {100 * _rms(r):.1f} % after a Gauss-Newton step on "
-                          f"{len(names)} parameters")
-        return point
+    # -- confirmation ------------------------------------------------------------------------
+    def pair_first(self, singles: list[Candidate], pairs: list[Candidate]) -> bool:
+        """Whether the best checked pair, its extra parameters paid (the penalised score of its
+        checked error), ranks above every checked single: it is then confirmed first."""
+        checked_pairs = [c for c in pairs if c.checked_error is not None and self._on(c)]
+        checked_singles = [c for c in singles if c.checked_error is not None]
+        if self.confirm <= 0 or not checked_pairs or not checked_singles:
+            return False
+        return min(c.score for c in checked_pairs) < min(c.score for c in checked_singles)
+
+    def confirm_singles(self, singles: list[Candidate], ref_err: float):
+        """Confirm the ``confirm`` best singles that rank below the base and switch their effect on."""
+        for c in sorted(singles, key=Candidate.rank_key)[: self.confirm]:
+            if c.ranked_error < ref_err and c.response is not None and self._on(c):
+                self.log(f"confirming {c.effect} ({'checked' if c.checked_error is not None else 'projected'} "
+                         f"rms error {100 * c.ranked_error:.1f} %)")
+                self.confirm_candidate(c)
+                self._judge(c)
+
+    def confirm_pairs(self, singles: list[Candidate], pairs: list[Candidate], ref_err: float, why: str):
+        """Confirm the best pair (checked ones before those only projected; at most two tried),
+        unless a confirmed single did better on the check or the budget cannot pay for it."""
+        tried = 0
+        best_single = min((c.checked_error for c in singles
+                           if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
+        checked_pairs = [c for c in pairs if c.checked_error is not None]
+        for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
+            if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
+                break                        # a pair that stayed a pair after its re-fit
+            if c.checked_error is not None and c.checked_error >= best_single:
+                continue                     # run on one packing, it does no better than a single
+            if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
+                c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
+                                  f"runs, {self.budget - self.dem_runs} left in the budget")
+                self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
+                break
+            if c.ranked_error < ref_err and self._on(c):
+                self.log(f"{why}: confirming the pair {c.effect} "
+                         f"({'checked' if c.checked_error is not None else 'projected'} rms error "
+                         f"{100 * c.ranked_error:.1f} %)")
+                self.confirm_candidate(c)
+                self._judge(c)
+                tried += 1
+                if self._on(c, c.confirmed_point):
+                    break
 
     def confirm_candidate(self, c: Candidate):
         proj = with_effects(self.project, c.effects)
@@ -276,7 +399,19 @@ class Diagnoser:
         if self.confirm_by != "recalibration":
             self.switched_off(c)
 
-    # -- the scaled re-fit (confirm_by "scaled") ---------------------------------------------
+    def refit(self, c: Candidate) -> dict:
+        """A Gauss-Newton step on every parameter (base and effect) from the screen's optimum."""
+        proj = with_effects(self.project, c.effects)
+        names = list(proj.free)
+        start = dict(c.screened_point)
+        r0 = self._rel(proj, [start], f"refit {c.effect}: start")[0]
+        J = self._jacobian(proj, start, names, r0, f"refit {c.effect}: Jacobian")
+        point, r = self.gauss_newton(proj, start, names, r0, J, f"refit {c.effect}: step")
+        c.evidence.append(f"re-fitted on one packing: rms error {100 * _rms(r0):.1f} % at the screen's "
+                          f"optimum, {100 * _rms(r):.1f} % after a Gauss-Newton step on "
+                          f"{len(names)} parameters")
+        return point
+
     def _scaled_start(self, c: Candidate, project: Project) -> dict:
         """Where a candidate's scaled re-fit starts: the point given for it (``confirm_from``),
         else the screen's optimum; kn/ks at its fixed value when the re-fit frees it."""
@@ -334,209 +469,7 @@ class Diagnoser:
             self.log(f"the base at {c.effect}'s re-fitted point, effect off: rms error {100 * comp.error:.1f} % "
                      "(the new reference)")
 
-    def confirm_only(self, effects: tuple) -> Diagnosis:
-        """Confirm one candidate without a screen: the baseline, then the candidate re-fitted from
-        its ``confirm_from`` start (with the base re-fitted as hard, and the switched-off control),
-        judged and given a verdict like any confirmed candidate.  For a candidate an exploration
-        found (e.g. ``workflows/granite_explore.py``) where the screen around a poor base cannot."""
-        c = Candidate(tuple(effects), [k for e in effects for k in get(e).free])
-        if c.effect not in self.confirm_from:
-            raise ValueError(f"confirm_only needs a start point for {c.effect} (confirm_from)")
-        self._state = {"baseline": None, "reference": None, "reference_name": "base as given",
-                       "cands": [c], "base_refit": None}
-        complete, stopped = True, None
-        try:
-            s = self._state
-            s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
-            self.log(f"baseline: rms error {100 * s['baseline'].error:.1f} %")
-            c.screened_point = dict(self.confirm_from[c.effect])
-            c.evidence.append(f"start given ({_fmt(c.screened_point)}), not screened")
-            self.log(f"confirming {c.effect} from the given start")
-            self.confirm_candidate(c)
-            self._judge(c)
-        except BudgetExhausted as exc:
-            complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
-            self.log(f"diagnosis incomplete: {stopped}")
-        return self._verdict(complete, stopped)
-
-
-    # -- the budget plan (plan.py) ----------------------------------------------------------------
-    @property
-    def costs(self) -> Costs:
-        return Costs.of(self.measurements, self.project, self.confirm_by, self.refit_iterations)
-
-    def plan(self) -> dict:
-        """New DEM runs per phase at most (a point = every test once; the validation seeds for
-        every comparison), said before the screen; ``confirm``, ``check_steps`` and ``checked``
-        shrunk to fit the budget (plan.py)."""
-        costs = self.costs
-        screened = [e for e in self.effects if self.applicable(e)[0]]
-        budget_plan = BudgetPlan(costs, self.screener, self.pairs, len(screened),
-                                 max([len(get(e).free) for e in screened], default=1),
-                                 self._state["baseline"] is None, self._scaled_base_runs())
-        effort = Effort(self.confirm, self.checked, self.check_steps)
-        plan, shrunk = budget_plan.fit(effort, self.budget - self.dem_runs)
-        self.confirm, self.checked, self.check_steps = effort.confirm, effort.checked, effort.check_steps
-        self.log(f"diagnosis plan ({self.budget} new DEM runs, {costs.tests} tests per point, "
-                 f"{costs.validation_seeds} validation packings): "
-                 + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
-                 + (f"; shrunk to fit: {shrunk[-1]}" if shrunk else ""))
-        self.planned = plan
-        return plan
-
-    def confirmation_cost(self, c: Candidate) -> int:
-        """New DEM runs one confirmation needs at most (the plan's rule)."""
-        return self.costs.confirmation(len(c.parameters)) + self._scaled_base_runs()
-
-    def _scaled_base_runs(self) -> int:
-        """The base's scaled re-fit and its comparison, paid once with the first scaled confirmation."""
-        return 0 if self._state.get("scaled_base_done") else self.costs.scaled_base()
-
-    # -- the diagnosis --------------------------------------------------------------------------
-    def run(self, base: Comparison | None = None) -> Diagnosis:
-        self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
-                       "cands": [], "base_refit": None}
-        complete, stopped, interrupted = True, None, False
-        try:
-            self._run()
-        except BudgetExhausted as exc:
-            complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
-            self.log(f"diagnosis incomplete: {stopped}")
-        except KeyboardInterrupt as exc:     # Ctrl-C or SIGTERM (lab.cluster.BatchInterrupted)
-            complete, interrupted = False, True
-            stopped = (f"interrupted during '{self.doing}', after {self.dem_runs} new DEM runs before that batch"
-                       + (f" ({exc})" if str(exc) else "") + "; every finished run is in the run store, "
-                       "and the same command resumes from it")
-            self.log(f"diagnosis incomplete: {stopped}")
-        diag = self._verdict(complete, stopped)
-        diag.plan, diag.cached_runs = dict(self.planned), self.cached_runs
-        projected = self._state.get("base_projection")
-        if projected is not None:
-            diag.base_projection = {"projected_error": projected["error"], "factors": projected["factors"],
-                                    "held": self._state.get("factor_notes", {}), "point": projected["point"]}
-        if not complete:
-            diag.interrupted, diag.left_undone = interrupted, left_undone(self.planned, self.doing)
-        self.log(f"verdict: {diag.verdict}; {diag.explanation[0]} ({diag.dem_runs} new DEM runs)")
-        return diag
-
-    def _run(self):
-        s = self._state
-        n = len(self.measurements)
-        self.plan()
-        if s["baseline"] is None:
-            s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
-        base = s["baseline"]
-        self.log(f"baseline: rms error {100 * base.error:.1f} %, {len(base.failing)} of {n} quantities fail; "
-                 + "; ".join(base.findings))
-        if not base.failing:
-            s["cands"] = [Candidate((e,), list(get(e).free), evidence=["not screened: the base model fits"])
-                          for e in self.effects]
-            return
-        pointed = {c["effect"] for c in base.candidates}
-        names = list(self.project.free)
-        point = {k: float(v) for k, v in self.factors.items()}
-        r_given = self._rel(self.project, [point], "screen: the base on one packing")[0]
-        J = self._jacobian(self.project, point, names, r_given, "screen: the base's Jacobian")
-        refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base")
-        moved = refit is not point
-        if moved:
-            s["base_refit"] = refit
-            self.log(f"base re-fitted on one packing: rms error {100 * _rms(r_given):.1f} % -> "
-                     f"{100 * _rms(r_base):.1f} % ({_fmt(refit)})")
-        self.screen(refit, r_base, J, pointed)
-        singles = [c for c in s["cands"] if c.screened_error is not None]
-        pairs = self.pair_candidates(singles, refit, r_base, J) if self.pairs else []
-        s["cands"] += pairs
-        k_base = len(names)
-        for c in s["cands"]:
-            if c.screened_error is not None:
-                c.score = penalised(c.screened_error, k_base + len(c.parameters), n)
-        if self.confirm > 0 and self.check_steps > 0:
-            # rank only after a cheap re-fit: the base, the best singles and the best pair are run
-            # at their screened optimum and moved by quasi-Newton steps (one packing)
-            refit2, r2 = self.check(None, refit, r_base, J, self.check_steps)
-            if refit2 is not refit:
-                self.log(f"base re-tuned by {self.screener.check_words(self.check_steps)}: rms error "
-                         f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
-                refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
-            for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
-                for c in group():           # the pair is chosen once the singles have been checked
-                    self.check(c, c.screened_point, r_base, J, self.check_steps)
-                    c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
-                    self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
-                             f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
-        if moved and self.confirm > 0:
-            comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
-            self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
-            if comp.error < s["reference"].error:
-                s["reference"], s["reference_name"] = comp, "base re-fitted"
-        # the screen's projection may say that the base, re-tuned further, fits better than any
-        # effect (its optimum leaves the effect off): that base point is confirmed too
-        off = [c for c in singles if c.screened_point and not self._on(c)]
-        if off and self.confirm > 0:
-            c = min(off, key=lambda c: c.screened_error)
-            if c.screened_error < s["reference"].error:
-                point = {k: v for k, v in c.screened_point.items() if k in self.screen_project.free}
-                comp = self.model_comparison(self.screen_project, point, "confirm the base re-tuned by the screen")
-                self.log(f"base re-tuned as the screen projects it: rms error {100 * comp.error:.1f} % "
-                         "on the validation packings")
-                if comp.error < s["reference"].error:
-                    s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
-        ref_err = s["reference"].error
-        if self.pair_first(singles, pairs):
-            self.confirm_pairs(singles, pairs, ref_err, why="the checked pair outranks every checked single")
-            if not any(c.explains for c in pairs):
-                self.confirm_singles(singles, ref_err)
-        else:
-            self.confirm_singles(singles, ref_err)
-            if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
-                self.confirm_pairs(singles, pairs, ref_err, why="no single effect fits every quantity")
-
-    def pair_first(self, singles: list[Candidate], pairs: list[Candidate]) -> bool:
-        """Whether the best checked pair, its extra parameters paid (the penalised score of its
-        checked error), ranks above every checked single: it is then confirmed first."""
-        checked_pairs = [c for c in pairs if c.checked_error is not None and self._on(c)]
-        checked_singles = [c for c in singles if c.checked_error is not None]
-        if self.confirm <= 0 or not checked_pairs or not checked_singles:
-            return False
-        return min(c.score for c in checked_pairs) < min(c.score for c in checked_singles)
-
-    def confirm_singles(self, singles: list[Candidate], ref_err: float):
-        """Confirm the ``confirm`` best singles that rank below the base and switch their effect on."""
-        for c in sorted(singles, key=Candidate.rank_key)[: self.confirm]:
-            if c.ranked_error < ref_err and c.response is not None and self._on(c):
-                self.log(f"confirming {c.effect} ({'checked' if c.checked_error is not None else 'projected'} "
-                         f"rms error {100 * c.ranked_error:.1f} %)")
-                self.confirm_candidate(c)
-                self._judge(c)
-
-    def confirm_pairs(self, singles: list[Candidate], pairs: list[Candidate], ref_err: float, why: str):
-        """Confirm the best pair (checked ones before those only projected; at most two tried),
-        unless a confirmed single did better on the check or the budget cannot pay for it."""
-        tried = 0
-        best_single = min((c.checked_error for c in singles
-                           if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
-        checked_pairs = [c for c in pairs if c.checked_error is not None]
-        for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
-            if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
-                break                        # a pair that stayed a pair after its re-fit
-            if c.checked_error is not None and c.checked_error >= best_single:
-                continue                     # run on one packing, it does no better than a single
-            if c.ranked_error < ref_err and self._on(c) and self.confirmation_cost(c) > self.budget - self.dem_runs:
-                c.evidence.append(f"not confirmed: a confirmation needs up to {self.confirmation_cost(c)} new DEM "
-                                  f"runs, {self.budget - self.dem_runs} left in the budget")
-                self.log(f"the pair {c.effect} is not confirmed: {c.evidence[-1]}")
-                break
-            if c.ranked_error < ref_err and self._on(c):
-                self.log(f"{why}: confirming the pair {c.effect} "
-                         f"({'checked' if c.checked_error is not None else 'projected'} rms error "
-                         f"{100 * c.ranked_error:.1f} %)")
-                self.confirm_candidate(c)
-                self._judge(c)
-                tried += 1
-                if self._on(c, c.confirmed_point):
-                    break
-
+    # -- judgement and verdict ---------------------------------------------------------------
     @staticmethod
     def _on(c: Candidate, point: dict | None = None) -> bool:
         """Whether ``point`` (default: the screen's optimum) switches every effect of the
@@ -640,3 +573,76 @@ class Diagnoser:
             words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
         return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
+
+    # -- one candidate without a screen ------------------------------------------------------
+    def confirm_only(self, effects: tuple) -> Diagnosis:
+        """Confirm one candidate without a screen: the baseline, then the candidate re-fitted from
+        its ``confirm_from`` start (with the base re-fitted as hard, and the switched-off control),
+        judged and given a verdict like any confirmed candidate.  For a candidate an exploration
+        found (e.g. ``workflows/granite_explore.py``) where the screen around a poor base cannot."""
+        c = Candidate(tuple(effects), [k for e in effects for k in get(e).free])
+        if c.effect not in self.confirm_from:
+            raise ValueError(f"confirm_only needs a start point for {c.effect} (confirm_from)")
+        self._state = {"baseline": None, "reference": None, "reference_name": "base as given",
+                       "cands": [c], "base_refit": None}
+        complete, stopped = True, None
+        try:
+            s = self._state
+            s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
+            self.log(f"baseline: rms error {100 * s['baseline'].error:.1f} %")
+            c.screened_point = dict(self.confirm_from[c.effect])
+            c.evidence.append(f"start given ({_fmt(c.screened_point)}), not screened")
+            self.log(f"confirming {c.effect} from the given start")
+            self.confirm_candidate(c)
+            self._judge(c)
+        except BudgetExhausted as exc:
+            complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
+            self.log(f"diagnosis incomplete: {stopped}")
+        return self._verdict(complete, stopped)
+
+    # -- DEM evaluation, always within the budget --------------------------------------------
+    def _calibrator(self, project: Project) -> Calibrator:
+        return Calibrator(self.lab, project, self.measurements, progress=self.progress, log=lambda s: None)
+
+    def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
+        """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
+        cal = self._calibrator(project)
+        self.doing = desc
+        try:
+            out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
+        return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
+
+    def model_comparison(self, project: Project, factors: dict, desc: str) -> Comparison:
+        cal = self._calibrator(project)
+        self.doing = desc
+        try:
+            mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
+        comp = compare(self.measurements, mean, std)
+        comp.specimens = specimens_of(cal.points)
+        return comp
+
+    def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
+        """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
+        cal = self._calibrator(project)
+        self.doing = desc
+        try:
+            cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+        finally:
+            self.dem_runs += cal.dem_runs
+            self.cached_runs += cal.cached_runs
+        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
+
+    def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
+        """d(relative residual) / d(normalised parameter) on one packing (gauss_newton.jacobian)."""
+        return gauss_newton.jacobian(self._rel, project, point, names, r0, desc)
+
+    def gauss_newton(self, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
+                     desc: str) -> tuple[dict, np.ndarray]:
+        """One bounded Gauss-Newton step on one packing (gauss_newton.gauss_newton); the better point."""
+        return gauss_newton.gauss_newton(self._rel, project, point, names, r0, J, desc)
