@@ -57,6 +57,7 @@ results (results.py); this module runs them in order, top to bottom (``Diagnoser
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -90,6 +91,10 @@ __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "requ
 
 
 class Diagnoser:
+    """The diagnosis of one base model (``project`` at ``factors``) against ``measurements``:
+    ``run()`` gives the Diagnosis; ``confirm_only`` confirms one given candidate.  ``budget``
+    new DEM runs at most, ``confirm`` candidates confirmed by ``confirm_by``."""
+
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
                  pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
@@ -116,7 +121,7 @@ class Diagnoser:
         self.checked, self.check_steps = CHECKED, CHECK_STEPS
         # the screen: scaled when the confirmation re-fits that way (its factors but those in
         # ``hold_factors`` free), else linear; the project it re-tunes the base in
-        self.screener = ScaledScreen(self, hold_factors) if confirm_by == "scaled" else LinearScreen(self, project)
+        self.screener = ScaledScreen(self, hold_factors) if confirm_by == "scaled" else LinearScreen(self)
         self.screen_project = self.screener.project
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
@@ -604,38 +609,36 @@ class Diagnoser:
     def _calibrator(self, project: Project) -> Calibrator:
         return Calibrator(self.lab, project, self.measurements, progress=self.progress, log=lambda s: None)
 
-    def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
-        """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
+    @contextmanager
+    def _batch(self, project: Project, desc: str):
+        """A Calibrator for the batch ``desc`` (a stop says where); its new runs and those read
+        from the store are counted however the batch ends."""
         cal = self._calibrator(project)
         self.doing = desc
         try:
-            out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+            yield cal
         finally:
             self.dem_runs += cal.dem_runs
             self.cached_runs += cal.cached_runs
+
+    def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
+        """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
+        with self._batch(project, desc) as cal:
+            out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
         return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
 
     def model_comparison(self, project: Project, factors: dict, desc: str) -> Comparison:
-        cal = self._calibrator(project)
-        self.doing = desc
-        try:
+        """``factors`` on the validation packings, compared with the measurements."""
+        with self._batch(project, desc) as cal:
             mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
-        finally:
-            self.dem_runs += cal.dem_runs
-            self.cached_runs += cal.cached_runs
         comp = compare(self.measurements, mean, std)
         comp.specimens = specimens_of(cal.points)
         return comp
 
     def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
         """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
-        cal = self._calibrator(project)
-        self.doing = desc
-        try:
+        with self._batch(project, desc) as cal:
             cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
-        finally:
-            self.dem_runs += cal.dem_runs
-            self.cached_runs += cal.cached_runs
         return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
 
     def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:

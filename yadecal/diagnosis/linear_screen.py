@@ -54,6 +54,9 @@ def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
 class LinearScreen(Screen):
     """Residuals at each level, PCHIP curves, a linear re-tune of the base, Broyden checks."""
 
+    def __init__(self, diagnoser):
+        super().__init__(diagnoser, diagnoser.project)
+
     def run_levels(self, project, points, desc):
         return self.diagnoser._rel(project, points, desc), None
 
