@@ -18,6 +18,7 @@ keeps what it finds in the diagnoser's ``_state``, so that a stop keeps what ran
 from __future__ import annotations
 
 import itertools
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -59,7 +60,7 @@ def start_from_singles(pair: Candidate, a: Candidate, b: Candidate, base_names):
     pair.thetas = [(a if e == a.effects[0] else b).thetas[0] for e in pair.effects]
 
 
-class Screen:
+class Screen(ABC):
     """The screen's loops over the effects and their pairs; a subclass says how a level is run
     (``run_levels``), what its response keeps (``response``) and how responses are projected
     (``projection``), and supplies the check."""
@@ -74,17 +75,17 @@ class Screen:
     def prepare(self, base_point: dict):
         """Before the first effect is screened (nothing for the linear screen)."""
 
+    @abstractmethod
     def run_levels(self, project: Project, points: list, desc: str) -> tuple[list, list | None]:
         """The relative residuals at each level's point, and the runs if the screen keeps them."""
-        raise NotImplementedError
 
     def response(self, levels: list, shift: np.ndarray, runs: list | None, ran: list) -> dict:
         """What a single screen keeps of the levels that ran: their levels and residual shifts."""
         return {"levels": levels, "shift": shift}
 
+    @abstractmethod
     def projection(self, base_point: dict, r_base: np.ndarray, J: np.ndarray, responses: list, effects: list) -> dict:
         """The projection of the effects' responses: error, theta (one per effect), point."""
-        raise NotImplementedError
 
     def projection_words(self, best: dict) -> str:
         """What a single's evidence adds about its projection (nothing for the linear screen)."""
@@ -93,17 +94,19 @@ class Screen:
     def ready_pair(self, pair: Candidate, singles: list[Candidate]):
         """A pair chosen to be checked, before its check (nothing for the linear screen)."""
 
+    @abstractmethod
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int) -> tuple[dict, np.ndarray]:
-        raise NotImplementedError
+        """Run ``c``'s projected optimum (None: the base) on the screen packing and re-tune it
+        there; the better point and its residual (for a candidate: ``checked_error`` set)."""
 
+    @abstractmethod
     def check_words(self, steps: int) -> str:
         """How the check re-tunes the base, for the log."""
-        raise NotImplementedError
 
+    @abstractmethod
     def check_points(self, checked: int, steps: int, pairs: bool) -> int:
         """Points the check runs at most (the budget plan)."""
-        raise NotImplementedError
 
     def factor_points(self) -> int:
         """Points the screen runs for the base's factors (the budget plan)."""
