@@ -242,6 +242,7 @@ class Diagnoser:
     # -- the budget plan (plan.py) -----------------------------------------------------------
     @property
     def costs(self) -> Costs:
+        """The counts the plan's phases and a confirmation's runs are made of (plan.Costs)."""
         return Costs.of(self.measurements, self.project, self.confirm_by, self.refit_iterations)
 
     def plan(self) -> dict:
@@ -273,6 +274,7 @@ class Diagnoser:
 
     # -- the screen (screen.py, linear_screen.py, scaled_screen.py) --------------------------
     def applicable(self, name: str) -> tuple[bool, str]:
+        """Whether the effect ``name`` can be screened on these measurements and this model, and why not."""
         e = get(name)
         if e.needs_joint_dip and not any(m.joint_dip is not None for m in self.measurements):
             return False, "no joint orientation (joint_dip_deg) in the measurements"
