@@ -68,14 +68,14 @@ from yadecal.calibration.project import Project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis import gauss_newton
 from yadecal.diagnosis.compare import Comparison, compare
-from yadecal.diagnosis.effects import EFFECTS, get
+from yadecal.diagnosis.effects import EFFECTS, apply_effects, get
 from yadecal.diagnosis.linear_screen import LinearScreen, project_residual
 from yadecal.diagnosis.plan import BudgetPlan, Costs, Effort, left_undone, phase_of
 from yadecal.diagnosis.results import VERDICTS, Candidate, Diagnosis, bic, penalised, required_error, specimens_of
 from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.diagnosis.scaled_screen import ScaledScreen
-from yadecal.diagnosis.screen import start_from_singles, with_effects
+from yadecal.diagnosis.screen import start_from_singles
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
 from yadecal.lab.specimen import disc_resolution
@@ -374,7 +374,7 @@ class Diagnoser:
                     break
 
     def confirm_candidate(self, c: Candidate):
-        proj = with_effects(self.project, c.effects)
+        proj = apply_effects(self.project, c.effects)
         if self.confirm_by == "recalibration":
             cal = self._calibrator(replace(proj, budget=max(0, self.budget - self.dem_runs)))
             cal.log = self.log
@@ -408,7 +408,7 @@ class Diagnoser:
 
     def refit(self, c: Candidate) -> dict:
         """A Gauss-Newton step on every parameter (base and effect) from the screen's optimum."""
-        proj = with_effects(self.project, c.effects)
+        proj = apply_effects(self.project, c.effects)
         names = list(proj.free)
         start = dict(c.screened_point)
         r0 = self._rel(proj, [start], f"refit {c.effect}: start")[0]

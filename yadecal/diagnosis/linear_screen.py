@@ -14,11 +14,11 @@ import itertools
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from yadecal.diagnosis.effects import get
+from yadecal.diagnosis.effects import apply_effects, get
 from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, point_at
 from yadecal.diagnosis.results import Candidate
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
-from yadecal.diagnosis.screen import Screen, with_effects
+from yadecal.diagnosis.screen import Screen
 
 
 def curve(levels, shift):
@@ -80,7 +80,7 @@ class LinearScreen(Screen):
         its residual; for a candidate, sets checked_error and moves screened_point there."""
         d = self.diagnoser
         names = list(self.project.free)
-        proj = with_effects(d.project, c.effects) if c is not None else d.project
+        proj = apply_effects(d.project, c.effects) if c is not None else d.project
         effects = [get(e) for e in c.effects] if c is not None else []
         curves = [(lv, np.asarray(sh)) for lv, sh in (c.curves or [])] if c is not None else []
         fns = [curve(lv, sh) for lv, sh in curves]

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from yadecal.diagnosis.effects import get
+from yadecal.diagnosis.effects import apply_effects, get
 from yadecal.diagnosis.gauss_newton import TRUST
 from yadecal.diagnosis.results import Candidate, penalised
 from yadecal.diagnosis.scaled_refit import (STEP as FACTOR_STEP, FactorResponse, Factors, LevelResponse,
                                             ScaledRefit, factor_words, not_physical, relative_residuals,
                                             scale_bounds, scaled_projection, unchanged, with_free_stiffness_ratio)
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
-from yadecal.diagnosis.screen import LEVELS, Screen, levels_ran, start_from_singles, with_effects
+from yadecal.diagnosis.screen import LEVELS, Screen, levels_ran, start_from_singles
 from yadecal.lab.parameters import MATERIAL
 
 
@@ -146,7 +146,7 @@ class ScaledScreen(Screen):
 
         def at(t):
             return {**base_point, **{k: v for e, top in zip(effects, tops) for k, v in e.value_at(t * top).items()}}
-        runs = d._runs(with_effects(d.project, c.effects), [at(t) for t in LEVELS],
+        runs = d._runs(apply_effects(d.project, c.effects), [at(t) for t in LEVELS],
                        f"screen: the pair {c.effect} together")
         rs = [relative_residuals(d.measurements, q) for q in runs]
         levels, ran = levels_ran(d.measurements, rs, np.isfinite(relative_residuals(d.measurements, base_runs)))
@@ -189,7 +189,7 @@ class ScaledScreen(Screen):
         (on the granite the pair's point read nu 2.28).  Returns the better point and its
         residual, like the linear check (``J`` and ``steps`` are not used)."""
         d = self.diagnoser
-        proj = with_effects(self.project, c.effects if c is not None else ())
+        proj = apply_effects(self.project, c.effects if c is not None else ())
         label = c.effect if c is not None else "the base"
         projected = d._state.get("base_projection")
         start = self.with_factor_defaults(c.screened_point if c is not None else

@@ -44,13 +44,6 @@ def levels_ran(measurements, rs: list, fin: np.ndarray) -> tuple[list, list]:
     return [0.0] + [t for t, k in zip(LEVELS, ran) if k], ran
 
 
-def with_effects(project: Project, effects) -> Project:
-    """``project`` with every effect of ``effects`` (names) switched on."""
-    for name in effects:
-        project = get(name).apply(project)
-    return project
-
-
 def start_from_singles(pair: Candidate, a: Candidate, b: Candidate, base_names):
     """Start ``pair`` where its two singles were checked: the better one's (``a``) base
     point (``base_names``), each effect at its own checked value."""
