@@ -31,3 +31,5 @@ def test_the_twin_differs_in_slenderness_not_in_sphere_size():
     assert twin.shape == "cylinder" and twin.height / twin.width == pytest.approx(TWIN_HEIGHT_RATIO) and twin.seed == 101
     volume = lambda s: math.pi * s.width ** 2 / 4 * s.height / s.n_particles      # noqa: E731
     assert volume(twin) == pytest.approx(volume(cal))
+    grains = twin_specimen(1000, seed=101, packing={"clump_aspect": 1.6})      # a grain_shape twin
+    assert grains.clump_aspect == 1.6 and volume(grains) == pytest.approx(volume(twin))

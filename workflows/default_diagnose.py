@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+from yadecal.calibration.project import SPECIMEN_FACTORS
 from yadecal.calibration.twin_data import FULL_QUANTITIES, TWIN_NUMERICS, honest_twin
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import NUMERICS
@@ -43,14 +44,14 @@ def main():
     a = ap.parse_args()
     out = Path(a.out) / a.effect
     out.mkdir(parents=True, exist_ok=True)
-    truth, numerics = dict(TRUTH), dict(TWIN_NUMERICS)
+    truth, numerics, packing = dict(TRUTH), dict(TWIN_NUMERICS), {}
     for name in ([] if a.effect == "none" else a.effect.split("+")):
         for k, v in HIDDEN[name].items():
-            (numerics if k in NUMERICS else truth)[k] = v
+            (numerics if k in NUMERICS else packing if k in SPECIMEN_FACTORS else truth)[k] = v
     t0 = time.perf_counter()
     path = honest_twin(Laboratory(), truth, out / "measurements.csv", quantities=FULL_QUANTITIES,
-                       particles=a.particles, numerics=numerics, progress=False)
-    print(f"twin measurements: {path} ({time.perf_counter() - t0:.0f} s); hidden {a.effect}: {truth} {numerics}")
+                       particles=a.particles, numerics=numerics, progress=False, packing=packing)
+    print(f"twin measurements: {path} ({time.perf_counter() - t0:.0f} s); hidden {a.effect}: {truth} {numerics} {packing}")
     if a.make_only:
         return
     cmd = [str(Path(sys.executable).with_name("yadecal")), "diagnose", "--measurements", str(path),

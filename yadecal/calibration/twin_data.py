@@ -24,18 +24,20 @@ TWIN_SHAPE, TWIN_HEIGHT_RATIO = "cylinder", 2.5   # calibrations: cylinders of H
 
 
 def twin_specimen(particles: int, seed: int, shape: str = TWIN_SHAPE, height_ratio: float = TWIN_HEIGHT_RATIO,
-                  width: float = 0.05) -> Specimen:
+                  width: float = 0.05, packing: dict | None = None) -> Specimen:
     """The twin's specimen: ``shape`` of width ``width`` and height ``height_ratio`` x width,
-    with as many spheres as keeps the sphere size of a D x 2D specimen of ``particles``."""
+    with as many spheres as keeps the sphere size of a D x 2D specimen of ``particles``;
+    ``packing``: specimen factors of a hidden effect (e.g. clump_aspect for grain_shape)."""
     return Specimen(shape=shape, width=width, height=height_ratio * width,
-                    n_particles=round(particles * height_ratio / 2.0), seed=seed)
+                    n_particles=round(particles * height_ratio / 2.0), seed=seed, **(packing or {}))
 
 
 def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, shape: str = TWIN_SHAPE,
                 seeds=TWIN_SEEDS, noise: float = 0.02, numerics=None, rng_seed: int = 0, model: str = "cohfrict",
-                workers: int = 1, progress: bool = False, height_ratio: float = TWIN_HEIGHT_RATIO) -> Path:
-    """Run ``truth`` on ``twin_specimen`` specimens with ``seeds`` and ``numerics``; mean +
-    noise -> CSV."""
+                workers: int = 1, progress: bool = False, height_ratio: float = TWIN_HEIGHT_RATIO,
+                packing: dict | None = None) -> Path:
+    """Run ``truth`` on ``twin_specimen`` specimens (with the specimen factors ``packing``) with
+    ``seeds`` and ``numerics``; mean + noise -> CSV."""
     quantities = quantities or FULL_QUANTITIES
     numerics = TWIN_NUMERICS if numerics is None else numerics
     rng = np.random.default_rng(rng_seed)
@@ -43,7 +45,7 @@ def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, s
     for test, cp, _ in quantities:
         cond = {"confining_pressure": cp} if test.startswith("triaxial") else {}
         for s in seeds:
-            spec = twin_specimen(particles, s, shape, height_ratio)
+            spec = twin_specimen(particles, s, shape, height_ratio, packing=packing)
             reqs[(test, cp, s)] = lab.request(test, model=model, material=truth, conditions=cond, specimen=spec,
                                               numerics=numerics)
     results = dict(zip(reqs, lab.run_many(list(reqs.values()), workers=workers, progress=progress,
