@@ -137,3 +137,23 @@ def test_consistent_measurements_get_no_such_finding(tmp_path):
                         "triaxial_compression,10-25,friction_angle,41.51,deg,1,"])
     assert consistency_findings(m) == []
     assert closest_monotone(95e6, 12.35e6, 41.51, 10e6)["rms"] == 0.0
+
+
+def test_what_a_verdict_cannot_rule_out():
+    """The default path at 500 spheres (docs/diagnosis.md, session 8): the pair rolling +
+    heterogeneity checked 4.8 % on one packing and confirmed 13.8 % on three, so a single
+    checked at 7.6 % is within what one packing resolves, one at 32.3 % is not; the hidden
+    interaction range, pointed at by compare but never checked, is not ruled out either."""
+    from yadecal.diagnosis.results import Candidate, not_ruled_out
+    pair = Candidate(("rolling_resistance", "strength_heterogeneity"), ["a", "b", "c"], checked_error=0.048,
+                     confirmed_error=0.138)
+    rolling = Candidate(("rolling_resistance",), ["a", "b"], checked_error=0.076, pointed_at=True)
+    shape = Candidate(("grain_shape",), ["d"], checked_error=0.323, pointed_at=True)
+    hidden = Candidate(("interaction_range",), ["e"], screened_error=0.187, pointed_at=True)
+    porosity = Candidate(("porosity",), ["f"], screened_error=0.187)                  # compare did not point at it
+    joint = Candidate(("joint_set",), ["g"], pointed_at=True, applicable=False)
+    close, unchecked, spread = not_ruled_out(pair, [pair, rolling, shape, hidden, porosity, joint])
+    assert close == [rolling] and unchecked == [hidden] and spread == pytest.approx(0.09)
+    sharp = Candidate(pair.effects, pair.parameters, checked_error=0.048, confirmed_error=0.05)
+    assert not_ruled_out(sharp, [sharp, rolling, shape])[0] == []
+    assert not_ruled_out(Candidate(("x",), [], confirmed_error=0.1), [rolling]) == ([], [], None)

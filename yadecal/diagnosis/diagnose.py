@@ -71,7 +71,8 @@ from yadecal.diagnosis.compare import Comparison, compare
 from yadecal.diagnosis.effects import EFFECTS, apply_effects, get
 from yadecal.diagnosis.linear_screen import LinearScreen, project_residual
 from yadecal.diagnosis.plan import BudgetPlan, Costs, Effort, left_undone, phase_of
-from yadecal.diagnosis.results import VERDICTS, Candidate, Diagnosis, bic, penalised, required_error, specimens_of
+from yadecal.diagnosis.results import (VERDICTS, Candidate, Diagnosis, bic, not_ruled_out, penalised, required_error,
+                                       specimens_of)
 from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.diagnosis.scaled_screen import ScaledScreen
@@ -524,7 +525,7 @@ class Diagnoser:
                                                c.score if c.score is not None else 0.0))
         confirmed = [c for c in ranking if c.confirmed_error is not None]
         base, ref = s["baseline"], s["reference"]
-        missing, partial, words = None, [], []
+        missing, partial, words, alternatives = None, [], [], []
         if base is None:
             verdict = "undecided"
             words.append("no verdict: the budget stopped the diagnosis before the baseline was run")
@@ -546,6 +547,16 @@ class Diagnoser:
                          + (", and every quantity is matched within its uncertainty"
                             if not best.comparison.failing else
                             f"; {len(best.comparison.failing)} quantities still fail"))
+            close, unchecked, spread = not_ruled_out(best, cands)
+            alternatives = [c.effect for c in close + unchecked]
+            if alternatives:
+                words.append(
+                    "not ruled out: " + "; ".join(
+                        [f"{c.effect} (checked {100 * c.checked_error:.1f} % on one packing)" for c in close]
+                        + [f"{c.effect} (compare pointed at it; not run past its screen)" for c in unchecked])
+                    + f" — the named candidate checked {100 * best.checked_error:.1f} % on one packing and "
+                      f"{100 * best.confirmed_error:.1f} % on the validation packings, so one packing does not "
+                      f"resolve {100 * spread:.1f} points; these measurements do not tell them apart")
         elif ref is not None and not ref.failing:
             verdict = "base_fits"
             words.append(f"the base fits once re-tuned ({s['reference_name']}: rms error {100 * ref.error:.1f} %, "
@@ -578,8 +589,10 @@ class Diagnoser:
             words.append(f"incomplete: {stopped}")
         for c in ranking:
             words.append(f"{c.effect}: " + "; ".join(c.evidence + ([c.judgement] if c.judgement else [])))
-        return Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
+        diag = Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
+        diag.not_ruled_out = alternatives if verdict == "effect_missing" else []
+        return diag
 
     # -- one candidate without a screen ------------------------------------------------------
     def confirm_only(self, effects: tuple) -> Diagnosis:

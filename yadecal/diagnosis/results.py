@@ -93,6 +93,24 @@ class Candidate:
                 "rows": self.comparison.rows if self.comparison is not None else []}   # per quantity, confirmed
 
 
+def not_ruled_out(named: Candidate, candidates: list) -> tuple[list, list, float | None]:
+    """What the verdict cannot exclude beside the ``named`` candidate.
+
+    The one-packing check resolves no better than the named candidate's own change from one
+    packing to the validation packings (``spread`` = |confirmed - checked|): another candidate
+    checked within that spread of the named one's checked error is not ruled out, and an
+    applicable single effect that compare pointed at but nothing ran past its screen is not
+    ruled out either.  Returns (those checked, those never checked, spread)."""
+    if named.checked_error is None or named.confirmed_error is None or not math.isfinite(named.checked_error):
+        return [], [], None
+    spread = abs(named.confirmed_error - named.checked_error)
+    close = [c for c in candidates if c is not named and c.checked_error is not None
+             and math.isfinite(c.checked_error) and c.checked_error <= named.checked_error + spread]
+    unchecked = [c for c in candidates if not c.is_pair and c.applicable and c.pointed_at
+                 and c.checked_error is None and c.confirmed_error is None]
+    return close, unchecked, spread
+
+
 @dataclass
 class Diagnosis:
     verdict: str
@@ -116,6 +134,7 @@ class Diagnosis:
     plan: dict = field(default_factory=dict)          # new DEM runs per phase at most, as said
     cached_runs: int = 0                  # runs read from the run store, not run again
     base_projection: dict | None = None   # scaled screen: the base re-tuned alone (factors, scales), projected
+    not_ruled_out: list = field(default_factory=list)  # effect_missing: candidates the runs cannot exclude
 
     @property
     def baseline_error(self) -> float | None:
@@ -135,6 +154,7 @@ class Diagnosis:
                 "runs_from_store": self.cached_runs,
                 "measure": "rms relative error; penalised score n ln(e^2) + k ln n",
                 "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
+                "not_ruled_out": self.not_ruled_out,
                 "baseline_error": self.baseline_error, "reference": self.reference_name,
                 "reference_error": self.reference_error, "baseline_score": self.baseline_score,
                 "base_refit_point": self.base_refit_point, "base_projection": self.base_projection,
