@@ -37,3 +37,15 @@ def test_bad_input_is_refused_in_one_sentence_before_any_run(grid, args, words, 
         grid.main(args + ["--store", str(tmp_path / "store")])
     assert words in str(stop.value)
     assert not (tmp_path / "store").exists()
+
+
+def test_several_packings_are_averaged_per_property_where_their_runs_succeeded(grid):
+    from types import SimpleNamespace as Run
+    ucs, tri = ("ucs", 0.0, None), ("triaxial_compression", 1e7, None)
+    one = {ucs: Run(ok=True, properties={"peak_stress": 100e6, "confining_pressure": 0.0, "shape": "cylinder"}),
+           tri: Run(ok=False, properties={})}
+    two = {ucs: Run(ok=True, properties={"peak_stress": 140e6, "confining_pressure": 0.0}),
+           tri: Run(ok=False, properties={})}
+    mean = grid.mean_runs([one, two])
+    assert mean[ucs].ok and mean[ucs].properties == {"peak_stress": 120e6, "confining_pressure": 0.0}
+    assert not mean[tri].ok

@@ -3,8 +3,9 @@
 beyond what one linear step from a point sees (issue 15: "a small design per candidate over the
 dimensionless factors").
 
-Every grid point is run once on one packing (every test of the measurements); its runs are
-rescaled by the closed-form scales (``scaled_refit.best_scales``: strengths times f_s, moduli
+Every grid point is run on the packings ``--seeds`` (every test of the measurements; with
+several packings each property is their mean, since one 500-sphere packing can miss a UCS by
+40 %); its runs are rescaled by the closed-form scales (``scaled_refit.best_scales``: strengths times f_s, moduli
 times f_m, a triaxial peak at s3 read at s3 / f_s) and the rms relative error there is the
 point's "scaled" error.  The best ``--confirm`` points are then run at their scales on the
 project's validation packings, so the table's prediction is checked by DEM runs.
@@ -28,6 +29,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from types import SimpleNamespace
 
 from yadecal.calibration.calibrate import Calibrator, simulated_value
 from yadecal.calibration.measurements import load_measurements
@@ -83,6 +85,21 @@ def effects_of(point: dict) -> list[str]:
     return [name for name, e in EFFECTS.items() if set(e.free) & set(point)]
 
 
+def mean_runs(per_seed: list[dict]) -> dict:
+    """One point's runs on several packings as one run-like set: per test, the mean of every
+    numeric property over the packings where the run succeeded (``ok`` False where none did)."""
+    out = {}
+    for c in per_seed[0]:
+        ok = [runs[c] for runs in per_seed if runs.get(c) is not None and runs[c].ok]
+        if not ok:
+            out[c] = SimpleNamespace(ok=False, properties={})
+            continue
+        keys = [k for k, v in ok[0].properties.items() if isinstance(v, (int, float))]
+        props = {k: float(np.mean([r.properties[k] for r in ok if k in r.properties])) for k in keys}
+        out[c] = SimpleNamespace(ok=True, properties=props)
+    return out
+
+
 def derived(meas, runs) -> dict:
     """nu, UCS/T and the confinement gain of one point's (rescaled) runs, where measured."""
     by = {m.property: simulated_value(m, runs) for m in meas}
@@ -104,7 +121,7 @@ def main(argv=None):
     ap.add_argument("--measurements", default=str(DATA))
     ap.add_argument("--rock", default="shuichang_granite")
     ap.add_argument("--project", default=str(HERE / "granite" / "project_500.yaml"))
-    ap.add_argument("--seed", type=int, default=1, help="the packing every grid point runs on")
+    ap.add_argument("--seeds", default="1", help="the packings every grid point runs on, e.g. 1,2")
     ap.add_argument("--confirm", type=int, default=1, help="best scaled points run on the validation packings")
     ap.add_argument("--budget", type=int, default=100, help="new DEM runs at most")
     ap.add_argument("--store", default=None)
@@ -112,6 +129,10 @@ def main(argv=None):
     a = ap.parse_args(argv)
     meas = load_measurements(a.measurements, rock=a.rock)
     at, grid = parse_point(a.at), parse_grid(a.grid)
+    try:
+        grid_seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"factor_grid: --seeds '{a.seeds}' is not a list of packing numbers (1,2)")
     known = set(MATERIAL) | set(NUMERICS) | {RATIO} | {k for e in EFFECTS.values() for k in e.free}
     for name in [*at, *grid]:
         if name not in known:
@@ -124,16 +145,18 @@ def main(argv=None):
     cal = Calibrator(Laboratory(a.store), project, meas, progress=True, log=print)
     per_point = len(cal.conditions)
     seeds = cal.validation_seeds()
-    need = per_point * (len(points) + a.confirm * len(seeds))
+    need = per_point * (len(points) * len(grid_seeds) + a.confirm * len(seeds))
     if need > a.budget:
-        print(f"factor_grid: the grid needs up to {need} DEM runs ({len(points)} points x {per_point} tests, "
-              f"plus {a.confirm} confirmation(s)), more than --budget {a.budget}", file=sys.stderr)
+        print(f"factor_grid: the grid needs up to {need} DEM runs ({len(points)} points x {per_point} tests "
+              f"x {len(grid_seeds)} packing(s), plus {a.confirm} confirmation(s)), more than --budget {a.budget}", file=sys.stderr)
         return 2
-    print(f"grid: {len(points)} points x {per_point} tests on packing {a.seed}, effects {', '.join(effects) or 'none'}")
-    cal.evaluate([(p, a.seed) for p in points], "grid", a.budget)
+    print(f"grid: {len(points)} points x {per_point} tests on packing(s) {a.seeds}, "
+          f"effects {', '.join(effects) or 'none'}")
+    cal.evaluate([(p, seed) for p in points for seed in grid_seeds], "grid", a.budget)
     rows = []
     for p in points:
-        runs = next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == a.seed)
+        runs = mean_runs([next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == seed)
+                          for seed in grid_seeds])
         r_run = relative_residuals(meas, runs)
         fs, fm, r_scaled = best_scales(meas, runs, scale_bounds(project, p))
         rows.append({"point": p, "rms_run": rms(r_run), "strength_factor": fs, "modulus_factor": fm,
@@ -161,7 +184,7 @@ def main(argv=None):
         confirmed.append({"point": point, "predicted": r["rms_scaled"], "error": comp.error,
                           "failing": len(comp.failing), "seeds": seeds})
         print(f"\nconfirmed at its scales on packings {seeds}: rms error {100 * comp.error:.1f} % "
-              f"(predicted {100 * r['rms_scaled']:.1f} % from packing {a.seed}), {len(comp.failing)} of {len(meas)} fail")
+              f"(predicted {100 * r['rms_scaled']:.1f} % from packing(s) {a.seeds}), {len(comp.failing)} of {len(meas)} fail")
         print("\n".join(comp.markdown()))
     Path(a.out).mkdir(parents=True, exist_ok=True)
     (Path(a.out) / "grid.json").write_text(json.dumps({"at": at, "grid": grid, "rows": rows, "confirmed": confirmed,
