@@ -157,3 +157,35 @@ def test_what_a_verdict_cannot_rule_out():
     sharp = Candidate(pair.effects, pair.parameters, checked_error=0.048, confirmed_error=0.05)
     assert not_ruled_out(sharp, [sharp, rolling, shape])[0] == []
     assert not_ruled_out(Candidate(("x",), [], confirmed_error=0.1), [rolling]) == ([], [], None)
+
+
+def test_an_effect_compare_points_at_is_checked_even_when_its_projection_leaves_it_off():
+    """The two twins of session 8 (docs/diagnosis.md): the linear projection left the hidden
+    effect off, so the best-projected singles alone were checked and it never was.  Now the
+    best projected comes first, then what compare points at (those left off first, from their
+    first screen level), then the rest."""
+    from yadecal.diagnosis.results import Candidate
+    base = {"bond_tensile_strength": 1e8}
+
+    def cand(effect, score, on, pointed):
+        values = {"interaction_range": {"bond_detection_factor": 1.4 if on else 1.0},
+                  "grain_shape": {"clump_aspect": 1.5 if on else 1.0},
+                  "rolling_resistance": {"rolling_stiffness": 0.6 if on else 0.2, "rolling_strength": 0.1},
+                  "strength_heterogeneity": {"strength_cv": 0.3 if on else 0.0},
+                  "porosity": {"compaction_friction_deg": 6.7 if on else 0.0}}[effect]
+        return Candidate((effect,), list(values), score=score, pointed_at=pointed, response={},
+                         screened_point={**base, **values}, screened_error=0.3)
+    rolling = cand("rolling_resistance", 1.0, True, True)
+    porosity = cand("porosity", 2.0, True, False)
+    heterogeneity = cand("strength_heterogeneity", 3.0, True, False)
+    rng = cand("interaction_range", 9.0, False, True)
+    shape = cand("grain_shape", 9.0, False, True)
+    d = Diagnoser.__new__(Diagnoser)
+    d.checked, d._state = 3, {}
+    assert d.to_check([porosity, heterogeneity, rng, shape, rolling]) == [rolling, rng, shape]
+    assert rng.screened_point["bond_detection_factor"] == pytest.approx(1.2) and rng.thetas == [1 / 3]
+    assert shape.screened_point["clump_aspect"] == pytest.approx(1.3)
+    assert d._state["projected_off"]["interaction_range"]["bond_detection_factor"] == 1.0
+    assert "its projection left it off but compare points at it" in rng.evidence[-1]
+    d.checked, d._state = 2, {}                      # nothing off, nothing pointed at: by score
+    assert d.to_check([heterogeneity, porosity]) == [porosity, heterogeneity]

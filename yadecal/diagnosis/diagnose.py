@@ -76,7 +76,7 @@ from yadecal.diagnosis.results import (VERDICTS, Candidate, Diagnosis, bic, not_
 from yadecal.diagnosis.scaled_refit import ScaledRefit, with_free_stiffness_ratio
 from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
 from yadecal.diagnosis.scaled_screen import ScaledScreen
-from yadecal.diagnosis.screen import start_from_singles
+from yadecal.diagnosis.screen import LEVELS, start_from_singles
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL
 from yadecal.lab.specimen import disc_resolution
@@ -220,11 +220,13 @@ class Diagnoser:
                 s["reference"], s["reference_name"] = comp, "base re-fitted"
         # the screen's projection may say that the base, re-tuned further, fits better than any
         # effect (its optimum leaves the effect off): that base point is confirmed too
-        off = [c for c in singles if c.screened_point and not self._on(c)]
+        projected_off = s.get("projected_off", {})         # checked from a level, projected off
+        off = [c for c in singles if c.screened_point and (c.effect in projected_off or not self._on(c))]
         if off and self.confirm > 0:
             c = min(off, key=lambda c: c.screened_error)
             if c.screened_error < s["reference"].error:
-                point = {k: v for k, v in c.screened_point.items() if k in self.screen_project.free}
+                projected = projected_off.get(c.effect, c.screened_point)
+                point = {k: v for k, v in projected.items() if k in self.screen_project.free}
                 comp = self.model_comparison(self.screen_project, point, "confirm the base re-tuned by the screen")
                 self.log(f"base re-tuned as the screen projects it: rms error {100 * comp.error:.1f} % "
                          "on the validation packings")
@@ -297,9 +299,25 @@ class Diagnoser:
 
     # -- the check: rank only after a cheap re-fit -------------------------------------------
     def to_check(self, singles: list[Candidate]) -> list[Candidate]:
-        """The best ``checked`` singles by projected score whose optimum switches them on."""
-        on = [c for c in singles if c.response is not None and self._on(c)]
-        return sorted(on, key=lambda c: c.score)[: self.checked]
+        """The ``checked`` singles to run: the best by projected score whose optimum switches it
+        on, then those compare's symptoms point at - first any the projection left off (a
+        linear projection of a response as nonlinear as bonds across gaps, UCS x7 at the top
+        level, cannot rank what it switches off; such a one is checked from its first screen
+        level), then by projected score - then the rest by projected score."""
+        screened = [c for c in singles if c.response is not None]
+        on = sorted([c for c in screened if self._on(c)], key=lambda c: c.score)
+        off = [c for c in screened if not self._on(c) and c.pointed_at]
+        pointed = [c for c in on[1:] if c.pointed_at]
+        order = on[:1] + off + pointed + [c for c in on[1:] if not c.pointed_at]
+        picked = order[: self.checked]
+        for c in picked:
+            if c in off:
+                self._state.setdefault("projected_off", {})[c.effect] = c.screened_point
+                c.screened_point = {**c.screened_point, **get(c.effects[0]).value_at(LEVELS[0])}
+                c.thetas = [LEVELS[0]]
+                c.evidence.append(f"its projection left it off but compare points at it: checked from its "
+                                  f"first screen level ({_fmt(get(c.effects[0]).value_at(LEVELS[0]))})")
+        return picked
 
     def pair_to_check(self, singles: list[Candidate], pairs: list[Candidate]) -> list[Candidate]:
         """The pair of the two best checked singles (the pairs' projections add two optimistic
