@@ -251,12 +251,16 @@ def consistency_findings(measurements: Measurements) -> list[str]:
     gain = confinement_gain(u.value, c.value, phi.value, lo)
     if gain >= 1.0:
         return []
-    best = closest_monotone(u.value, c.value, phi.value, lo)
+    words = (f"the measurements disagree with each other: the UCS ({u.value / 1e6:.1f} MPa) lies above the "
+             f"triaxial envelope's strength at σ3 = {lo / 1e6:g} MPa ({gain * u.value / 1e6:.1f} MPa), which no "
+             f"strength rising with confinement can do")
+    try:
+        best = closest_monotone(u.value, c.value, phi.value, lo)
+    except ValueError:
+        return [words]
     du, dc, dphi = (100 * v for v in best["relative_changes"])
-    return [f"the measurements disagree with each other: the UCS ({u.value / 1e6:.1f} MPa) lies above the "
-            f"triaxial envelope's strength at σ3 = {lo / 1e6:g} MPa ({gain * u.value / 1e6:.1f} MPa), which no "
-            f"strength rising with confinement can do; the closest model that does is off by UCS {du:+.1f} %, "
-            f"cohesion {dc:+.1f} %, friction angle {dphi:+.1f} % (rms {100 * best['rms']:.1f} % over the three)"]
+    return [f"{words}; the closest model that does is off by UCS {du:+.1f} %, cohesion {dc:+.1f} %, "
+            f"friction angle {dphi:+.1f} % (rms {100 * best['rms']:.1f} % over the three)"]
 
 
 def symptoms_of(rows: list[dict], derived: list[dict]) -> list[str]:

@@ -40,7 +40,7 @@ def mohr_coulomb_sigma1(cohesion: float, friction_angle: float, sigma3: float) -
 def confinement_gain(ucs: float, cohesion: float, friction_angle: float, sigma3_low: float) -> float:
     """sigma1 at the lowest confinement of an envelope fitted over [sigma3_low, ...], over the
     UCS.  Below 1 the UCS lies above that envelope, which no strength rising with confinement
-    can do; bonded-particle models give well above 1 (their envelope is concave)."""
+    can do (the Shuichang granite: 0.83); the bonded-particle models tried on it give 1.4-4.6."""
     return mohr_coulomb_sigma1(cohesion, friction_angle, sigma3_low) / ucs
 
 
@@ -60,7 +60,7 @@ def closest_monotone(ucs: float, cohesion: float, friction_angle: float, sigma3_
         return (mohr_coulomb_sigma1(c, phi, sigma3_low) - u) / ucs
 
     res = minimize(lambda x: float(np.dot(x, x)), np.zeros(3), method="SLSQP",
-                   bounds=[(-0.9, 2.0), (-0.9, 2.0), (-0.9, min(2.0, 89.0 / friction_angle - 1))],
+                   bounds=[(-0.9, 2.0), (-0.9, 2.0), (-0.9, min(2.0, 89.0 / max(friction_angle, 1e-3) - 1))],
                    constraints=[{"type": "ineq", "fun": slack}])
     if not res.success or slack(res.x) < -1e-6:
         raise ValueError(f"no consistent (UCS, c, phi) found near {ucs:g}, {cohesion:g}, {friction_angle:g}: "
