@@ -49,3 +49,20 @@ def test_several_packings_are_averaged_per_property_where_their_runs_succeeded(g
     mean = grid.mean_runs([one, two])
     assert mean[ucs].ok and mean[ucs].properties == {"peak_stress": 120e6, "confining_pressure": 0.0}
     assert not mean[tri].ok
+
+
+def test_ucs_over_t_reads_the_ucs_even_beside_triaxial_peaks(grid, tmp_path):
+    """The 7-quantity kind of data (UCS, E, nu, T, triaxial peaks): UCS/T is the UCS test's peak
+    over the tension, as compare reports it, not a triaxial peak of the same property name."""
+    from types import SimpleNamespace as Run
+    from yadecal.calibration.measurements import load_measurements
+    path = tmp_path / "m.csv"
+    path.write_text("test,confining_pressure_MPa,property,value,unit\nucs,0,peak_stress,100,MPa\n"
+                    "ucs,0,poissons_ratio,0.2,-\ndirect_tension,0,tensile_strength,10,MPa\n"
+                    "triaxial_compression,5,peak_stress,150,MPa\n")
+    meas = load_measurements(path)
+    runs = {("ucs", 0.0, None): Run(ok=True, properties={"peak_stress": 80e6, "poissons_ratio": 0.25}),
+            ("direct_tension", 0.0, None): Run(ok=True, properties={"tensile_strength": 8e6}),
+            ("triaxial_compression", 5e6, None): Run(ok=True, properties={"peak_stress": 120e6})}
+    d = grid.derived(meas, runs)
+    assert d["ucs_over_t"] == pytest.approx(10.0) and d["poissons_ratio"] == 0.25 and d["gain"] is None

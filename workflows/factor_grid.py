@@ -25,7 +25,6 @@ import itertools
 import json
 import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,13 +33,12 @@ from types import SimpleNamespace
 from yadecal.calibration.calibrate import Calibrator, simulated_value
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import load_project
-from yadecal.diagnosis.compare import compare
+from yadecal.diagnosis.compare import compare, derived_quantities
 from yadecal.diagnosis.effects import EFFECTS, apply_effects
 from yadecal.diagnosis.scaled_refit import (RATIO, best_scales, relative_residuals, rescaled_runs, rms,
                                             scale_bounds, scaled_point)
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL, NUMERICS
-from yadecal.stats.strength import confinement_gain
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parent.parent / "shared" / "reference" / "lab_measurements.csv"
@@ -101,17 +99,13 @@ def mean_runs(per_seed: list[dict]) -> dict:
 
 
 def derived(meas, runs) -> dict:
-    """nu, UCS/T and the confinement gain of one point's (rescaled) runs, where measured."""
-    by = {m.property: simulated_value(m, runs) for m in meas}
-    out = {"poissons_ratio": by.get("poissons_ratio")}
-    t = by.get("tensile_strength")
-    out["ucs_over_t"] = by["peak_stress"] / t if "peak_stress" in by and t else None
-    envelope = [m for m in meas if m.property == "cohesion" and m.confining_range]
-    if envelope and all(k in by for k in ("peak_stress", "cohesion", "friction_angle")) and \
-            all(math.isfinite(by[k]) for k in ("peak_stress", "cohesion", "friction_angle")):
-        out["gain"] = confinement_gain(by["peak_stress"], by["cohesion"], by["friction_angle"],
-                                       envelope[0].confining_range[0])
-    return out
+    """nu (UCS test), UCS/T and the confinement gain of one point's (rescaled) runs, where
+    measured: compare's own derived quantities, not a second copy of them."""
+    simulated = {m.key: simulated_value(m, runs) for m in meas}
+    rows = {d["name"]: d["model"] for d in derived_quantities(meas, simulated)}
+    nu = next((simulated[m.key] for m in meas if m.test == "ucs" and m.property == "poissons_ratio"), None)
+    return {"poissons_ratio": nu, "ucs_over_t": rows.get("UCS / tensile strength"),
+            "gain": next((v for k, v in rows.items() if k.startswith("σ1 at σ3")), None)}
 
 
 def main(argv=None):
