@@ -180,7 +180,10 @@ def test_an_effect_compare_points_at_is_checked_even_when_its_projection_leaves_
     heterogeneity = cand("strength_heterogeneity", 3.0, True, False)
     rng = cand("interaction_range", 9.0, False, True)
     shape = cand("grain_shape", 9.0, False, True)
+    from types import SimpleNamespace
     d = Diagnoser.__new__(Diagnoser)
+    d.measurements, d.project = [None] * 7, SimpleNamespace(free=dict.fromkeys("abcde"))
+    d.screener = SimpleNamespace(level_start=lambda c: None)     # no level runs to scale: first level
     d.checked, d._state = 3, {}
     assert d.to_check([porosity, heterogeneity, rng, shape, rolling]) == [rolling, rng, shape]
     assert rng.screened_point["bond_detection_factor"] == pytest.approx(1.2) and rng.thetas == [1 / 3]
@@ -189,3 +192,13 @@ def test_an_effect_compare_points_at_is_checked_even_when_its_projection_leaves_
     assert "its projection left it off but compare points at it" in rng.evidence[-1]
     d.checked, d._state = 2, {}                      # nothing off, nothing pointed at: by score
     assert d.to_check([heterogeneity, porosity]) == [porosity, heterogeneity]
+    # with level runs to scale, those left off are ordered by the error their best level predicts
+    # at its closed-form scales, and start there
+    rng, shape = cand("interaction_range", 9.0, False, True), cand("grain_shape", 9.0, False, True)
+    starts = {"interaction_range": ({**base, "bond_detection_factor": 1.4}, 0.20, 2 / 3),
+              "grain_shape": ({"bond_tensile_strength": 5e7, "clump_aspect": 1.3}, 0.05, 1 / 3)}
+    d.screener = SimpleNamespace(level_start=lambda c: starts[c.effect])
+    d.checked, d._state = 2, {}
+    assert d.to_check([rng, shape, rolling]) == [rolling, shape]
+    assert shape.screened_point == {"bond_tensile_strength": 5e7, "clump_aspect": 1.3} and shape.thetas == [1 / 3]
+    assert "5.0 % predicted" in shape.evidence[-1]

@@ -24,7 +24,7 @@ BASE = {"bond_tensile_strength": 20e6, "contact_modulus": 20e9}
 
 
 def rock(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
-    s, ec = p["bond_tensile_strength"], p["contact_modulus"]
+    s, ec = p["bond_tensile_strength"], p.get("contact_modulus", BASE["contact_modulus"])
     f = p.get("bond_detection_factor", 1.0) if "interaction_range" in effects else 1.0
     eta = p.get("rolling_strength", 0.0) if "rolling_resistance" in effects else 0.0
     noise = 1 + 0.01 * math.sin(7.3 * seed)
@@ -46,6 +46,17 @@ class StandIn(Diagnoser):
         self._count(4 * len(points), desc)
         return [(np.array([rock(p, project.effects, self.seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
                 for p in points]
+
+    def _runs(self, project, points, desc):
+        """The same rock as run-like objects per test, for the check's closed-form scale step."""
+        self._count(4 * len(points), desc)
+        out = []
+        for p in points:
+            values, runs = rock(p, project.effects, self.seed), {}
+            for m in self.measurements:
+                runs.setdefault(m.condition, SimpleNamespace(ok=True, properties={})).properties[m.property] = values[m.key]
+            out.append(runs)
+        return out
 
     def model_comparison(self, project, factors, desc):
         seeds = [self.seed + j for j in range(project.validation_seeds)]
@@ -70,9 +81,15 @@ def twin(tmp_path, truth: dict, effects, nu_extra=0.0):
     return load_measurements(p)
 
 
+# four quantities carry at most four parameters: a pair (three) is ranked only on a base with one
+# (the contact modulus known; Diagnoser.identifiable)
+ONE_FREE = dict(free={"bond_tensile_strength": (10e6, 40e6)},
+                fixed={"stiffness_ratio": 2.0, "friction_angle": 30.0, "contact_modulus": BASE["contact_modulus"]})
+
+
 def diagnose(meas, budget=2000, confirm=2, effects=("interaction_range", "rolling_resistance",
-                                                     "strength_heterogeneity")):
-    return StandIn(None, meas, base_project(150), BASE, effects=list(effects), budget=budget,
+                                                     "strength_heterogeneity"), **project):
+    return StandIn(None, meas, base_project(150, **project), BASE, effects=list(effects), budget=budget,
                    confirm=confirm, log=lambda s: None).run()
 
 
@@ -95,9 +112,14 @@ def test_base_that_fits_says_so_and_spends_nothing(tmp_path):
 
 def test_pair_is_ranked_when_no_single_effect_explains(tmp_path):
     truth = {**BASE, "bond_detection_factor": 1.3, "rolling_strength": 0.4, "rolling_stiffness": 1.0}
-    diag = diagnose(twin(tmp_path, truth, ("interaction_range", "rolling_resistance")))
+    meas = twin(tmp_path, truth, ("interaction_range", "rolling_resistance"))
+    diag = diagnose(meas, **ONE_FREE)
     assert diag.verdict == "effect_missing", diag.explanation
     assert set(diag.missing_effect.split(" + ")) == {"interaction_range", "rolling_resistance"}
+    # with the modulus free too, 2 + 3 parameters for 4 quantities: that pair is not ranked
+    free = diagnose(meas)
+    assert not any(c.is_pair and len(c.parameters) > 2 for c in free.ranking), free.explanation
+    assert any(c.is_pair for c in free.ranking)         # range + heterogeneity: 2 + 2 parameters
 
 
 def test_nothing_in_the_catalogue_explains_a_poisson_ratio_far_off(tmp_path):
@@ -191,10 +213,10 @@ def test_the_pair_checked_is_made_of_the_two_best_checked_singles(tmp_path):
             seen.append(sum(c.checked_error is not None for c in singles))   # checked before the pair is chosen
             return super().pair_to_check(singles, pairs)
 
-    diag = Watched(None, meas, base_project(150), BASE, effects=["interaction_range", "rolling_resistance",
-                   "strength_heterogeneity"], budget=2000, confirm=2, log=lambda s: None).run()
+    diag = Watched(None, meas, base_project(150, **ONE_FREE), BASE, effects=["interaction_range",
+                   "rolling_resistance", "strength_heterogeneity"], budget=2000, confirm=2, log=lambda s: None).run()
     assert seen and seen[0] >= 2
     singles = sorted([c for c in diag.ranking if not c.is_pair and c.checked_error is not None],
-                     key=lambda c: penalised(c.checked_error, 2 + len(c.parameters), 4))
+                     key=lambda c: penalised(c.checked_error, 1 + len(c.parameters), 4))
     pairs = [c for c in diag.ranking if c.is_pair and c.checked_error is not None]
     assert len(pairs) == 1 and set(pairs[0].effects) == {c.effects[0] for c in singles[:2]}, diag.explanation

@@ -19,6 +19,8 @@ project (``workflows/granite/project_500.yaml``).  ``bond_strength_ratio`` on th
 shear bond strength to that multiple of the tensile one; an effect's parameter (e.g.
 ``bond_detection_factor``) in ``--at`` or ``--grid`` switches that effect on.  ``--budget``
 bounds the new DEM runs; the grid is refused before any run if it does not fit.
+``--calibration`` takes the project from a calibration instead (a diagnosis's
+``base_calibration.json``): e.g. a twin's truth run on the model that diagnosed it.
 """
 import argparse
 import itertools
@@ -108,20 +110,34 @@ def derived(meas, runs) -> dict:
             "gain": next((v for k, v in rows.items() if k.startswith("σ1 at σ3")), None)}
 
 
+def base_project(a):
+    """The project of ``--calibration`` (the one a diagnosis used) if given, else ``--project``."""
+    if not a.calibration:
+        return load_project(a.project)
+    from yadecal.calibration.result import load_calibration
+    try:
+        return load_calibration(a.calibration)["project"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise SystemExit(f"factor_grid: {a.calibration}: cannot read the calibration ({exc})")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--at", required=True, help="the candidate's point, name=value,...")
     ap.add_argument("--grid", required=True, help="name=v1,v2;name=v1,v2 (full factorial)")
     ap.add_argument("--measurements", default=str(DATA))
-    ap.add_argument("--rock", default="shuichang_granite")
+    ap.add_argument("--rock", default=None, help="the rock's rows (default: shuichang_granite in the default file)")
     ap.add_argument("--project", default=str(HERE / "granite" / "project_500.yaml"))
+    ap.add_argument("--calibration", default=None,
+                    help="take the project from this calibration (e.g. a diagnosis's base_calibration.json)")
     ap.add_argument("--seeds", default="1", help="the packings every grid point runs on, e.g. 1,2")
     ap.add_argument("--confirm", type=int, default=1, help="best scaled points run on the validation packings")
     ap.add_argument("--budget", type=int, default=100, help="new DEM runs at most")
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="out/factor_grid")
     a = ap.parse_args(argv)
-    meas = load_measurements(a.measurements, rock=a.rock)
+    rock = a.rock or ("shuichang_granite" if a.measurements == str(DATA) else None)
+    meas = load_measurements(a.measurements, rock=rock)
     at, grid = parse_point(a.at), parse_grid(a.grid)
     try:
         grid_seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
@@ -135,7 +151,7 @@ def main(argv=None):
         raise SystemExit(f"factor_grid: {RATIO} on the grid needs bond_tensile_strength in --at")
     points = grid_points(at, grid)
     effects = sorted({e for p in points for e in effects_of(p)})
-    project = apply_effects(load_project(a.project), effects)
+    project = apply_effects(base_project(a), effects)
     cal = Calibrator(Laboratory(a.store), project, meas, progress=True, log=print)
     per_point = len(cal.conditions)
     seeds = cal.validation_seeds()

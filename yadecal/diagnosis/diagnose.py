@@ -56,6 +56,7 @@ results (results.py); this module runs them in order, top to bottom (``Diagnoser
 """
 from __future__ import annotations
 
+import itertools
 import math
 from contextlib import contextmanager
 from dataclasses import replace
@@ -119,7 +120,7 @@ class Diagnoser:
         self.dem_runs = self.cached_runs = 0      # new runs; runs read from the run store
         self.planned: dict = {}                 # the plan's runs per phase, once said
         self.doing: str | None = None           # the batch being run (a stop says where)
-        self.checked, self.check_steps = CHECKED, CHECK_STEPS
+        self.checked, self.check_steps, self.check_pair = CHECKED, CHECK_STEPS, True
         # the screen: scaled when the confirmation re-fits that way (its factors but those in
         # ``hold_factors`` free), else linear; the project it re-tunes the base in
         self.screener = ScaledScreen(self, hold_factors) if confirm_by == "scaled" else LinearScreen(self)
@@ -183,6 +184,7 @@ class Diagnoser:
         point = {k: float(v) for k, v in self.factors.items()}
         r_given = self._rel(self.project, [point], "screen: the base on one packing")[0]
         J = self._jacobian(self.project, point, names, r_given, "screen: the base's Jacobian")
+        s["jacobian_at"] = (point, r_given)          # where J holds (the check carries it on)
         refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base")
         moved = refit is not point
         if moved:
@@ -206,8 +208,11 @@ class Diagnoser:
                 self.log(f"base re-tuned by {self.screener.check_words(self.check_steps)}: rms error "
                          f"{100 * _rms(r_base):.1f} % -> {100 * _rms(r2):.1f} % on one packing ({_fmt(refit2)})")
                 refit, r_base, moved, s["base_refit"] = refit2, r2, True, refit2
-            for group in (lambda: self.to_check(singles), lambda: self.pair_to_check(singles, pairs)):
-                for c in group():           # the pair is chosen once the singles have been checked
+            groups = [lambda: self.to_check(singles)]
+            if self.check_pair:             # the pair is chosen once the singles have been checked
+                groups.append(lambda: self.pair_to_check(singles, pairs))
+            for group in groups:
+                for c in group():
                     self.check(c, c.screened_point, r_base, J, self.check_steps)
                     c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
                     self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
@@ -254,12 +259,15 @@ class Diagnoser:
         shrunk to fit the budget (plan.py)."""
         costs = self.costs
         screened = [e for e in self.effects if self.applicable(e)[0]]
-        budget_plan = BudgetPlan(costs, self.screener, self.pairs, len(screened),
+        pairs = self.pairs and any(self.identifiable(len(get(a).free) + len(get(b).free))
+                                   for a, b in itertools.combinations(screened, 2))
+        budget_plan = BudgetPlan(costs, self.screener, pairs, len(screened),
                                  max([len(get(e).free) for e in screened], default=1),
                                  self._state["baseline"] is None, self._scaled_base_runs())
-        effort = Effort(self.confirm, self.checked, self.check_steps)
+        effort = Effort(self.confirm, self.checked, self.check_steps, self.check_pair)
         plan, shrunk = budget_plan.fit(effort, self.budget - self.dem_runs)
         self.confirm, self.checked, self.check_steps = effort.confirm, effort.checked, effort.check_steps
+        self.check_pair = effort.check_pair
         self.log(f"diagnosis plan ({self.budget} new DEM runs, {costs.tests} tests per point, "
                  f"{costs.validation_seeds} validation packings): "
                  + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
@@ -269,7 +277,7 @@ class Diagnoser:
 
     def confirmation_cost(self, c: Candidate) -> int:
         """New DEM runs one confirmation needs at most (the plan's rule)."""
-        return self.costs.confirmation(len(c.parameters)) + self._scaled_base_runs()
+        return self.costs.confirmation(len(c.parameters), c.refitted) + self._scaled_base_runs()
 
     def _scaled_base_runs(self) -> int:
         """The base's scaled re-fit and its comparison, paid once with the first scaled confirmation."""
@@ -285,15 +293,33 @@ class Diagnoser:
             return False, f"needs the {e.model} model"
         if set(e.free) & set(self.project.free):
             return False, "its parameter is already calibrated"
+        if not self.identifiable(len(e.free)):
+            return False, self.too_many(len(e.free))
         return True, ""
+
+    def identifiable(self, effect_parameters: int) -> bool:
+        """Whether the base's free parameters and that many more are no more than the measured
+        quantities: beyond, a re-fit can match anything (session 3: four quantities cannot carry
+        five parameters), and a candidate's lower error is no evidence."""
+        return len(self.project.free) + effect_parameters <= len(self.measurements)
+
+    def too_many(self, effect_parameters: int) -> str:
+        return (f"its {effect_parameters} parameter(s) and the base's {len(self.project.free)} exceed the "
+                f"{len(self.measurements)} measured quantities")
 
     def screen(self, base_point: dict, r_base: np.ndarray, J: np.ndarray, pointed: set) -> list[Candidate]:
         """Every effect screened around ``base_point`` (the screen's ``screen_singles``)."""
         return self.screener.screen_singles(base_point, r_base, J, pointed)
 
     def pair_candidates(self, singles: list[Candidate], base_point, r_base, J) -> list[Candidate]:
-        """Every pair projected from its single screens (the screen's ``project_pairs``)."""
-        return self.screener.project_pairs(singles, base_point, r_base, J)
+        """Every pair projected from its single screens (the screen's ``project_pairs``), but
+        those with more parameters than the measurements can carry (``identifiable``)."""
+        pairs = self.screener.project_pairs(singles, base_point, r_base, J)
+        kept = [c for c in pairs if self.identifiable(len(c.parameters))]
+        if len(kept) < len(pairs):
+            self.log(f"{len(pairs) - len(kept)} pair(s) not ranked: their parameters and the base's "
+                     f"{len(self.project.free)} exceed the {len(self.measurements)} measured quantities")
+        return kept
 
     project_residual = staticmethod(project_residual)       # the linear projection (linear_screen.py)
 
@@ -307,16 +333,26 @@ class Diagnoser:
         screened = [c for c in singles if c.response is not None]
         on = sorted([c for c in screened if self._on(c)], key=lambda c: c.score)
         off = [c for c in screened if not self._on(c) and c.pointed_at]
+        starts = {c.effect: self.screener.level_start(c) for c in off}   # from the run store
+        n, k = len(self.measurements), len(self.project.free)
+        off.sort(key=lambda c: (starts[c.effect] is None,
+                                penalised(starts[c.effect][1], k + len(c.parameters), n) if starts[c.effect] else 0))
         pointed = [c for c in on[1:] if c.pointed_at]
         order = on[:1] + off + pointed + [c for c in on[1:] if not c.pointed_at]
         picked = order[: self.checked]
         for c in picked:
             if c in off:
                 self._state.setdefault("projected_off", {})[c.effect] = c.screened_point
-                c.screened_point = {**c.screened_point, **get(c.effects[0]).value_at(LEVELS[0])}
-                c.thetas = [LEVELS[0]]
-                c.evidence.append(f"its projection left it off but compare points at it: checked from its "
-                                  f"first screen level ({_fmt(get(c.effects[0]).value_at(LEVELS[0]))})")
+                start = starts[c.effect]
+                if start is None:
+                    c.screened_point = {**c.screened_point, **get(c.effects[0]).value_at(LEVELS[0])}
+                    c.thetas = [LEVELS[0]]
+                    where = f"its first screen level ({_fmt(get(c.effects[0]).value_at(LEVELS[0]))})"
+                else:
+                    c.screened_point, c.thetas = dict(start[0]), [start[2]]
+                    where = (f"its screen level {_fmt(get(c.effects[0]).value_at(start[2]))} at the scales "
+                             f"its runs call for ({100 * start[1]:.1f} % predicted)")
+                c.evidence.append(f"its projection left it off but compare points at it: checked from {where}")
         return picked
 
     def pair_to_check(self, singles: list[Candidate], pairs: list[Candidate]) -> list[Candidate]:
@@ -408,6 +444,8 @@ class Diagnoser:
             self.dem_runs += cal.dem_runs
             c.calibration, point = result, {k: result.parameters[k] for k in proj.free}
             how = "recalibrated with the effect"
+        elif self.confirm_by == "refit" and c.refitted:
+            point, how = c.screened_point, "re-fitted by the check"
         elif self.confirm_by == "refit":
             point, how = self.refit(c), "re-fitted"
         elif self.confirm_by == "scaled":

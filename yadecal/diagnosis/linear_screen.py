@@ -3,9 +3,12 @@
 Each quantity's response to an effect is a monotone cubic (PCHIP) through off and the levels
 that ran; the residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change
 db (the base Jacobian J, a bounded step in the range-normalised box) -> the projected error.
-A pair adds the two singles' responses.  The check runs the projected optimum on one packing
-and moves it by quasi-Newton steps: the base Jacobian corrected by Broyden's rank-one update
-after every run, the effects' responses the screen's curves.
+A pair adds the two singles' responses.  The projection only orders what to check.  The check
+is a cheap re-fit on one packing: the candidate's start run, the closed-form scale step from
+those runs (``scale_step``: an effect that puts 3x more bonds per sphere needs bond strengths 3x
+lower, one scale away, which a linear step in a bounded box cannot reach), the candidate's own
+Jacobian, and a bounded Gauss-Newton step.  A single the projection left off starts at the
+screen level whose runs, scaled in closed form, predict the least error (``level_start``).
 """
 from __future__ import annotations
 
@@ -16,8 +19,10 @@ from scipy.interpolate import PchipInterpolator
 
 from yadecal.diagnosis.effects import apply_effects, get
 from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, point_at
+from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.results import Candidate
-from yadecal.diagnosis.scaled_refit import fmt as _fmt, rms as _rms
+from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, relative_residuals,
+                                            rms as _rms, scaled_point)
 from yadecal.diagnosis.screen import Screen
 
 
@@ -51,8 +56,61 @@ def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
     return best
 
 
+SCALES = (STRENGTH, SHEAR, MODULUS)
+GAIN = 0.9              # the scale step is taken when it promises at most this fraction of the rms error
+
+
+def scalable(project, point: dict) -> bool:
+    """Whether both scales are free at ``point``: bond tensile strength and contact modulus free,
+    the shear bond strength free too or tied to the tensile one (so that scaling keeps the ratio)."""
+    shear_follows = (SHEAR in project.free and SHEAR in point) or \
+        (project.tied.get(SHEAR, (None,))[0] == STRENGTH)
+    return all(k in project.free and k in point for k in (STRENGTH, MODULUS)) and shear_follows
+
+
+def scale_step(measurements, project, point: dict, runs: dict):
+    """The closed-form scale step from one run point (``scaled_refit.best_scales``): every bond
+    strength times f_s and the contact modulus times f_m, within the project's box, with the
+    residual it predicts (no run).  None when a scale is not free or the step gains little."""
+    if not scalable(project, point):
+        return None
+    strengths = [k for k in (STRENGTH, SHEAR) if k in project.free]
+    s_lo = max(project.free[k][0] / point[k] for k in strengths)
+    s_hi = min(project.free[k][1] / point[k] for k in strengths)
+    m_lo, m_hi = project.free[MODULUS][0] / point[MODULUS], project.free[MODULUS][1] / point[MODULUS]
+    if not (s_lo < s_hi and m_lo < m_hi):
+        return None
+    r0 = relative_residuals(measurements, runs)
+    fs, fm, r_hat = best_scales(measurements, runs, ((s_lo, s_hi), (m_lo, m_hi)))
+    if max(abs(np.log(fs)), abs(np.log(fm))) < SCALE_STEP or not _rms(r_hat) < GAIN * _rms(r0):
+        return None
+    return scaled_point(point, fs, fm), r_hat, (fs, fm)
+
+
+def rescaled_jacobian(J: np.ndarray, names: list, r_from: np.ndarray, p_from: dict, r_to: np.ndarray,
+                      p_to: dict) -> np.ndarray:
+    """The base Jacobian (at ``p_from``, residual ``r_from``) carried to ``p_to`` (``r_to``) with
+    each quantity's elasticities d ln y / d ln p held: row i times y_i(to) / y_i(from), a scale's
+    column times p(from) / p(to).  Per range-normalised parameter dy/du = e y / p, so the same
+    relative change of a strength needs a smaller step once its value is 3x lower."""
+    rows = (1 + np.asarray(r_to, dtype=float)) / (1 + np.asarray(r_from, dtype=float))
+    rows = np.where(np.isfinite(rows) & (rows > 0), rows, 1.0)
+    cols = np.array([p_from[n] / p_to[n] if n in SCALES and p_to.get(n) else 1.0 for n in names])
+    return J * rows[:, None] * cols[None, :]
+
+
+def theta_of(effect, point: dict) -> float:
+    """How far ``point`` puts ``effect`` from 'off' to the top of its range (the mean over its
+    parameters), the screen's level coordinate."""
+    ts = [(point[k] - effect.off.get(k, lo)) / (hi - effect.off.get(k, lo))
+          for k, (lo, hi) in effect.free.items() if k in point and hi != effect.off.get(k, lo)]
+    return float(np.mean(ts)) if ts else 0.0
+
+
 class LinearScreen(Screen):
-    """Residuals at each level, PCHIP curves, a linear re-tune of the base, Broyden checks."""
+    """Residuals at each level, PCHIP curves, a linear re-tune of the base; checks that re-fit."""
+
+    refits = True
 
     def __init__(self, diagnoser):
         super().__init__(diagnoser, diagnoser.project)
@@ -68,60 +126,90 @@ class LinearScreen(Screen):
                          **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
         return best
 
+    def prepare(self, base_point: dict):
+        self.base_point = dict(base_point)          # where the levels ran (``level_start``)
+
+    def level_start(self, c: Candidate):
+        """Where to check a single that the projection left off: the level that ran whose runs,
+        at their closed-form scales, predict the lowest error (the runs come from the run store:
+        no new run).  (point, predicted error), or None."""
+        d = self.diagnoser
+        e = get(c.effects[0])
+        proj = e.apply(d.project)
+        best = None
+        for t in (c.curves[0][0][1:] if c.curves else []):
+            point = {**self.base_point, **e.value_at(t)}
+            if not scalable(self.project, point):
+                return None
+            runs = d._runs(proj, [point], f"screen: {c.effect}")[0]
+            step = scale_step(d.measurements, self.project, point, runs)
+            start, err = (step[0], _rms(step[1])) if step else (point, _rms(relative_residuals(d.measurements, runs)))
+            if best is None or err < best[1]:
+                best = (start, err, t)
+        return best
+
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int) -> tuple[dict, np.ndarray]:
-        """Run the screen's optimum of ``c`` (None: the base re-tuned, no effect) on the screen
-        packing, then ``steps`` trust-region steps on a surrogate that passes through the last
-        run: residual = r_k + J_k (u - u_k) + sum g_i(theta_i) - g_i(theta_i,k), the base
-        Jacobian J_k corrected after every run by Broyden's rank-one update (no new Jacobian
-        runs), the effects' responses the screen's curves.  The linear projection from a base
-        far from its optimum is 8-40x too optimistic (docs/diagnosis.md); this is the real
-        error one packing gives, after the projection's own steps.  Returns the best point and
-        its residual; for a candidate, sets checked_error and moves screened_point there."""
+        """A cheap re-fit of ``c`` on the screen packing, every parameter (base and effect) free:
+        run its start (the screen's optimum), take the closed-form scale step from those runs,
+        compute the candidate's own Jacobian there (one point per parameter: an effect as
+        nonlinear as bonds across gaps changes the base's sensitivities 3-7x, and the base's
+        Jacobian corrected by rank-one updates ranked a candidate at 32 % that one step on its
+        own Jacobian took to 7 %), then up to ``steps`` bounded Gauss-Newton tries (the last try
+        runs the scaled point itself if the steps did not help).  Sets ``checked_error``, moves
+        ``screened_point`` to the best point run and marks the candidate ``refitted``.  The base
+        (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
+        if c is None:
+            return base_point, r_base
         d = self.diagnoser
-        names = list(self.project.free)
-        proj = apply_effects(d.project, c.effects) if c is not None else d.project
-        effects = [get(e) for e in c.effects] if c is not None else []
-        curves = [(lv, np.asarray(sh)) for lv, sh in (c.curves or [])] if c is not None else []
-        fns = [curve(lv, sh) for lv, sh in curves]
-        g = (lambda th: sum((f(t) for f, t in zip(fns, th)), np.zeros(len(r_base))))
-        u = coordinates(self.project, base_point, names)      # a candidate's: its screened point
-        theta = list(c.thetas) if c is not None else []
-        point = c.screened_point if c is not None else base_point
-        label = c.effect if c is not None else "the base"
-        r = d._rel(proj, [point], f"check {label}: the screen's optimum")[0] if c is not None else r_base
+        proj = apply_effects(d.project, c.effects)
+        names = list(proj.free)
+        point, label = dict(c.screened_point), c.effect
+        runs = d._runs(proj, [point], f"check {label}: start")[0] if scalable(self.project, point) else None
+        r = relative_residuals(d.measurements, runs) if runs is not None else \
+            d._rel(proj, [point], f"check {label}: start")[0]
         first = _rms(r)
-        Jk, trust = np.array(J, dtype=float), TRUST
-        best = (point, r)
-        for _ in range(steps):
-            if not np.isfinite(_rms(r)):
-                break
-            fit = project_residual(r - g(theta), Jk, u, curves, trust=trust)
-            du, th_new = np.asarray(fit["du"]), fit["theta"]
-            if max(np.max(np.abs(du), initial=0.0), *(abs(a - b) for a, b in zip(th_new, theta)), 0.0) < 1e-3:
-                break
-            new = point_at(self.project, point, names, u + du)
-            for e, t in zip(effects, th_new):
-                new.update(e.value_at(t))
-            r_new = d._rel(proj, [new], f"check {label}: step")[0]
-            ok = np.isfinite(r_new) & np.isfinite(r)
-            if du @ du > 1e-12 and ok.any():       # Broyden: the model's change the curves did not explain
-                delta = (r_new - r) - (g(th_new) - g(theta))
-                Jk[ok] += np.outer(delta[ok] - Jk[ok] @ du, du) / (du @ du)
-            if _rms(r_new) < _rms(r):
-                point, r, u, theta, best = new, r_new, u + du, list(th_new), (new, r_new)
+        Jc = d._jacobian(proj, point, names, r, f"check {label}: its Jacobian")
+        anchor, r_anchor, run_anchor, words = point, r, True, ""
+        scaled = scale_step(d.measurements, self.project, point, runs) if runs is not None else None
+        if scaled is not None:                 # the steps start where the scales put it (not run)
+            point_s, r_s, (fs, fm) = scaled
+            Jc = rescaled_jacobian(Jc, names, r, point, r_s, point_s)
+            anchor, r_anchor, run_anchor = point_s, r_s, False
+            words = (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
+                     f"{100 * _rms(r_s):.1f} %")
+        best, trust = (point, r), TRUST
+        for k in range(steps):
+            if not run_anchor and k == steps - 1 and k > 0:
+                new = anchor                   # the last try: the scaled point itself
             else:
-                trust /= 2
-        if c is not None:
-            c.checked_error, c.screened_point, c.thetas = _rms(best[1]), best[0], theta
-            c.evidence.append(f"checked on one packing: rms error {100 * first:.1f} % at the screen's optimum "
-                              f"(projected {100 * c.screened_error:.1f} %), {100 * c.checked_error:.1f} % after "
-                              f"{steps} quasi-Newton step(s) ({_fmt({k: v for k, v in best[0].items() if k not in names})})")
+                u = coordinates(proj, anchor, names)
+                du = bounded_step(r_anchor, Jc, u, trust)
+                if np.max(np.abs(du), initial=0.0) < 1e-3:
+                    if run_anchor:
+                        break
+                    du = np.zeros(len(names))
+                new = point_at(proj, anchor, names, u + du)
+            r_new = d._rel(proj, [new], f"check {label}: step")[0]
+            if _rms(r_new) < _rms(best[1]):
+                best = (new, r_new)
+            if _rms(r_new) <= _rms(r_anchor) or new is anchor:
+                break
+            trust /= 2
+        c.checked_error, c.screened_point, c.refitted = _rms(best[1]), best[0], True
+        c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
+        c.evidence.append(f"checked on one packing (re-fitted on its own Jacobian, {len(names)} parameters): "
+                          f"rms error {100 * first:.1f} % at the start (projected {100 * c.screened_error:.1f} %)"
+                          f"{words}, {100 * c.checked_error:.1f} % at the best point run "
+                          f"({_fmt({k: v for k, v in best[0].items() if k not in self.project.free})})")
         return best
 
     def check_words(self, steps: int) -> str:
-        return f"{steps} quasi-Newton step(s)"
+        return "nothing (re-fitted on its own Jacobian before the screen)"
 
-    def check_points(self, checked: int, steps: int, pairs: bool) -> int:
-        """The base's steps, then per checked candidate its screened optimum and its steps."""
-        return steps + (checked + int(pairs)) * (1 + steps)
+    def check_points(self, checked: int, steps: int, pairs: bool, base_parameters: int = 0,
+                     effect_parameters: int = 1) -> int:
+        """Per checked single its start, its Jacobian (one point per parameter) and its tries;
+        the pair likewise with both effects' parameters."""
+        single = 1 + base_parameters + effect_parameters + steps
+        return checked * single + int(pairs) * (single + effect_parameters)

@@ -29,11 +29,14 @@ class Costs:
         return cls(len(measurements.conditions()), project.validation_seeds, len(project.free), confirm_by,
                    refit_iterations, len(with_free_stiffness_ratio(project, measurements).free) - 2)
 
-    def confirmation(self, effect_parameters: int) -> int:
+    def confirmation(self, effect_parameters: int, refitted: bool = False) -> int:
         """At most: the re-fit of a candidate with that many effect parameters, its comparison on
-        the validation packings and the switched-off control.  A point is every test once."""
+        the validation packings and the switched-off control.  A point is every test once.  A
+        candidate the check already re-fitted (``refitted``) needs only the two comparisons."""
         tests, v = self.tests, self.validation_seeds
-        if self.confirm_by == "refit":           # start, Jacobian, step (and one retry)
+        if refitted and self.confirm_by == "refit":
+            refit = 0
+        elif self.confirm_by == "refit":           # start, Jacobian, step (and one retry)
             refit = 1 + self.base_parameters + effect_parameters + 2
         elif self.confirm_by == "scaled":
             refit = self.scaled_points(effect_parameters)
@@ -61,12 +64,15 @@ class Effort:
     """What the diagnosis spends its runs on, the part a budget may shrink."""
     confirm: int                # candidates confirmed
     checked: int                # single candidates checked before ranking
-    check_steps: int            # quasi-Newton steps per check
+    check_steps: int            # steps (tries) per check
+    check_pair: bool = True     # the best pair is checked too
 
     def shrink(self) -> bool:
         """One less, in the plan's order; False when nothing is left to shrink."""
         if self.confirm > 1:
             self.confirm -= 1
+        elif self.check_pair:
+            self.check_pair = False
         elif self.check_steps > 1:
             self.check_steps -= 1
         elif self.checked > 1:
@@ -76,7 +82,8 @@ class Effort:
         return True
 
     def __str__(self) -> str:
-        return f"{self.checked} checked with {self.check_steps} step(s), {self.confirm} confirmed"
+        return (f"{self.checked} checked with {self.check_steps} step(s)"
+                + ("" if self.check_pair else ", no pair checked") + f", {self.confirm} confirmed")
 
 
 @dataclass
@@ -96,10 +103,12 @@ class BudgetPlan:
         return {"baseline": v * tests if self.baseline_to_run else 0,
                 "base re-fit (Jacobian, step)": (1 + self.costs.base_parameters + 2) * tests,
                 "screen": (len(LEVELS) * self.screened + self.screen.factor_points()) * tests,
-                "check": (self.screen.check_points(effort.checked, effort.check_steps, self.pairs) * tests
-                          if effort.confirm else 0),
+                "check": (self.screen.check_points(effort.checked, effort.check_steps,
+                                                   self.pairs and effort.check_pair, self.costs.base_parameters,
+                                                   self.largest_effect) * tests if effort.confirm else 0),
                 "re-tuned base on the validation packings": 2 * v * tests if effort.confirm else 0,
-                "confirmations": effort.confirm * self.costs.confirmation(self.largest_effect) + self.scaled_base_runs}
+                "confirmations": effort.confirm * self.costs.confirmation(self.largest_effect, self.screen.refits)
+                                 + self.scaled_base_runs}
 
     def fit(self, effort: Effort, left: int) -> tuple[dict, list[str]]:
         """The phases once ``effort`` is shrunk (in place) to fit ``left`` runs, and each shrink said."""

@@ -228,7 +228,8 @@ class ScaledScreen(Screen):
     def check_words(self, steps: int) -> str:
         return "its projection (the factors, then the closed-form scales from its runs)"
 
-    def check_points(self, checked: int, steps: int, pairs: bool) -> int:
+    def check_points(self, checked: int, steps: int, pairs: bool, base_parameters: int = 0,
+                     effect_parameters: int = 1) -> int:
         """The base's projected point and scales, per checked single its optimum and scales, and
         the pair screened together first (three levels), then its optimum and scales."""
         return 2 + checked * 2 + int(pairs) * (len(LEVELS) + 2)

@@ -59,6 +59,7 @@ class Screen(ABC):
     (``projection``), and supplies the check."""
 
     pair_words = ""             # how a pair's projection adds its singles, after "responses added"
+    refits = False              # the check re-fits a candidate (its confirmation then only compares)
 
     def __init__(self, diagnoser, project: Project):
         self.diagnoser = diagnoser
@@ -97,8 +98,14 @@ class Screen(ABC):
     def check_words(self, steps: int) -> str:
         """How the check re-tunes the base, for the log."""
 
+    def level_start(self, c: Candidate):
+        """Where to check a single the projection left off, and the error predicted there; None:
+        from its first screen level."""
+        return None
+
     @abstractmethod
-    def check_points(self, checked: int, steps: int, pairs: bool) -> int:
+    def check_points(self, checked: int, steps: int, pairs: bool, base_parameters: int = 0,
+                     effect_parameters: int = 1) -> int:
         """Points the check runs at most (the budget plan)."""
 
     def factor_points(self) -> int:

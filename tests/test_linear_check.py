@@ -1,0 +1,90 @@
+"""The linear screen's check from a point one scale away from its optimum, on the analytic
+stand-in of ``test_effects_verdicts`` (no engine): the closed-form scale step and the Jacobian
+carried to where it puts the point (``linear_screen.scale_step``, ``rescaled_jacobian``).
+
+The case is the one the 500-sphere range twin met: an effect (bonds across gaps) switched on at
+the bond strengths the effect-free base needed, so that its first run is 2-3x too strong; a
+bounded linear step from there went back to the effect switched off."""
+import numpy as np
+import pytest
+
+import test_effects_verdicts as standin
+from yadecal.diagnosis import linear_screen
+from yadecal.diagnosis.effects import apply_effects, get
+from yadecal.diagnosis.linear_screen import rescaled_jacobian, scale_step
+from yadecal.diagnosis.results import Candidate
+from yadecal.diagnosis.scaled_refit import relative_residuals, rms
+from yadecal.diagnosis.screen import LEVELS
+
+TRUTH = {"bond_tensile_strength": 14e6, "contact_modulus": 16e9, "bond_detection_factor": 1.4}
+
+
+def _setup(tmp_path):
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
+    d = standin.StandIn(None, meas, standin.base_project(150), standin.BASE, effects=["interaction_range"],
+                        budget=2000, log=lambda s: None)
+    d._state = {}
+    return meas, d
+
+
+def test_the_scale_step_puts_a_point_that_is_one_scale_off_at_its_scales(tmp_path):
+    meas, d = _setup(tmp_path)
+    proj = apply_effects(d.project, ("interaction_range",))
+    start = {"bond_tensile_strength": 35e6, "contact_modulus": 30e9, "bond_detection_factor": 1.4}
+    runs = d._runs(proj, [start], "start")[0]
+    point, predicted, (fs, fm) = scale_step(meas, d.project, start, runs)
+    assert fs == pytest.approx(14 / 35, rel=0.03) and fm == pytest.approx(16 / 30, rel=0.03)
+    assert rms(predicted) < 0.03 < rms(relative_residuals(meas, runs))
+    assert point["bond_detection_factor"] == 1.4                 # the effect is not a scale
+    ran = d._rel(proj, [point], "scaled")[0]
+    assert np.allclose(ran, predicted, atol=1e-9)                 # the stand-in is a scale model
+    # inside the box only: scales that lie beyond it stop at its end (bond strength >= 10 MPa)
+    strong = {**start, "bond_detection_factor": 1.6}
+    step = scale_step(meas, d.project, strong, d._runs(proj, [strong], "strong")[0])
+    assert step is not None and step[0]["bond_tensile_strength"] >= 10e6 * (1 - 1e-9)
+
+
+def test_the_carried_jacobian_is_exact_for_a_power_law():
+    # y_i = m_i (1 + r_i) = a_i p^e_i: the relative residual's slope per unit of range is e y / p / m
+    e = np.array([1.0, 0.5])
+    m = np.array([2.0, 4.0])
+    rng = 30.0
+
+    def r(p):
+        return np.array([p ** e[0], 2 * p ** e[1]]) / m - 1
+
+    def J(p):
+        return (e * (1 + r(p)) / p * rng)[:, None]
+
+    carried = rescaled_jacobian(J(5.0), ["bond_tensile_strength"], r(5.0), {"bond_tensile_strength": 5.0},
+                                r(20.0), {"bond_tensile_strength": 20.0})
+    assert np.allclose(carried, J(20.0))
+
+
+def test_a_check_one_scale_off_reaches_the_fit_that_bounded_linear_steps_miss(tmp_path, monkeypatch):
+    meas, d = _setup(tmp_path)
+    proj = apply_effects(d.project, ("interaction_range",))
+    names = list(d.project.free)
+    base = dict(standin.BASE)
+    r_base = d._rel(d.project, [base], "base")[0]
+    from yadecal.diagnosis.gauss_newton import jacobian
+    J = jacobian(d._rel, d.project, base, names, r_base, "J")
+    d._state["jacobian_at"] = (base, r_base)
+    effect = get("interaction_range")
+    levels = [0.0, *LEVELS]
+    shift = np.array([d._rel(proj, [{**base, **effect.value_at(t)}], "level")[0] - r_base for t in levels])
+
+    def checked(with_scales: bool) -> float:
+        if not with_scales:
+            monkeypatch.setattr(linear_screen, "scale_step", lambda *a: None)
+        start = {**base, "bond_tensile_strength": 38e6, "contact_modulus": 36e9, **effect.value_at(LEVELS[0])}
+        c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
+                      screened_point=start, curves=[(levels, shift)], thetas=[LEVELS[0]])
+        d.screener.check(c, start, r_base, J, steps=2)
+        monkeypatch.undo()
+        return c.checked_error, c.screened_point["bond_detection_factor"]
+
+    without, _ = checked(False)               # bounded Gauss-Newton tries from there: 53 %
+    with_scales, range_with = checked(True)    # the scale step first: 1.8 %
+    assert with_scales < 0.05 < 0.5 * without
+    assert range_with > 1.1                    # the effect stays on
