@@ -17,7 +17,7 @@ def grid():
 
 
 def test_every_combination_with_the_shear_bond_strength_from_its_ratio(grid):
-    at = grid.parse_point("bond_tensile_strength=4e6,bond_shear_strength=50e6,friction_angle=23,clump_aspect=1.5")
+    at = grid.parse_at("bond_tensile_strength=4e6,bond_shear_strength=50e6,friction_angle=23,clump_aspect=1.5")
     points = grid.grid_points(at, grid.parse_grid("stiffness_ratio=3,5; bond_strength_ratio=4,12"))
     assert len(points) == 4
     assert [(p["stiffness_ratio"], p["bond_shear_strength"]) for p in points] == \

@@ -45,7 +45,7 @@ from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import load_project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.diagnose import Diagnoser
-from yadecal.diagnosis.effects import EFFECTS, apply_effects
+from yadecal.diagnosis.effects import apply_effects, effects_of, parse_point
 from yadecal.diagnosis.report import write_diagnosis
 from yadecal.lab.laboratory import Laboratory
 
@@ -101,12 +101,12 @@ def main():
 def parse_start(text):
     """'a + b:name=value,...' -> ('a + b', {name: value})."""
     label, _, body = text.partition(":")
-    return label.strip(), {k.strip(): float(v) for k, v in (item.split("=") for item in body.split(",") if item.strip())}
+    return label.strip(), parse_point(body, "--confirm-from")
 
 
 def check(lab, meas, project, start, text, budget, out):
-    point = {**start, **{k.strip(): float(v) for k, v in (item.split("=") for item in text.split(",") if item)}}
-    effects = [name for name, e in EFFECTS.items() if set(e.free) & set(point)]
+    point = {**start, **parse_point(text, "--check")}
+    effects = effects_of(point)
     diag = Diagnoser(lab, meas, project, start, effects=effects, budget=budget, progress=False, log=print)
     comp = diag.model_comparison(apply_effects(project, effects), point, "check")
     Path(out).mkdir(parents=True, exist_ok=True)

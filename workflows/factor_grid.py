@@ -36,7 +36,7 @@ from yadecal.calibration.calibrate import Calibrator, simulated_value
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import load_project
 from yadecal.diagnosis.compare import compare, derived_quantities
-from yadecal.diagnosis.effects import EFFECTS, apply_effects
+from yadecal.diagnosis.effects import EFFECTS, apply_effects, effects_of, parse_point
 from yadecal.diagnosis.scaled_refit import (RATIO, best_scales, relative_residuals, rescaled_runs, rms,
                                             scale_bounds, scaled_point)
 from yadecal.lab.laboratory import Laboratory
@@ -46,12 +46,12 @@ HERE = Path(__file__).resolve().parent
 DATA = HERE.parent.parent / "shared" / "reference" / "lab_measurements.csv"
 
 
-def parse_point(text: str) -> dict:
-    """'name=value,...' -> {name: float}."""
+def parse_at(text: str) -> dict:
+    """'name=value,...' -> {name: float} (``effects.parse_point``), or exit with its sentence."""
     try:
-        return {k.strip(): float(v) for k, v in (item.split("=") for item in text.split(",") if item.strip())}
+        return parse_point(text, "--at")
     except ValueError as err:
-        raise SystemExit(f"--at: '{text}' is not name=value,... ({err})")
+        raise SystemExit(str(err))
 
 
 def parse_grid(text: str) -> dict:
@@ -79,10 +79,6 @@ def grid_points(at: dict, grid: dict) -> list[dict]:
             p["bond_shear_strength"] = ratio * p["bond_tensile_strength"]
         points.append(p)
     return points
-
-
-def effects_of(point: dict) -> list[str]:
-    return [name for name, e in EFFECTS.items() if set(e.free) & set(point)]
 
 
 def mean_runs(per_seed: list[dict]) -> dict:
@@ -138,7 +134,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     rock = a.rock or ("shuichang_granite" if a.measurements == str(DATA) else None)
     meas = load_measurements(a.measurements, rock=rock)
-    at, grid = parse_point(a.at), parse_grid(a.grid)
+    at, grid = parse_at(a.at), parse_grid(a.grid)
     try:
         grid_seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
     except ValueError:

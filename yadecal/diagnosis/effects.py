@@ -153,6 +153,19 @@ def get(name: str) -> Effect:
     return EFFECTS[name]
 
 
+def effects_of(point: dict) -> list[str]:
+    """The catalogue's effects whose parameters ``point`` sets (those it switches on)."""
+    return [name for name, e in EFFECTS.items() if set(e.free) & set(point)]
+
+
+def parse_point(text: str, what: str = "the point") -> dict:
+    """'name=value,...' -> {name: float}; one sentence naming ``what`` when it is not that."""
+    try:
+        return {k.strip(): float(v) for k, v in (item.split("=") for item in text.split(",") if item.strip())}
+    except ValueError as err:
+        raise ValueError(f"{what}: '{text}' is not name=value,... ({err})") from None
+
+
 def apply_effects(project, names):
     for n in names:
         project = get(n).apply(project)

@@ -103,7 +103,7 @@ class BudgetPlan:
         return {"baseline": v * tests if self.baseline_to_run else 0,
                 "base re-fit (Jacobian, step)": (1 + self.costs.base_parameters + 2) * tests,
                 "screen": (len(LEVELS) * self.screened + self.screen.factor_points()) * tests,
-                "check": (self.screen.check_points(effort.checked, effort.check_steps,
+                "check": (self.screen.check_points(min(effort.checked, self.screened), effort.check_steps,
                                                    self.pairs and effort.check_pair, self.costs.base_parameters,
                                                    self.largest_effect) * tests if effort.confirm else 0),
                 "re-tuned base on the validation packings": 2 * v * tests if effort.confirm else 0,
