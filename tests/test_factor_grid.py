@@ -66,3 +66,40 @@ def test_ucs_over_t_reads_the_ucs_even_beside_triaxial_peaks(grid, tmp_path):
             ("triaxial_compression", 5e6, None): Run(ok=True, properties={"peak_stress": 120e6})}
     d = grid.derived(meas, runs)
     assert d["ucs_over_t"] == pytest.approx(10.0) and d["poissons_ratio"] == 0.25 and d["gain"] is None
+
+
+def test_a_calibration_that_cannot_be_read_is_named_before_any_run(grid, tmp_path):
+    bad = tmp_path / "base_calibration.json"
+    bad.write_text("{not json")
+    with pytest.raises(SystemExit) as stop:
+        grid.main(["--at", "friction_angle=20", "--grid", "stiffness_ratio=2", "--calibration", str(bad),
+                   "--store", str(tmp_path / "store")])
+    assert str(bad) in str(stop.value) and "cannot read the calibration" in str(stop.value)
+    assert not (tmp_path / "store").exists()
+
+
+def test_the_truth_check_runs_the_twin_s_truth_on_the_diagnosing_model(tmp_path, monkeypatch):
+    """default_diagnose.py --truth-check: the base truth in --at, the hidden effect on the grid,
+    the project of the diagnosis's own base calibration, its error read back."""
+    import json
+    spec = importlib.util.spec_from_file_location("default_diagnose", WORKFLOW.with_name("default_diagnose.py"))
+    dd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dd)
+    seen = []
+
+    def call(cmd):
+        seen.append(cmd)
+        out = Path(cmd[cmd.index("--out") + 1])
+        out.mkdir(parents=True)
+        (out / "grid.json").write_text(json.dumps({"confirmed": [{"error": 0.058, "failing": 0, "predicted": 0.023}]}))
+        return 0
+    monkeypatch.setattr(dd.subprocess, "call", call)
+    monkeypatch.delenv("YADECAL_STORE", raising=False)
+    out = dd.truth_check(tmp_path, {**dd.TRUTH, "bond_detection_factor": 1.3}, {})
+    cmd = seen[0]
+    assert cmd[cmd.index("--calibration") + 1] == str(tmp_path / "diagnosis" / "base_calibration.json")
+    assert cmd[cmd.index("--grid") + 1] == "bond_detection_factor=1.3"
+    assert "bond_tensile_strength=4e+07" in cmd[cmd.index("--at") + 1]
+    assert out["error"] == 0.058 and out["hidden"] == {"bond_detection_factor": 1.3}
+    shape = dd.truth_check(tmp_path / "gs", dict(dd.TRUTH), {"clump_aspect": 1.6})     # a specimen factor
+    assert seen[1][seen[1].index("--grid") + 1] == "clump_aspect=1.6" and shape["error"] == 0.058

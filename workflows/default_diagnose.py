@@ -8,12 +8,18 @@ triaxial peaks at 5, 10 and 20 MPa) that hides an effect, made unlike the model:
   (yadecal.calibration.twin_data.honest_twin).
 
     python workflows/default_diagnose.py --effect interaction_range [--particles 500] [--out out/default_diag]
-        [--workers 1] [--make-only]
+        [--workers 1] [--make-only] [--truth-check]
 
 ``--particles`` is the sphere count of the default D x 2D specimen whose sphere size the twin
 keeps (500 is the default of `yadecal diagnose`; another count is passed to it as --particles).  The diagnose command runs with the default
 budget (400) and the default specimen; ``--workers 1`` is added (machine rule: one engine
 process at a time), which changes the wall time only.  Set YADECAL_STORE to keep the runs.
+
+``--truth-check`` then runs the twin's own truth (its base parameters and hidden effect) on the
+model that diagnosed it (the project of the diagnosis's base calibration), at its closed-form
+scales, on the validation packings (``workflows/factor_grid.py``): the error the hidden effect
+can reach on this model.  A named candidate that fits as well says these measurements do not
+tell the two apart; a truth that fits better says the diagnosis missed it.
 """
 import argparse
 import json
@@ -41,6 +47,8 @@ def main():
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default="out/default_diag")
     ap.add_argument("--make-only", action="store_true", help="write the measurements and stop")
+    ap.add_argument("--truth-check", action="store_true",
+                    help="then run the twin's truth on the diagnosing model (validation packings)")
     a = ap.parse_args()
     out = Path(a.out) / a.effect
     out.mkdir(parents=True, exist_ok=True)
@@ -79,8 +87,31 @@ def main():
                "confirmed_parameters": named.get("confirmed_parameters"),
                "still_failing": [f"{r['label']} {100 * r['relative_error']:+.1f} %" for r in named.get("rows", [])
                                  if r.get("fails")]}
+    if a.truth_check and a.effect != "none" and (out / "diagnosis" / "base_calibration.json").exists():
+        summary["truth"] = truth_check(out, truth, packing)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
+
+
+def truth_check(out: Path, truth: dict, packing: dict) -> dict:
+    """The twin's truth on the diagnosing model, at its closed-form scales (factor_grid.py)."""
+    hidden = {k: v for k, v in {**truth, **packing}.items() if k not in TRUTH}
+    at = {k: v for k, v in {**truth, **packing}.items() if k in TRUTH}
+    cmd = [sys.executable, str(Path(__file__).with_name("factor_grid.py")),
+           "--calibration", str(out / "diagnosis" / "base_calibration.json"),
+           "--measurements", str(out / "measurements.csv"),
+           "--at", ",".join(f"{k}={v:g}" for k, v in at.items()),
+           "--grid", ";".join(f"{k}={v:g}" for k, v in hidden.items()),
+           "--confirm", "1", "--budget", "40", "--out", str(out / "truth")]
+    if os.environ.get("YADECAL_STORE"):
+        cmd += ["--store", os.environ["YADECAL_STORE"]]
+    print("$ " + " ".join(cmd), flush=True)
+    rc = subprocess.call(cmd)
+    grid = json.loads((out / "truth" / "grid.json").read_text()) if rc == 0 else {}
+    confirmed = (grid.get("confirmed") or [{}])[0]
+    return {"command": " ".join(cmd), "exit_code": rc, "hidden": hidden,
+            "error": confirmed.get("error"), "failing": confirmed.get("failing"),
+            "predicted_one_packing": confirmed.get("predicted")}
 
 
 if __name__ == "__main__":
