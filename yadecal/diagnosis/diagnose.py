@@ -85,7 +85,6 @@ from yadecal.lab.specimen import disc_resolution
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
 CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
-ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off'
 
 # what callers import from here (workflows/, the CLI, report.py, twin.py, tests)
 __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "required_error", "bic",
@@ -402,13 +401,18 @@ class Diagnoser:
                 self._judge(c)
 
     def confirm_pairs(self, singles: list[Candidate], pairs: list[Candidate], ref_err: float, why: str):
-        """Confirm the best pair (checked ones before those only projected; at most two tried),
-        unless a confirmed single did better on the check or the budget cannot pay for it."""
+        """Confirm the best checked pair (at most two tried), unless a confirmed single did better
+        on the check or the budget cannot pay for it."""
         tried = 0
         best_single = min((c.checked_error for c in singles
                            if c.confirmed_error is not None and c.checked_error is not None), default=math.inf)
+        # only a pair the check ran: a projection alone is 8-40x too optimistic, and confirming one
+        # costs a full re-fit (the 500-sphere range twin: unbonded + heterogeneity, projected 14.1 %)
         checked_pairs = [c for c in pairs if c.checked_error is not None]
-        for c in sorted(checked_pairs or pairs, key=Candidate.rank_key):     # run before projected only
+        if not checked_pairs:
+            for c in sorted([c for c in pairs if self._on(c)], key=Candidate.rank_key)[:1]:
+                c.evidence.append("not confirmed: never checked (a projection alone does not rank a pair)")
+        for c in sorted(checked_pairs, key=Candidate.rank_key):
             if tried >= 2 or (c.confirmed_error is not None and self._on(c, c.confirmed_point)):
                 break                        # a pair that stayed a pair after its re-fit
             if c.checked_error is not None and c.checked_error >= best_single:
@@ -537,12 +541,13 @@ class Diagnoser:
     @staticmethod
     def _on(c: Candidate, point: dict | None = None) -> bool:
         """Whether ``point`` (default: the screen's optimum) switches every effect of the
-        candidate on, i.e. moves one of its parameters more than ``ON`` of its range from 'off';
-        nearer, it is the base model (or the other effect of a pair) again, re-tuned."""
+        candidate on, i.e. moves one of its parameters more than its ``on_fraction`` (``ON``
+        unless the catalogue says otherwise) of its range from 'off'; nearer, it is the base
+        model (or the other effect of a pair) again, re-tuned."""
         point = c.screened_point if point is None else point
         if not point:
             return False
-        return all(any(abs(point[k] - get(e).value_at(0)[k]) > ON * (get(e).free[k][1] - get(e).free[k][0])
+        return all(any(abs(point[k] - get(e).value_at(0)[k]) > get(e).on_fraction * (get(e).free[k][1] - get(e).free[k][0])
                        for k in get(e).free if k in point) for e in c.effects)
 
     def _judge(self, c: Candidate):

@@ -35,6 +35,9 @@ SYMPTOMS = {
 }
 
 
+ON = 0.05               # an effect is on when a parameter is this fraction of its range away from 'off'
+
+
 @dataclass(frozen=True)
 class Effect:
     name: str
@@ -47,6 +50,7 @@ class Effect:
     cures: tuple = ()               # keys of SYMPTOMS, in the field's words
     needs_joint_dip: bool = False
     source: str = ""                # the paper that proposed it as a remedy
+    on_fraction: float = ON         # "on" beyond this fraction of its range from 'off' (diagnose._on)
 
     @property
     def n_parameters(self) -> int:
@@ -95,7 +99,10 @@ EFFECTS = {e.name: e for e in [
                       "poissons_ratio": -1},
            cures=("low_ucs_over_t", "low_friction_angle", "flat_envelope", "high_poisson", "too_weak"),
            source="Scholtès & Donzé (2013), J. Mech. Phys. Solids 61: UCS/T rises with the bond "
-                  "coordination number"),
+                  "coordination number",
+           # a factor just above 1 already bonds the near-contacts: 1.007 added 8-10 % bonds per
+           # sphere (session 3); on the granite 1.01 took a check from 38.4 % to 29.0 % (session 9)
+           on_fraction=0.005),
     Effect("rolling_resistance",
            "Moments at contacts (CohFrictMat moment law: rolling stiffness alphaKr, rolling strength "
            "etaRoll). Real grains are angular and interlock; spheres roll too easily, so the packing "
