@@ -88,3 +88,26 @@ def test_a_check_one_scale_off_reaches_the_fit_that_bounded_linear_steps_miss(tm
     with_scales, range_with = checked(True)    # the scale step first: 1.8 %
     assert with_scales < 0.05 < 0.5 * without
     assert range_with > 1.1                    # the effect stays on
+
+
+def test_the_scales_may_leave_the_box_drawn_for_the_base(tmp_path):
+    """The box of a calibrated base excludes what an effect needs: the 500-sphere range twin's
+    truth (40 MPa) lay below its box (74-297 MPa), so a check bounded to it reached 35.7 %."""
+    from yadecal.diagnosis.linear_screen import boxed_around
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))           # 14 MPa
+    project = standin.base_project(150, free={"bond_tensile_strength": (20e6, 40e6),
+                                              "contact_modulus": (10e9, 40e9)})
+    d = standin.StandIn(None, meas, project, standin.BASE, effects=["interaction_range"], budget=2000,
+                        log=lambda s: None)
+    d._state = {}
+    start = {"bond_tensile_strength": 30e6, "contact_modulus": 16e9, "bond_detection_factor": 1.4}
+    c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
+                  screened_point=start, curves=None, thetas=[2 / 3])
+    d.screener.check(c, start, None, None, steps=2)
+    assert c.checked_error < 0.02, c.evidence
+    assert c.screened_point["bond_tensile_strength"] == pytest.approx(14e6, rel=0.05)
+    # the box moves only where the points leave it
+    boxed = boxed_around(project, [start, {**start, "bond_tensile_strength": 14e6}])
+    assert boxed.free["bond_tensile_strength"] == (7e6, 40e6)
+    assert boxed.free["contact_modulus"] == project.free["contact_modulus"]
+    assert boxed_around(project, [{"bond_tensile_strength": 5e6}]).free["bond_tensile_strength"] == (2.5e6, 10e6)

@@ -88,7 +88,8 @@ def main():
                "still_failing": [f"{r['label']} {100 * r['relative_error']:+.1f} %" for r in named.get("rows", [])
                                  if r.get("fails")]}
     if a.truth_check and a.effect != "none" and (out / "diagnosis" / "base_calibration.json").exists():
-        summary["truth"] = truth_check(out, truth, packing)
+        hidden_numerics = {k: v for k, v in numerics.items() if k not in TWIN_NUMERICS}
+        summary["truth"] = truth_check(out, {**truth, **hidden_numerics}, packing)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
 

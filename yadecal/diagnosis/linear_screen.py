@@ -13,6 +13,7 @@ screen level whose runs, scaled in closed form, predict the least error (``level
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -22,7 +23,7 @@ from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, poi
 from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.results import Candidate
 from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, relative_residuals,
-                                            rms as _rms, scaled_point)
+                                            rms as _rms, scale_bounds, scaled_point)
 from yadecal.diagnosis.screen import Screen
 
 
@@ -70,21 +71,38 @@ def scalable(project, point: dict) -> bool:
 
 def scale_step(measurements, project, point: dict, runs: dict):
     """The closed-form scale step from one run point (``scaled_refit.best_scales``): every bond
-    strength times f_s and the contact modulus times f_m, within the project's box, with the
-    residual it predicts (no run).  None when a scale is not free or the step gains little."""
+    strength times f_s and the contact modulus times f_m, with the residual it predicts (no
+    run).  The scales may leave the project's box by up to 30x (``scaled_refit.scale_bounds``):
+    the box was drawn for the base, and an effect changes the scales it needs (bonds across gaps
+    at 1.3 need a third of the bond strength; the 500-sphere range twin's truth, 40 MPa, lies
+    below its box's 74 MPa).  None when a scale is not free or the step gains little."""
     if not scalable(project, point):
         return None
-    strengths = [k for k in (STRENGTH, SHEAR) if k in project.free]
-    s_lo = max(project.free[k][0] / point[k] for k in strengths)
-    s_hi = min(project.free[k][1] / point[k] for k in strengths)
-    m_lo, m_hi = project.free[MODULUS][0] / point[MODULUS], project.free[MODULUS][1] / point[MODULUS]
-    if not (s_lo < s_hi and m_lo < m_hi):
-        return None
+    (s_lo, s_hi), (m_lo, m_hi) = scale_bounds(project, point)
     r0 = relative_residuals(measurements, runs)
     fs, fm, r_hat = best_scales(measurements, runs, ((s_lo, s_hi), (m_lo, m_hi)))
     if max(abs(np.log(fs)), abs(np.log(fm))) < SCALE_STEP or not _rms(r_hat) < GAIN * _rms(r0):
         return None
     return scaled_point(point, fs, fm), r_hat, (fs, fm)
+
+
+def boxed_around(project, points):
+    """``project`` with each scale's range moved where ``points`` leave it: from half their
+    lowest value, or to twice their highest, and wholly around them when they all lie outside;
+    the check's Jacobian steps (10 % of a range) and trust region (35 %) then stay in
+    proportion to the scale it works at."""
+    free = dict(project.free)
+    for k in SCALES:
+        values = [p[k] for p in points if k in p]
+        if k not in free or not values:
+            continue
+        lo, hi = free[k]
+        v_lo, v_hi = min(values), max(values)
+        if v_hi < lo or v_lo > hi:                  # all outside: a box of their own
+            free[k] = (v_lo / 2, v_hi * 2)
+        else:
+            free[k] = (min(lo, v_lo / 2) if v_lo < lo else lo, max(hi, v_hi * 2) if v_hi > hi else hi)
+    return replace(project, free=free)
 
 
 def rescaled_jacobian(J: np.ndarray, names: list, r_from: np.ndarray, p_from: dict, r_to: np.ndarray,
@@ -169,15 +187,17 @@ class LinearScreen(Screen):
         r = relative_residuals(d.measurements, runs) if runs is not None else \
             d._rel(proj, [point], f"check {label}: start")[0]
         first = _rms(r)
-        Jc = d._jacobian(proj, point, names, r, f"check {label}: its Jacobian")
         anchor, r_anchor, run_anchor, words = point, r, True, ""
         scaled = scale_step(d.measurements, self.project, point, runs) if runs is not None else None
         if scaled is not None:                 # the steps start where the scales put it (not run)
-            point_s, r_s, (fs, fm) = scaled
-            Jc = rescaled_jacobian(Jc, names, r, point, r_s, point_s)
-            anchor, r_anchor, run_anchor = point_s, r_s, False
+            anchor, r_anchor, (fs, fm) = scaled
+            run_anchor = False
             words = (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
-                     f"{100 * _rms(r_s):.1f} %")
+                     f"{100 * _rms(r_anchor):.1f} %")
+        proj = boxed_around(proj, [point, anchor])      # the scales may have left the base's box
+        Jc = d._jacobian(proj, point, names, r, f"check {label}: its Jacobian")
+        if scaled is not None:
+            Jc = rescaled_jacobian(Jc, names, r, point, r_anchor, anchor)
         best, trust = (point, r), TRUST
         for k in range(steps):
             if not run_anchor and k == steps - 1 and k > 0:
