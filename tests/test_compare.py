@@ -202,3 +202,14 @@ def test_an_effect_compare_points_at_is_checked_even_when_its_projection_leaves_
     assert d.to_check([rng, shape, rolling]) == [rolling, shape]
     assert shape.screened_point == {"bond_tensile_strength": 5e7, "clump_aspect": 1.3} and shape.thetas == [1 / 3]
     assert "5.0 % predicted" in shape.evidence[-1]
+    # the 300-sphere grain-shape twin: grain shape projected on (5.3 %) took turns with the two
+    # left off (range, unbonded contacts) instead of waiting behind both
+    rng = cand("interaction_range", 9.0, False, True)
+    unbonded = Candidate(("unbonded_contacts",), ["unbonded_fraction"], score=9.0, pointed_at=True, response={},
+                         screened_point={**base, "unbonded_fraction": 0.0}, screened_error=0.18)
+    shape_on = cand("grain_shape", 2.0, True, True)
+    starts = {"interaction_range": ({**base, "bond_detection_factor": 1.2}, 0.30, 1 / 3),
+              "unbonded_contacts": ({**base, "unbonded_fraction": 0.13}, 0.35, 1 / 3)}
+    d.screener = SimpleNamespace(level_start=lambda c: starts[c.effect])
+    d.checked, d._state = 3, {}
+    assert d.to_check([unbonded, rng, shape_on, rolling]) == [rolling, rng, shape_on]

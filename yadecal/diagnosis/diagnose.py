@@ -325,10 +325,11 @@ class Diagnoser:
     # -- the check: rank only after a cheap re-fit -------------------------------------------
     def to_check(self, singles: list[Candidate]) -> list[Candidate]:
         """The ``checked`` singles to run: the best by projected score whose optimum switches it
-        on, then those compare's symptoms point at - first any the projection left off (a
+        on, then those compare's symptoms point at, in turns: one the projection left off (a
         linear projection of a response as nonlinear as bonds across gaps, UCS x7 at the top
-        level, cannot rank what it switches off; such a one is checked from its first screen
-        level), then by projected score - then the rest by projected score."""
+        level, cannot rank what it switches off; those are ordered by, and checked from, the
+        screen level their runs at closed-form scales predict best), then the next by projected
+        score; then the rest by projected score."""
         screened = [c for c in singles if c.response is not None]
         on = sorted([c for c in screened if self._on(c)], key=lambda c: c.score)
         off = [c for c in screened if not self._on(c) and c.pointed_at]
@@ -337,7 +338,11 @@ class Diagnoser:
         off.sort(key=lambda c: (starts[c.effect] is None,
                                 penalised(starts[c.effect][1], k + len(c.parameters), n) if starts[c.effect] else 0))
         pointed = [c for c in on[1:] if c.pointed_at]
-        order = on[:1] + off + pointed + [c for c in on[1:] if not c.pointed_at]
+        # the two predictions take turns: the projection's next favourite, and the next of those
+        # it left off (a projected 5.3 % grain shape waited behind two left-off effects at 300
+        # spheres, and was never checked)
+        turns = [c for pair in itertools.zip_longest(off, pointed) for c in pair if c is not None]
+        order = on[:1] + turns + [c for c in on[1:] if not c.pointed_at]
         picked = order[: self.checked]
         for c in picked:
             if c in off:
