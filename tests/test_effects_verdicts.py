@@ -145,9 +145,8 @@ def test_the_budget_stops_gracefully_and_marks_the_diagnosis_incomplete(tmp_path
 
 def test_a_base_the_screen_re_tunes_to_a_fit_says_so(tmp_path):
     # nothing hidden, the base started far off: one trust-region step cannot reach the truth;
-    # the base's quasi-Newton steps in the check (or the screen's projection, with every effect
-    # off) can; that base point is confirmed, and the verdict is that the base fits once
-    # re-tuned, not that nothing explains the misfit
+    # the screen's projection, with every effect off, can; that base point is confirmed, and
+    # the verdict is that the base fits once re-tuned, not that nothing explains the misfit
     meas = twin(tmp_path, {"bond_tensile_strength": 38e6, "contact_modulus": 38e9}, ())
     diag = StandIn(None, meas, base_project(150), BASE, effects=["interaction_range", "rolling_resistance"],
                    budget=2000, confirm=2, confirm_by="screened_optimum", log=lambda s: None).run()

@@ -84,7 +84,7 @@ from yadecal.lab.specimen import disc_resolution
 
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
-CHECK_STEPS = 2         # Broyden trust-region steps per checked candidate (one point = every test once)
+CHECK_STEPS = 2         # Gauss-Newton tries per checked candidate (one point = every test once)
 
 # what callers import from here (workflows/, the CLI, report.py, twin.py, tests)
 __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "required_error", "bic",

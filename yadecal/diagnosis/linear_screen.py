@@ -18,9 +18,9 @@ from dataclasses import replace
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.effects import apply_effects, get
 from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, point_at
-from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.results import Candidate
 from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, relative_residuals,
                                             rms as _rms, scale_bounds, scaled_point)

@@ -3,7 +3,7 @@ first run and shrunk to fit the budget; and, when a diagnosis stops, the phases 
 
 A point is every test once on one packing; a comparison runs every test on each validation
 packing.  What does not fit the budget is shrunk, in this order: fewer candidates confirmed
-(down to one: the check ranks by real runs), fewer quasi-Newton steps in the check, fewer
+(down to one: the check ranks by real runs), no pair checked, fewer steps in each check, fewer
 candidates checked.
 """
 from __future__ import annotations

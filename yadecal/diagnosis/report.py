@@ -105,7 +105,7 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
     ref = diag.reference
     md += ["", "## Ranking (one measure: the rms relative error over the validation packings)", "",
            "Projected: the screen's linear projection; checked: run at the screen's optimum and "
-           "re-tuned by quasi-Newton steps on one packing (what the ranking uses); confirmed: re-fitted "
+           "re-fitted there, on one packing (what the ranking uses); confirmed: re-fitted "
            "and run on the validation packings; base factors: the base's dimensionless factors the "
            "scaled screen's projection chose with the candidate.", "",
            "| model version | parameters | base factors | projected error | checked error | confirmed error | "

@@ -10,7 +10,8 @@ projection - the base alone, each single, each pair - fits a bounded linear chan
 (trust region, ranges) with the two scales: it says what the candidate gives with the base
 re-tuned in its factors and scales, and its checked point carries those factors.  A pair to
 be checked is first run together along the diagonal of its single screens.  The check runs
-the closed-form scales (the first two steps of the scaled re-fit) instead of Broyden steps.
+the closed-form scales (the first two steps of the scaled re-fit) instead of the linear
+screen's Jacobian and Gauss-Newton step.
 """
 from __future__ import annotations
 

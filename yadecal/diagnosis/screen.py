@@ -9,8 +9,8 @@ orders what to run; the check (``check``) runs the best at their projected optim
 packing and re-tunes them there, and the candidates are ranked by that checked error.
 
 Two screens, one interface (``screen_singles``, ``project_pairs``, ``check``):
-``LinearScreen`` (linear_screen.py: PCHIP curves, a linear re-tune of the base, Broyden
-checks) and ``ScaledScreen`` (scaled_screen.py, ``confirm_by="scaled"``: closed-form
+``LinearScreen`` (linear_screen.py: PCHIP curves, a linear re-tune of the base, checks that
+re-fit each candidate on its own Jacobian) and ``ScaledScreen`` (scaled_screen.py, ``confirm_by="scaled"``: closed-form
 bond-strength and contact-modulus scales and the base's dimensionless factors).  A screen runs
 through its diagnoser's DEM entry points (``_rel``, ``_runs``: the budget, the run store) and
 keeps what it finds in the diagnoser's ``_state``, so that a stop keeps what ran.
