@@ -63,24 +63,16 @@ def test_the_carried_jacobian_is_exact_for_a_power_law():
 
 def test_a_check_one_scale_off_reaches_the_fit_that_bounded_linear_steps_miss(tmp_path, monkeypatch):
     meas, d = _setup(tmp_path)
-    proj = apply_effects(d.project, ("interaction_range",))
-    names = list(d.project.free)
-    base = dict(standin.BASE)
-    r_base = d._rel(d.project, [base], "base")[0]
-    from yadecal.diagnosis.gauss_newton import jacobian
-    J = jacobian(d._rel, d.project, base, names, r_base, "J")
-    d._state["jacobian_at"] = (base, r_base)
     effect = get("interaction_range")
-    levels = [0.0, *LEVELS]
-    shift = np.array([d._rel(proj, [{**base, **effect.value_at(t)}], "level")[0] - r_base for t in levels])
 
-    def checked(with_scales: bool) -> float:
+    def checked(with_scales: bool) -> tuple[float, float]:
         if not with_scales:
             monkeypatch.setattr(linear_screen, "scale_step", lambda *a: None)
-        start = {**base, "bond_tensile_strength": 38e6, "contact_modulus": 36e9, **effect.value_at(LEVELS[0])}
+        start = {**standin.BASE, "bond_tensile_strength": 38e6, "contact_modulus": 36e9,
+                 **effect.value_at(LEVELS[0])}
         c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
-                      screened_point=start, curves=[(levels, shift)], thetas=[LEVELS[0]])
-        d.screener.check(c, start, r_base, J, steps=2)
+                      screened_point=start, thetas=[LEVELS[0]])
+        d.screener.check(c, start, None, None, steps=2)      # its own Jacobian, not the base's
         monkeypatch.undo()
         return c.checked_error, c.screened_point["bond_detection_factor"]
 

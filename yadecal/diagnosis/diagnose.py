@@ -183,7 +183,6 @@ class Diagnoser:
         point = {k: float(v) for k, v in self.factors.items()}
         r_given = self._rel(self.project, [point], "screen: the base on one packing")[0]
         J = self._jacobian(self.project, point, names, r_given, "screen: the base's Jacobian")
-        s["jacobian_at"] = (point, r_given)          # where J holds (the check carries it on)
         refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base")
         moved = refit is not point
         if moved:
