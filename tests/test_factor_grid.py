@@ -103,3 +103,15 @@ def test_the_truth_check_runs_the_twin_s_truth_on_the_diagnosing_model(tmp_path,
     assert out["error"] == 0.058 and out["hidden"] == {"bond_detection_factor": 1.3}
     shape = dd.truth_check(tmp_path / "gs", dict(dd.TRUTH), {"clump_aspect": 1.6})     # a specimen factor
     assert seen[1][seen[1].index("--grid") + 1] == "clump_aspect=1.6" and shape["error"] == 0.058
+
+
+def test_a_truth_check_without_a_hidden_effect_is_refused_before_any_run(tmp_path, monkeypatch, capsys):
+    spec = importlib.util.spec_from_file_location("default_diagnose", WORKFLOW.with_name("default_diagnose.py"))
+    dd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dd)
+    monkeypatch.setattr("sys.argv", ["default_diagnose.py", "--effect", "none", "--truth-check",
+                                     "--out", str(tmp_path / "out")])
+    with pytest.raises(SystemExit):
+        dd.main()
+    assert "--truth-check needs a hidden effect" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -50,6 +50,8 @@ def main():
     ap.add_argument("--truth-check", action="store_true",
                     help="then run the twin's truth on the diagnosing model (validation packings)")
     a = ap.parse_args()
+    if a.truth_check and a.effect == "none":
+        ap.error("--truth-check needs a hidden effect: --effect none has no truth beyond the base to check")
     out = Path(a.out) / a.effect
     out.mkdir(parents=True, exist_ok=True)
     truth, numerics, packing = dict(TRUTH), dict(TWIN_NUMERICS), {}
@@ -87,9 +89,11 @@ def main():
                "confirmed_parameters": named.get("confirmed_parameters"),
                "still_failing": [f"{r['label']} {100 * r['relative_error']:+.1f} %" for r in named.get("rows", [])
                                  if r.get("fails")]}
-    if a.truth_check and a.effect != "none" and (out / "diagnosis" / "base_calibration.json").exists():
+    if a.truth_check and (out / "diagnosis" / "base_calibration.json").exists():
         hidden_numerics = {k: v for k, v in numerics.items() if k not in TWIN_NUMERICS}
         summary["truth"] = truth_check(out, {**truth, **hidden_numerics}, packing)
+    elif a.truth_check:
+        print(f"--truth-check not run: the diagnosis wrote no {out / 'diagnosis' / 'base_calibration.json'}")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
 

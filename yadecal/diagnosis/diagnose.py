@@ -275,7 +275,11 @@ class Diagnoser:
 
     def confirmation_cost(self, c: Candidate) -> int:
         """New DEM runs one confirmation needs at most (the plan's rule)."""
-        return self.costs.confirmation(len(c.parameters), c.refitted) + self._scaled_base_runs()
+        return self.costs.confirmation(len(c.parameters), self.refitted(c)) + self._scaled_base_runs()
+
+    def refitted(self, c: Candidate) -> bool:
+        """Whether the check already re-fitted ``c`` (the linear screen's check is a re-fit)."""
+        return self.screener.refits and c.checked_error is not None
 
     def _scaled_base_runs(self) -> int:
         """The base's scaled re-fit and its comparison, paid once with the first scaled confirmation."""
@@ -452,7 +456,7 @@ class Diagnoser:
             self.dem_runs += cal.dem_runs
             c.calibration, point = result, {k: result.parameters[k] for k in proj.free}
             how = "recalibrated with the effect"
-        elif self.confirm_by == "refit" and c.refitted:
+        elif self.confirm_by == "refit" and self.refitted(c):
             point, how = c.screened_point, "re-fitted by the check"
         elif self.confirm_by == "refit":
             point, how = self.refit(c), "re-fitted"

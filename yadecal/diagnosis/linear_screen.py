@@ -170,12 +170,13 @@ class LinearScreen(Screen):
               steps: int) -> tuple[dict, np.ndarray]:
         """A cheap re-fit of ``c`` on the screen packing, every parameter (base and effect) free:
         run its start (the screen's optimum), take the closed-form scale step from those runs,
-        compute the candidate's own Jacobian there (one point per parameter: an effect as
-        nonlinear as bonds across gaps changes the base's sensitivities 3-7x, and the base's
-        Jacobian corrected by rank-one updates ranked a candidate at 32 % that one step on its
-        own Jacobian took to 7 %), then up to ``steps`` bounded Gauss-Newton tries (the last try
-        runs the scaled point itself if the steps did not help).  Sets ``checked_error``, moves
-        ``screened_point`` to the best point run and marks the candidate ``refitted``.  The base
+        compute the candidate's own Jacobian there (one point per parameter: bonds across gaps
+        multiply the UCS 6-8x at the top screen level, so the base's Jacobian is no guide there;
+        corrected by rank-one updates it ranked rolling resistance at 32.7 % where one step on
+        its own Jacobian reached 7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton
+        tries (the last try runs the scaled point itself if the steps did not help).  Sets
+        ``checked_error`` and moves ``screened_point`` to the best point run (its confirmation
+        then only compares: ``Diagnoser.refitted``).  The base
         (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
         if c is None:
             return base_point, r_base
@@ -216,7 +217,7 @@ class LinearScreen(Screen):
             if _rms(r_new) <= _rms(r_anchor) or new is anchor:
                 break
             trust /= 2
-        c.checked_error, c.screened_point, c.refitted = _rms(best[1]), best[0], True
+        c.checked_error, c.screened_point = _rms(best[1]), best[0]
         c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
         c.evidence.append(f"checked on one packing (re-fitted on its own Jacobian, {len(names)} parameters): "
                           f"rms error {100 * first:.1f} % at the start (projected {100 * c.screened_error:.1f} %)"

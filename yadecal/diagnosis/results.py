@@ -56,7 +56,6 @@ class Candidate:
     curves: list | None = None           # screen responses (levels, shift) of each effect
     thetas: list | None = None           # the screen's optimum along each effect's path
     checked_error: float | None = None   # run (one packing) at the screen's optimum, then re-fitted
-    refitted: bool = False               # the check re-fitted it on its own Jacobian (one packing)
     projected_factors: dict | None = None   # scaled screen: the base's dimensionless factors its projection chose
 
     @property
