@@ -47,12 +47,12 @@ class StandIn(Diagnoser):
         return [(np.array([rock(p, project.effects, self.seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
                 for p in points]
 
-    def _runs(self, project, points, desc):
+    def _runs(self, project, points, desc, seed=None):
         """The same rock as run-like objects per test, for the check's closed-form scale step."""
         self._count(4 * len(points), desc)
         out = []
         for p in points:
-            values, runs = rock(p, project.effects, self.seed), {}
+            values, runs = rock(p, project.effects, self.seed if seed is None else seed), {}
             for m in self.measurements:
                 runs.setdefault(m.condition, SimpleNamespace(ok=True, properties={})).properties[m.property] = values[m.key]
             out.append(runs)

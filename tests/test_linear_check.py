@@ -103,3 +103,95 @@ def test_the_scales_may_leave_the_box_drawn_for_the_base(tmp_path):
     assert boxed.free["bond_tensile_strength"] == (7e6, 40e6)
     assert boxed.free["contact_modulus"] == project.free["contact_modulus"]
     assert boxed_around(project, [{"bond_tensile_strength": 5e6}]).free["bond_tensile_strength"] == (2.5e6, 10e6)
+
+
+
+class OddFirstPacking(standin.StandIn):
+    """The stand-in whose screen packing (seed 1) reads the UCS 25 % high, as one 300-sphere
+    packing read grain shape's truth at 18.7 % where three read 7.8 % (session 9)."""
+
+    def _runs(self, project, points, desc, seed=None):
+        out = super()._runs(project, points, desc, seed)
+        if (self.seed if seed is None else seed) == 1:
+            for runs in out:
+                runs[("ucs", 0.0, None)].properties["peak_stress"] *= 1.25
+        return out
+
+    def model_comparison(self, project, factors, desc):
+        """The validation packings, read through ``_runs`` (the odd packing included)."""
+        per_packing = [self._runs(project, [factors], desc, seed=self.seed + j)[0]
+                       for j in range(project.validation_seeds)]
+        values = [{m.key: (1 + r) * abs(m.value) for m, r in zip(self.measurements, relative_residuals(self.measurements, runs))}
+                  for runs in per_packing]
+        return standin.compare(self.measurements, {k: float(np.mean([v[k] for v in values])) for k in self.keys},
+                               {k: float(np.std([v[k] for v in values], ddof=1)) for k in self.keys})
+
+
+def test_the_check_ranks_on_two_packings_what_one_odd_packing_misleads(tmp_path):
+    """Checked on the odd screen packing alone, the checked error (what the ranking uses) is that
+    packing's, not what the validation packings then give; checked on the two validation
+    packings (their runs averaged) it is the very error their comparison gives."""
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
+    project = standin.base_project(150, validation_seeds=2)
+    proj = apply_effects(project, ("interaction_range",))
+    start = {**standin.BASE, "bond_tensile_strength": 16e6, "contact_modulus": 18e9, "bond_detection_factor": 1.3}
+    gap = {}
+    for packings in (1, 2):
+        d = OddFirstPacking(None, meas, project, standin.BASE, effects=["interaction_range"], budget=4000,
+                            log=lambda s: None, rank_packings=packings)
+        d._state = {}
+        assert d.rank_seeds == [1, 2][:packings]
+        assert d.checked_on == {1: "one packing", 2: "packings 1–2"}[packings]
+        c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
+                      screened_point=dict(start), thetas=[0.5])
+        d.screener.check(c, start, None, None, steps=2)
+        on_rank = [d._runs(proj, [c.screened_point], "again", seed=s)[0] for s in d.rank_seeds]
+        assert c.checked_error == pytest.approx(rms(relative_residuals(meas, linear_screen.mean_runs(on_rank))))
+        assert d.checked_on in c.evidence[-1]
+        gap[packings] = abs(c.checked_error - d.model_comparison(proj, c.screened_point, "validation").error)
+    assert gap[2] < 1e-9 < 0.005 < gap[1], gap
+
+
+def test_rank_packings_is_a_whole_number_and_never_beyond_the_validation_packings(tmp_path):
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
+    with pytest.raises(ValueError, match="rank_packings"):
+        standin.StandIn(None, meas, standin.base_project(150), standin.BASE, rank_packings=0)
+    d = standin.StandIn(None, meas, standin.base_project(150, validation_seeds=2), standin.BASE, rank_packings=5)
+    assert d.rank_seeds == [1, 2]
+
+
+def test_the_plan_prices_the_check_on_each_of_its_packings_and_the_check_keeps_to_it(tmp_path):
+    """Start and tries run on every check packing, the Jacobian on the screen packing only."""
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
+    tests = len(meas.conditions())
+    checks = {}
+    for packings in (1, 2):
+        d = standin.StandIn(None, meas, standin.base_project(150, validation_seeds=3), standin.BASE,
+                            effects=["interaction_range"], budget=4000, log=lambda s: None, rank_packings=packings)
+        d._state = {"baseline": None}
+        checks[packings] = d.plan()["check"]
+        start = {**standin.BASE, "bond_tensile_strength": 38e6, "contact_modulus": 36e9, "bond_detection_factor": 1.3}
+        c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
+                      screened_point=start, thetas=[0.5])
+        before = d.dem_runs
+        d.screener.check(c, start, None, None, steps=d.check_steps)
+        # one single of one parameter on a base of two: (start + tries) per packing + 3 Jacobian points
+        # (the stand-in counts 4 runs per point)
+        assert (d.dem_runs - before) / 4 <= packings * (1 + d.check_steps) + 3
+    assert checks[2] - checks[1] == tests * (1 + 2) * 1        # one single checked, two tries, no pair
+
+
+def test_a_try_that_helps_is_the_next_one_s_start(tmp_path, monkeypatch):
+    """Without the scale step a bounded try from far away helps but does not arrive; the tries
+    left then go on from it (until session 9 the check stopped at the first try that helped)."""
+    meas, d = _setup(tmp_path)
+    monkeypatch.setattr(linear_screen, "scale_step", lambda *a: None)
+    errors = {}
+    for steps in (1, 3):
+        start = {**standin.BASE, "bond_tensile_strength": 38e6, "contact_modulus": 36e9,
+                 **get("interaction_range").value_at(LEVELS[0])}
+        c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
+                      screened_point=start, thetas=[LEVELS[0]])
+        d.screener.check(c, start, None, None, steps=steps)
+        errors[steps] = c.checked_error
+    assert errors[3] < 0.7 * errors[1], errors

@@ -29,15 +29,12 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
-from types import SimpleNamespace
-
 from yadecal.calibration.calibrate import Calibrator, simulated_value
 from yadecal.calibration.measurements import load_measurements
 from yadecal.calibration.project import load_project
 from yadecal.diagnosis.compare import compare, derived_quantities
 from yadecal.diagnosis.effects import EFFECTS, apply_effects, effects_of, parse_point
-from yadecal.diagnosis.scaled_refit import (RATIO, best_scales, relative_residuals, rescaled_runs, rms,
+from yadecal.diagnosis.scaled_refit import (RATIO, best_scales, mean_runs, relative_residuals, rescaled_runs, rms,
                                             scale_bounds, scaled_point)
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL, NUMERICS
@@ -79,21 +76,6 @@ def grid_points(at: dict, grid: dict) -> list[dict]:
             p["bond_shear_strength"] = ratio * p["bond_tensile_strength"]
         points.append(p)
     return points
-
-
-def mean_runs(per_seed: list[dict]) -> dict:
-    """One point's runs on several packings as one run-like set: per test, the mean of every
-    numeric property over the packings where the run succeeded (``ok`` False where none did)."""
-    out = {}
-    for c in per_seed[0]:
-        ok = [runs[c] for runs in per_seed if runs.get(c) is not None and runs[c].ok]
-        if not ok:
-            out[c] = SimpleNamespace(ok=False, properties={})
-            continue
-        keys = [k for k, v in ok[0].properties.items() if isinstance(v, (int, float))]
-        props = {k: float(np.mean([r.properties[k] for r in ok if k in r.properties])) for k in keys}
-        out[c] = SimpleNamespace(ok=True, properties=props)
-    return out
 
 
 def derived(meas, runs) -> dict:

@@ -1,5 +1,5 @@
 """Which physical effect is missing?  Re-fit the base, screen every candidate around the
-re-fitted base, check the best on one packing, confirm them on the validation packings, judge
+re-fitted base, check the best on the first validation packings, confirm them on all of them, judge
 with one measure of fit (results.py: the rms relative error and its penalised score), explain
 in words.  The parts live in their own modules: the screen (screen.py, linear_screen.py,
 scaled_screen.py), the budget plan (plan.py), the re-fit steps (gauss_newton.py), the
@@ -19,8 +19,9 @@ results (results.py); this module runs them in order, top to bottom (``Diagnoser
    way the linear one (PCHIP curves and a linear re-tune, linear_screen.py).
 3b. Check, then rank: the projection only orders what to run (from a base far from its
    optimum it is 8-40x too optimistic).  The base, the best ``CHECKED`` singles and the pair
-   of the two best checked singles are run at their screened optimum (one packing) and
-   re-tuned there by the screen's check.  Candidates are ranked by the penalised score of
+   of the two best checked singles are run at their screened optimum and re-tuned there by
+   the screen's check, on the first ``rank_packings`` validation packings (their runs averaged;
+   the scaled screen: one packing).  Candidates are ranked by the penalised score of
    this checked error, and a checked pair that outranks every checked single is confirmed
    first.
 4. Re-fit and confirm the best candidates (``confirm_by``):
@@ -85,6 +86,9 @@ from yadecal.lab.specimen import disc_resolution
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
 CHECK_STEPS = 2         # Gauss-Newton tries per checked candidate (one point = every test once)
+# packings a check runs its points on (the first validation packings): at 300 spheres one packing
+# ranked grain shape 11 points worse than its own truth did over three (session 9)
+RANK_PACKINGS = 2
 
 # what callers import from here (workflows/, the CLI, report.py, twin.py, tests)
 __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "required_error", "bic",
@@ -99,9 +103,12 @@ class Diagnoser:
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
                  pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
-                 refit_iterations: int = 1, hold_factors: tuple = ()):
+                 refit_iterations: int = 1, hold_factors: tuple = (), rank_packings: int = RANK_PACKINGS):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
+        if int(rank_packings) != rank_packings or rank_packings < 1:
+            raise ValueError(f"rank_packings = {rank_packings!r}: the packings a check runs on must be a whole "
+                             "number, at least 1")
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
         self.effects = list(effects or EFFECTS)
         for name in self.effects:
@@ -127,6 +134,8 @@ class Diagnoser:
         self.keys = [m.key for m in measurements]
         self.meas = np.array([m.value for m in measurements])
         self.seed = project.specimen.seed
+        # the check's packings: the screen's and the next validation ones (never one not validated)
+        self.rank_seeds = [self.seed + j for j in range(max(1, min(int(rank_packings), project.validation_seeds)))]
         self.warnings = []
         if any(c[0] == "brazilian" for c in measurements.conditions()):
             warning = disc_resolution(project.specimen)[1]
@@ -214,7 +223,7 @@ class Diagnoser:
                     self.check(c, c.screened_point, r_base, J, self.check_steps)
                     c.score = penalised(c.checked_error, k_base + len(c.parameters), n)
                     self.log(f"checked {c.effect}: projected {100 * c.screened_error:.1f} %, "
-                             f"{100 * c.checked_error:.1f} % run and re-tuned on one packing")
+                             f"{100 * c.checked_error:.1f} % run and re-tuned on {self.checked_on}")
         # 4. confirm the re-tuned base, then the best candidates (validation packings)
         if moved and self.confirm > 0:
             comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
@@ -621,10 +630,10 @@ class Diagnoser:
             if alternatives:
                 words.append(
                     "not ruled out: " + "; ".join(
-                        [f"{c.effect} (checked {100 * c.checked_error:.1f} % on one packing)" for c in close]
+                        [f"{c.effect} (checked {100 * c.checked_error:.1f} % on {self.checked_on})" for c in close]
                         + [f"{c.effect} (compare pointed at it; not run past its screen)" for c in unchecked])
-                    + f" — the named candidate checked {100 * best.checked_error:.1f} % on one packing and "
-                      f"{100 * best.confirmed_error:.1f} % on the validation packings, so one packing does not "
+                    + f" — the named candidate checked {100 * best.checked_error:.1f} % on {self.checked_on} "
+                      f"and {100 * best.confirmed_error:.1f} % on the validation packings, so the check does not "
                       f"resolve {100 * spread:.1f} points; these measurements do not tell them apart")
         elif ref is not None and not ref.failing:
             verdict = "base_fits"
@@ -652,7 +661,7 @@ class Diagnoser:
                 partial = [c.effect for c in screened[:3]]
                 words.append("the screen's best: " + ", ".join(
                     f"{c.effect} ({100 * c.ranked_error:.1f} % "
-                    f"{'checked on one packing' if c.checked_error is not None else 'projected'})"
+                    f"{'checked on ' + self.checked_on if c.checked_error is not None else 'projected'})"
                     for c in screened[:3]))
         if not complete:
             words.append(f"incomplete: {stopped}")
@@ -661,6 +670,7 @@ class Diagnoser:
         diag = Diagnosis(verdict, base, ref, s["reference_name"], missing, ranking, self.dem_runs, self.budget,
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
         diag.not_ruled_out = alternatives if verdict == "effect_missing" else []
+        diag.checked_on = self.checked_on
         return diag
 
     # -- one candidate without a screen ------------------------------------------------------
@@ -719,11 +729,19 @@ class Diagnoser:
         comp.specimens = specimens_of(cal.points)
         return comp
 
-    def _runs(self, project: Project, points: list, desc: str) -> list[dict]:
-        """The runs ({condition: RunResult}) of every point on the screen's packing, in the budget."""
+    def _runs(self, project: Project, points: list, desc: str, seed: int | None = None) -> list[dict]:
+        """The runs ({condition: RunResult}) of every point on one packing (default the screen's),
+        in the budget."""
+        seed = self.seed if seed is None else seed
         with self._batch(project, desc) as cal:
-            cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
-        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == self.seed) for p in points]
+            cal.evaluate([(p, seed) for p in points], desc, self.budget - self.dem_runs)
+        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == seed) for p in points]
+
+    @property
+    def checked_on(self) -> str:
+        """Where a check runs, in words: 'one packing' or 'packings 1–2'."""
+        seeds = self.screener.check_seeds()
+        return "one packing" if len(seeds) == 1 else f"packings {seeds[0]}–{seeds[-1]}"
 
     def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
         """d(relative residual) / d(normalised parameter) on one packing (gauss_newton.jacobian)."""

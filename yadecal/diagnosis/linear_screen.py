@@ -4,7 +4,8 @@ Each quantity's response to an effect is a monotone cubic (PCHIP) through off an
 that ran; the residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change
 db (the base Jacobian J, a bounded step in the range-normalised box) -> the projected error.
 A pair adds the two singles' responses.  The projection only orders what to check.  The check
-is a cheap re-fit on one packing: the candidate's start run, the closed-form scale step from
+is a cheap re-fit on the first validation packings (``Diagnoser.rank_packings``, their runs
+averaged): the candidate's start run, the closed-form scale step from
 those runs (``scale_step``: an effect that puts 3x more bonds per sphere needs bond strengths 3x
 lower, one scale away, which a linear step in a bounded box cannot reach), the candidate's own
 Jacobian, and a bounded Gauss-Newton step.  A single the projection left off starts at the
@@ -22,7 +23,7 @@ from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.effects import apply_effects, get
 from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, point_at
 from yadecal.diagnosis.results import Candidate
-from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, relative_residuals,
+from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, mean_runs, relative_residuals,
                                             rms as _rms, scale_bounds, scaled_point)
 from yadecal.diagnosis.screen import Screen
 
@@ -147,6 +148,16 @@ class LinearScreen(Screen):
     def prepare(self, base_point: dict):
         self.base_point = dict(base_point)          # where the levels ran (``level_start``)
 
+    def check_seeds(self) -> list[int]:
+        """The check's packings: the screen's and the next validation ones (``rank_packings``)."""
+        return list(self.diagnoser.rank_seeds)
+
+    def _ranked(self, project, point: dict, desc: str) -> tuple[dict, list[dict]]:
+        """``point`` run on the check's packings: (the runs averaged over them, the screen
+        packing's own runs)."""
+        per_packing = [self.diagnoser._runs(project, [point], desc, seed=s)[0] for s in self.check_seeds()]
+        return mean_runs(per_packing), per_packing[0]
+
     def level_start(self, c: Candidate):
         """Where to check a single that the projection left off: the level that ran whose runs,
         at their closed-form scales, predict the lowest error (the runs come from the run store:
@@ -168,15 +179,20 @@ class LinearScreen(Screen):
 
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int) -> tuple[dict, np.ndarray]:
-        """A cheap re-fit of ``c`` on the screen packing, every parameter (base and effect) free:
+        """A cheap re-fit of ``c`` on the check's packings (``check_seeds``: the screen's and the
+        next validation packings, their runs averaged), every parameter (base and effect) free:
         run its start (the screen's optimum), take the closed-form scale step from those runs,
         compute the candidate's own Jacobian there (one point per parameter: bonds across gaps
         multiply the UCS 6-8x at the top screen level, so the base's Jacobian is no guide there;
         corrected by rank-one updates it ranked rolling resistance at 32.7 % where one step on
         its own Jacobian reached 7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton
-        tries (the last try runs the scaled point itself if the steps did not help).  Sets
-        ``checked_error`` and moves ``screened_point`` to the best point run (its confirmation
-        then only compares: ``Diagnoser.refitted``).  The base
+        tries: one that helps (no worse than its start, run or predicted by the scales) is the
+        next one's start (its Jacobian carried there), one that does not halves the trust
+        region, and the last try runs the scaled point itself if no step helped.  The
+        Jacobian is taken on the screen packing alone (a slope moves less between packings than
+        a level does: 300-sphere packings put grain shape's truth at 18.7 % on one, 7.8 % on
+        three).  Sets ``checked_error`` and moves ``screened_point`` to the best point run (its
+        confirmation then only compares: ``Diagnoser.refitted``).  The base
         (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
         if c is None:
             return base_point, r_base
@@ -184,10 +200,11 @@ class LinearScreen(Screen):
         proj = apply_effects(d.project, c.effects)
         names = list(proj.free)
         point, label = dict(c.screened_point), c.effect
-        runs = d._runs(proj, [point], f"check {label}: start")[0] if scalable(self.project, point) else None
-        r = relative_residuals(d.measurements, runs) if runs is not None else \
-            d._rel(proj, [point], f"check {label}: start")[0]
+        runs, screen_runs = self._ranked(proj, point, f"check {label}: start")
+        r, r_screen = relative_residuals(d.measurements, runs), relative_residuals(d.measurements, screen_runs)
         first = _rms(r)
+        if not scalable(self.project, point):
+            runs = None
         anchor, r_anchor, run_anchor, words = point, r, True, ""
         scaled = scale_step(d.measurements, self.project, point, runs) if runs is not None else None
         if scaled is not None:                 # the steps start where the scales put it (not run)
@@ -196,9 +213,8 @@ class LinearScreen(Screen):
             words = (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
                      f"{100 * _rms(r_anchor):.1f} %")
         proj = boxed_around(proj, [point, anchor])      # the scales may have left the base's box
-        Jc = d._jacobian(proj, point, names, r, f"check {label}: its Jacobian")
-        if scaled is not None:
-            Jc = rescaled_jacobian(Jc, names, r, point, r_anchor, anchor)
+        Jc = d._jacobian(proj, point, names, r_screen, f"check {label}: its Jacobian")
+        Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor if scaled is not None else r, anchor)
         best, trust = (point, r), TRUST
         for k in range(steps):
             if not run_anchor and k == steps - 1 and k > 0:
@@ -211,15 +227,22 @@ class LinearScreen(Screen):
                         break
                     du = np.zeros(len(names))
                 new = point_at(proj, anchor, names, u + du)
-            r_new = d._rel(proj, [new], f"check {label}: step")[0]
+            r_new = relative_residuals(d.measurements, self._ranked(proj, new, f"check {label}: step")[0])
             if _rms(r_new) < _rms(best[1]):
                 best = (new, r_new)
-            if _rms(r_new) <= _rms(r_anchor) or new is anchor:
+            if _rms(r_new) <= _rms(r_anchor) and new is not anchor:
+                # a try that helped (as good as its start, run or predicted by the scales): the
+                # next one starts from it, the Jacobian carried there (the 500-sphere range twin's
+                # check went 29.8 -> 11.4 % in one try, its truth 5.8 %)
+                Jc = rescaled_jacobian(Jc, names, r_anchor, anchor, r_new, new)
+                anchor, r_anchor, run_anchor = new, r_new, True
+                continue
+            if new is anchor:
                 break
             trust /= 2
         c.checked_error, c.screened_point = _rms(best[1]), best[0]
         c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
-        c.evidence.append(f"checked on one packing (re-fitted on its own Jacobian, {len(names)} parameters): "
+        c.evidence.append(f"checked on {d.checked_on} (re-fitted on its own Jacobian, {len(names)} parameters): "
                           f"rms error {100 * first:.1f} % at the start (projected {100 * c.screened_error:.1f} %)"
                           f"{words}, {100 * c.checked_error:.1f} % at the best point run "
                           f"({_fmt({k: v for k, v in best[0].items() if k not in self.project.free})})")
@@ -230,7 +253,8 @@ class LinearScreen(Screen):
 
     def check_points(self, checked: int, steps: int, pairs: bool, base_parameters: int = 0,
                      effect_parameters: int = 1) -> int:
-        """Per checked single its start, its Jacobian (one point per parameter) and its tries;
-        the pair likewise with both effects' parameters."""
-        single = 1 + base_parameters + effect_parameters + steps
+        """Per checked single its start and its tries on each of the check's packings, and its
+        Jacobian (one point per parameter, on the screen packing); the pair likewise with both
+        effects' parameters."""
+        single = len(self.check_seeds()) * (1 + steps) + base_parameters + effect_parameters
         return checked * single + int(pairs) * (single + effect_parameters)

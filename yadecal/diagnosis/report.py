@@ -71,7 +71,7 @@ def budget_lines(diag, base_calibration: dict | None, total_budget: int) -> list
                      + ", ".join(f"{p} {r}" for p, r in diag.plan.items()) + f"; {sum(diag.plan.values())} in all.")
     checked = sorted((c for c in diag.ranking if c.checked_error is not None), key=lambda c: c.checked_error)
     if checked:
-        lines.append("- Ranked after a check (each run at the screen's optimum and re-tuned on one packing; "
+        lines.append(f"- Ranked after a check (each run at the screen's optimum and re-tuned on {diag.checked_on}; "
                      "the screen's projection only chose what to check): "
                      + ", ".join(f"{c.effect} {100 * c.checked_error:.1f} % (projected {100 * c.screened_error:.1f} %)"
                                  for c in checked) + ".")
@@ -105,7 +105,7 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
     ref = diag.reference
     md += ["", "## Ranking (one measure: the rms relative error over the validation packings)", "",
            "Projected: the screen's linear projection; checked: run at the screen's optimum and "
-           "re-fitted there, on one packing (what the ranking uses); confirmed: re-fitted "
+           f"re-fitted there, on {diag.checked_on} (what the ranking uses); confirmed: re-fitted "
            "and run on the validation packings; base factors: the base's dimensionless factors the "
            "scaled screen's projection chose with the candidate.", "",
            "| model version | parameters | base factors | projected error | checked error | confirmed error | "

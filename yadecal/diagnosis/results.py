@@ -64,7 +64,7 @@ class Candidate:
 
     @property
     def ranked_error(self) -> float | None:
-        """The error the screen ranks by: run and re-tuned on one packing if checked, else projected."""
+        """The error the screen ranks by: run and re-tuned by the check if checked, else projected."""
         return self.checked_error if self.checked_error is not None else self.screened_error
 
     def rank_key(self):
@@ -96,8 +96,8 @@ class Candidate:
 def not_ruled_out(named: Candidate, candidates: list) -> tuple[list, list, float | None]:
     """What the verdict cannot exclude beside the ``named`` candidate.
 
-    The one-packing check resolves no better than the named candidate's own change from one
-    packing to the validation packings (``spread`` = |confirmed - checked|): another candidate
+    The check resolves no better than the named candidate's own change from the check's
+    packings to all the validation packings (``spread`` = |confirmed - checked|): another candidate
     checked within that spread of the named one's checked error is not ruled out, and an
     applicable single effect that compare pointed at but nothing ran past its screen is not
     ruled out either.  Returns (those checked, those never checked, spread)."""
@@ -135,6 +135,7 @@ class Diagnosis:
     cached_runs: int = 0                  # runs read from the run store, not run again
     base_projection: dict | None = None   # scaled screen: the base re-tuned alone (factors, scales), projected
     not_ruled_out: list = field(default_factory=list)  # effect_missing: candidates the runs cannot exclude
+    checked_on: str = "one packing"       # where the checks ran ('packings 1–2')
 
     @property
     def baseline_error(self) -> float | None:
@@ -154,7 +155,7 @@ class Diagnosis:
                 "runs_from_store": self.cached_runs,
                 "measure": "rms relative error; penalised score n ln(e^2) + k ln n",
                 "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
-                "not_ruled_out": self.not_ruled_out,
+                "not_ruled_out": self.not_ruled_out, "checked_on": self.checked_on,
                 "baseline_error": self.baseline_error, "reference": self.reference_name,
                 "reference_error": self.reference_error, "baseline_score": self.baseline_score,
                 "base_refit_point": self.base_refit_point, "base_projection": self.base_projection,

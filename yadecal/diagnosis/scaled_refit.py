@@ -101,6 +101,24 @@ def rescaled_runs(runs: dict, strength_factor: float, modulus_factor: float) -> 
     return out
 
 
+def mean_runs(per_packing: list[dict]) -> dict:
+    """One point's runs on several packings as one run-like set: per test, the mean of every
+    numeric property over the packings where the run succeeded (``ok`` False where none did).
+    What a point is ranked by when it ran on more than one packing, scaled or not."""
+    if len(per_packing) == 1:
+        return per_packing[0]
+    out = {}
+    for c in per_packing[0]:
+        ok = [runs[c] for runs in per_packing if runs.get(c) is not None and runs[c].ok]
+        if not ok:
+            out[c] = SimpleNamespace(ok=False, properties={})
+            continue
+        keys = [k for k, v in ok[0].properties.items() if isinstance(v, (int, float))]
+        props = {k: float(np.mean([r.properties[k] for r in ok if k in r.properties])) for k in keys}
+        out[c] = SimpleNamespace(ok=True, properties=props)
+    return out
+
+
 def relative_residuals(measurements, runs: dict) -> np.ndarray:
     """(simulated - measured) / |measured| of every measured quantity; NaN where it is missing."""
     return np.array([(simulated_value(m, runs) - m.value) / abs(m.value) for m in measurements], dtype=float)

@@ -98,6 +98,10 @@ class Screen(ABC):
     def check_words(self, steps: int) -> str:
         """How the check re-tunes the base, for the log."""
 
+    def check_seeds(self) -> list[int]:
+        """The packings the check runs its points on (the screen's, for the scaled screen)."""
+        return [self.diagnoser.seed]
+
     def level_start(self, c: Candidate):
         """Where to check a single the projection left off, and the error predicted there; None:
         from its first screen level."""
