@@ -195,3 +195,22 @@ def test_a_try_that_helps_is_the_next_one_s_start(tmp_path, monkeypatch):
         d.screener.check(c, start, None, None, steps=steps)
         errors[steps] = c.checked_error
     assert errors[3] < 0.7 * errors[1], errors
+
+
+def test_when_no_step_helps_the_last_try_is_the_best_screen_level_at_its_scales(tmp_path, monkeypatch):
+    """A rough response (a clump packing changes with the clump aspect) can defeat both steps;
+    the last try then runs the screen level whose runs, scaled in closed form, predict best."""
+    meas, d = _setup(tmp_path)
+    d.screener.prepare(dict(standin.BASE))              # the screen's base: where its levels ran
+    monkeypatch.setattr(linear_screen, "scale_step", lambda *a: None)
+    monkeypatch.setattr(linear_screen, "bounded_step", lambda r, J, u, trust: np.full(len(u), trust))  # always away
+    start = {"bond_tensile_strength": 38e6, "contact_modulus": 36e9, "bond_detection_factor": 1.05}
+    c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1, screened_point=dict(start),
+                  thetas=[0.1], curves=[((0.0, *LEVELS), None)])
+    proj = apply_effects(d.project, ("interaction_range",))
+    first = rms(d._rel(proj, [start], "start")[0])
+    d.screener.check(c, start, None, None, steps=2)
+    assert "best screen level" in c.evidence[-1]
+    assert c.checked_error < 0.5 * first
+    assert c.screened_point["bond_detection_factor"] in [get("interaction_range").value_at(t)["bond_detection_factor"]
+                                                          for t in LEVELS]

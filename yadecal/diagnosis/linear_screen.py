@@ -177,6 +177,19 @@ class LinearScreen(Screen):
                 best = (start, err, t)
         return best
 
+    def fallback(self, c: Candidate, start: dict, error: float) -> dict | None:
+        """The last try of a check in which no step helped: the single's best screen level at the
+        closed-form scales its runs call for (``level_start``, no new run to find it), when that
+        predicts less than ``error`` and is not where the check started.  A clump packing changes
+        with the clump aspect, so a finite difference in it is rough: on the 300-sphere grain-shape
+        twin neither step helped (16.3 %) where its level 1.9 at its scales predicted 11.8 %."""
+        if len(c.effects) != 1 or not hasattr(self, "base_point"):
+            return None
+        found = self.level_start(c)
+        if found is None or not found[1] < error or found[0] == start:
+            return None
+        return dict(found[0])
+
     def check(self, c: Candidate | None, base_point: dict, r_base: np.ndarray, J: np.ndarray,
               steps: int) -> tuple[dict, np.ndarray]:
         """A cheap re-fit of ``c`` on the check's packings (``check_seeds``: the screen's and the
@@ -188,7 +201,8 @@ class LinearScreen(Screen):
         its own Jacobian reached 7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton
         tries: one that helps (no worse than its start, run or predicted by the scales) is the
         next one's start (its Jacobian carried there), one that does not halves the trust
-        region, and the last try runs the scaled point itself if no step helped.  The
+        region, and the last try runs the scaled point itself if no step helped (or, from a run
+        start, the best screen level at its scales: ``fallback``).  The
         Jacobian is taken on the screen packing alone (a slope moves less between packings than
         a level does: 300-sphere packings put grain shape's truth at 18.7 % on one, 7.8 % on
         three).  Sets ``checked_error`` and moves ``screened_point`` to the best point run (its
@@ -217,8 +231,13 @@ class LinearScreen(Screen):
         Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor if scaled is not None else r, anchor)
         best, trust = (point, r), TRUST
         for k in range(steps):
-            if not run_anchor and k == steps - 1 and k > 0:
+            last = k == steps - 1 and k > 0
+            level = self.fallback(c, point, _rms(best[1])) if last and run_anchor and best[0] is point else None
+            if not run_anchor and last:
                 new = anchor                   # the last try: the scaled point itself
+            elif level is not None:
+                new = level                    # nothing helped: the best screen level, scaled
+                words += f"; no step helped, so the last try ran its best screen level at its scales"
             else:
                 u = coordinates(proj, anchor, names)
                 du = bounded_step(r_anchor, Jc, u, trust)
