@@ -86,8 +86,8 @@ from yadecal.lab.specimen import disc_resolution
 EXPLAINS = 0.5          # an explanation at least halves the error (or fits every quantity)
 CHECKED = 3             # single candidates whose screened optimum is run and re-fitted before ranking
 CHECK_STEPS = 2         # Gauss-Newton tries per checked candidate (one point = every test once)
-# packings a check runs its points on (the first validation packings): at 300 spheres one packing
-# ranked grain shape 11 points worse than its own truth did over three (session 9)
+# packings a check runs its points on (the first validation packings): one 300-sphere packing put
+# grain shape's own truth at 18.7 % where three put it at 7.8 % (session 9)
 RANK_PACKINGS = 2
 
 # what callers import from here (workflows/, the CLI, report.py, twin.py, tests)

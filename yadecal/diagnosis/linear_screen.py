@@ -4,8 +4,8 @@ Each quantity's response to an effect is a monotone cubic (PCHIP) through off an
 that ran; the residual ``r(b) + J db + g(theta)`` is minimised over theta and the base change
 db (the base Jacobian J, a bounded step in the range-normalised box) -> the projected error.
 A pair adds the two singles' responses.  The projection only orders what to check.  The check
-is a cheap re-fit on the first validation packings (``Diagnoser.rank_packings``, their runs
-averaged): the candidate's start run, the closed-form scale step from
+is a cheap re-fit on the first validation packings (the Diagnoser's ``rank_packings``, their
+runs averaged): the candidate's start run, the closed-form scale step from
 those runs (``scale_step``: an effect that puts 3x more bonds per sphere needs bond strengths 3x
 lower, one scale away, which a linear step in a bounded box cannot reach), the candidate's own
 Jacobian, and a bounded Gauss-Newton step.  A single the projection left off starts at the
@@ -182,7 +182,7 @@ class LinearScreen(Screen):
         closed-form scales its runs call for (``level_start``, no new run to find it), when that
         predicts less than ``error`` and is not where the check started.  A clump packing changes
         with the clump aspect, so a finite difference in it is rough: on the 300-sphere grain-shape
-        twin neither step helped (16.3 %) where its level 1.9 at its scales predicted 11.8 %."""
+        twin neither step helped from 16.3 %, and its level 1.9 at its scales ran 14.8 % (session 10)."""
         if len(c.effects) != 1 or not hasattr(self, "base_point"):
             return None
         found = self.level_start(c)
@@ -203,9 +203,9 @@ class LinearScreen(Screen):
         next one's start (its Jacobian carried there), one that does not halves the trust
         region, and the last try runs the scaled point itself if no step helped (or, from a run
         start, the best screen level at its scales: ``fallback``).  The
-        Jacobian is taken on the screen packing alone (a slope moves less between packings than
-        a level does: 300-sphere packings put grain shape's truth at 18.7 % on one, 7.8 % on
-        three).  Sets ``checked_error`` and moves ``screened_point`` to the best point run (its
+        Jacobian is taken on the screen packing alone (one point per parameter; the points that
+        decide, start and tries, run on every check packing: one 300-sphere packing put grain
+        shape's truth at 18.7 % where three put it at 7.8 %).  Sets ``checked_error`` and moves ``screened_point`` to the best point run (its
         confirmation then only compares: ``Diagnoser.refitted``).  The base
         (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
         if c is None:
@@ -237,7 +237,7 @@ class LinearScreen(Screen):
                 new = anchor                   # the last try: the scaled point itself
             elif level is not None:
                 new = level                    # nothing helped: the best screen level, scaled
-                words += f"; no step helped, so the last try ran its best screen level at its scales"
+                words += "; no step helped, so the last try ran its best screen level at its scales"
             else:
                 u = coordinates(proj, anchor, names)
                 du = bounded_step(r_anchor, Jc, u, trust)
