@@ -628,13 +628,14 @@ class Diagnoser:
             close, unchecked, spread = not_ruled_out(best, cands)
             alternatives = [c.effect for c in close + unchecked]
             if alternatives:
+                # the spread is the reason only for those checked; one never checked is simply untested
+                why = (f" — the named candidate checked {100 * best.checked_error:.1f} % on {self.checked_on} "
+                       f"and {100 * best.confirmed_error:.1f} % on the validation packings, so the check does not "
+                       f"resolve {100 * spread:.1f} points; these measurements do not tell them apart") if close else ""
                 words.append(
                     "not ruled out: " + "; ".join(
                         [f"{c.effect} (checked {100 * c.checked_error:.1f} % on {self.checked_on})" for c in close]
-                        + [f"{c.effect} (compare pointed at it; not run past its screen)" for c in unchecked])
-                    + f" — the named candidate checked {100 * best.checked_error:.1f} % on {self.checked_on} "
-                      f"and {100 * best.confirmed_error:.1f} % on the validation packings, so the check does not "
-                      f"resolve {100 * spread:.1f} points; these measurements do not tell them apart")
+                        + [f"{c.effect} (compare pointed at it; not run past its screen)" for c in unchecked]) + why)
         elif ref is not None and not ref.failing:
             verdict = "base_fits"
             words.append(f"the base fits once re-tuned ({s['reference_name']}: rms error {100 * ref.error:.1f} %, "
