@@ -58,6 +58,9 @@ class StandIn(Diagnoser):
             out.append(runs)
         return out
 
+    def _runs_on_packings(self, project, point, desc, seeds):
+        return [self._runs(project, [point], desc, seed=s)[0] for s in seeds]
+
     def model_comparison(self, project, factors, desc):
         seeds = [self.seed + j for j in range(project.validation_seeds)]
         self._count(4 * len(seeds), desc)

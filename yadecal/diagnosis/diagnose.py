@@ -738,6 +738,12 @@ class Diagnoser:
             cal.evaluate([(p, seed) for p in points], desc, self.budget - self.dem_runs)
         return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == seed) for p in points]
 
+    def _runs_on_packings(self, project: Project, point: dict, desc: str, seeds: list) -> list[dict]:
+        """The runs of one point on each of ``seeds``, in one batch (the engines share it), in the budget."""
+        with self._batch(project, desc) as cal:
+            cal.evaluate([(point, s) for s in seeds], desc, self.budget - self.dem_runs)
+        return [next(q["runs"] for q in cal.points if q["factors"] == point and q["seed"] == s) for s in seeds]
+
     @property
     def checked_on(self) -> str:
         """Where a check runs, in words: 'one packing' or 'packings 1–2'."""

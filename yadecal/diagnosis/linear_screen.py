@@ -133,6 +133,7 @@ class LinearScreen(Screen):
 
     def __init__(self, diagnoser):
         super().__init__(diagnoser, diagnoser.project)
+        self.base_point = None          # where the screen's levels ran, once it has run (``prepare``)
 
     def run_levels(self, project, points, desc):
         return self.diagnoser._rel(project, points, desc), None
@@ -155,7 +156,7 @@ class LinearScreen(Screen):
     def _ranked(self, project, point: dict, desc: str) -> tuple[dict, list[dict]]:
         """``point`` run on the check's packings: (the runs averaged over them, the screen
         packing's own runs)."""
-        per_packing = [self.diagnoser._runs(project, [point], desc, seed=s)[0] for s in self.check_seeds()]
+        per_packing = self.diagnoser._runs_on_packings(project, point, desc, self.check_seeds())
         return mean_runs(per_packing), per_packing[0]
 
     def level_start(self, c: Candidate):
@@ -183,7 +184,7 @@ class LinearScreen(Screen):
         predicts less than ``error`` and is not where the check started.  A clump packing changes
         with the clump aspect, so a finite difference in it is rough: on the 300-sphere grain-shape
         twin neither step helped from 16.3 %, and its level 1.9 at its scales ran 14.8 % (session 10)."""
-        if len(c.effects) != 1 or not hasattr(self, "base_point"):
+        if len(c.effects) != 1 or self.base_point is None:
             return None
         found = self.level_start(c)
         if found is None or not found[1] < error or found[0] == start:
@@ -202,11 +203,11 @@ class LinearScreen(Screen):
         tries: one that helps (no worse than its start, run or predicted by the scales) is the
         next one's start (its Jacobian carried there), one that does not halves the trust
         region, and the last try runs the scaled point itself if no step helped (or, from a run
-        start, the best screen level at its scales: ``fallback``).  The
-        Jacobian is taken on the screen packing alone (one point per parameter; the points that
-        decide, start and tries, run on every check packing: one 300-sphere packing put grain
-        shape's truth at 18.7 % where three put it at 7.8 %).  Sets ``checked_error`` and moves ``screened_point`` to the best point run (its
-        confirmation then only compares: ``Diagnoser.refitted``).  The base
+        start, the best screen level at its scales: ``fallback``).  The Jacobian is taken on the
+        screen packing alone (one point per parameter); the points that decide, start and tries,
+        run on every check packing: one 300-sphere packing put grain shape's truth at 18.7 %
+        where three put it at 7.8 %.  Sets ``checked_error`` and moves ``screened_point`` to the
+        best point run (its confirmation then only compares: ``Diagnoser.refitted``).  The base
         (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
         if c is None:
             return base_point, r_base
@@ -217,10 +218,8 @@ class LinearScreen(Screen):
         runs, screen_runs = self._ranked(proj, point, f"check {label}: start")
         r, r_screen = relative_residuals(d.measurements, runs), relative_residuals(d.measurements, screen_runs)
         first = _rms(r)
-        if not scalable(self.project, point):
-            runs = None
         anchor, r_anchor, run_anchor, words = point, r, True, ""
-        scaled = scale_step(d.measurements, self.project, point, runs) if runs is not None else None
+        scaled = scale_step(d.measurements, self.project, point, runs)       # None when not scalable
         if scaled is not None:                 # the steps start where the scales put it (not run)
             anchor, r_anchor, (fs, fm) = scaled
             run_anchor = False
