@@ -135,8 +135,32 @@ def test_consistent_measurements_get_no_such_finding(tmp_path):
     m = meas(tmp_path, ["ucs,0,peak_stress,95,MPa,2,",          # below sigma1(10 MPa) = 104.1 MPa
                         "triaxial_compression,10-25,cohesion,12.35,MPa,0.5,",
                         "triaxial_compression,10-25,friction_angle,41.51,deg,1,"])
-    assert consistency_findings(m) == []
+    assert not any("disagree" in f for f in consistency_findings(m))
     assert closest_monotone(95e6, 12.35e6, 41.51, 10e6)["rms"] == 0.0
+    on_line = meas(tmp_path, ["ucs,0,peak_stress,54.84,MPa,2,",  # 2 c sqrt(q): on its own line
+                              "triaxial_compression,10-25,cohesion,12.35,MPa,0.5,",
+                              "triaxial_compression,10-25,friction_angle,41.51,deg,1,"])
+    assert consistency_findings(on_line) == []
+
+
+def test_what_a_straight_envelope_can_match_of_the_granite_is_said_before_any_run(granite):
+    """The granite's UCS is 2.29x the intercept of its triaxial line: a model whose envelope is
+    straight from sigma3 = 0 cannot come nearer than rms 26.0 % over UCS, c and phi (18.4 % over
+    its six quantities with E, nu and T exact), and no straight triple tried is nearer."""
+    from yadecal.diagnosis.compare import consistency_findings
+    from yadecal.stats.strength import closest_straight, mohr_coulomb_sigma1
+    line = closest_straight(125.71e6, 12.35e6, 41.51)
+    assert line["ucs"] == pytest.approx(mohr_coulomb_sigma1(line["cohesion"], line["friction_angle"], 0.0), rel=1e-6)
+    rng = np.random.default_rng(2)
+    for _ in range(2000):                                  # random straight triples are all farther
+        dc, dphi = rng.uniform(-0.5, 0.8, 2)
+        c, phi = 12.35e6 * (1 + dc), 41.51 * (1 + dphi)
+        x = np.array([mohr_coulomb_sigma1(c, phi, 0.0) / 125.71e6 - 1, dc, dphi])
+        assert np.dot(x, x) >= line["sum_of_squares"] - 1e-9
+    text = " | ".join(consistency_findings(granite))
+    assert "is 2.29x the intercept of the triaxial line (54.8 MPa)" in text
+    assert f"rms {100 * line['rms']:.1f} % over the three" in text and line["rms"] == pytest.approx(0.260, abs=0.001)
+    assert "18.4 % over all 6 quantities" in text
 
 
 def test_what_a_verdict_cannot_rule_out():

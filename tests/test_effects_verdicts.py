@@ -37,6 +37,8 @@ def rock(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
 class StandIn(Diagnoser):
     """The Diagnoser with its two DEM entry points replaced by the analytic rock."""
 
+    rock = staticmethod(rock)       # a subclass may read another analytic rock
+
     def _count(self, n, desc):
         if n > self.budget - self.dem_runs:
             raise BudgetExhausted(f"{desc} needs {n} new DEM runs, {self.budget - self.dem_runs} left in the budget")
@@ -44,7 +46,7 @@ class StandIn(Diagnoser):
 
     def _rel(self, project, points, desc):
         self._count(4 * len(points), desc)
-        return [(np.array([rock(p, project.effects, self.seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
+        return [(np.array([self.rock(p, project.effects, self.seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
                 for p in points]
 
     def _runs(self, project, points, desc, seed=None):
@@ -52,7 +54,7 @@ class StandIn(Diagnoser):
         self._count(4 * len(points), desc)
         out = []
         for p in points:
-            values, runs = rock(p, project.effects, self.seed if seed is None else seed), {}
+            values, runs = self.rock(p, project.effects, self.seed if seed is None else seed), {}
             for m in self.measurements:
                 runs.setdefault(m.condition, SimpleNamespace(ok=True, properties={})).properties[m.property] = values[m.key]
             out.append(runs)
@@ -64,12 +66,12 @@ class StandIn(Diagnoser):
     def model_comparison(self, project, factors, desc):
         seeds = [self.seed + j for j in range(project.validation_seeds)]
         self._count(4 * len(seeds), desc)
-        vals = [rock(factors, project.effects, s) for s in seeds]
+        vals = [self.rock(factors, project.effects, s) for s in seeds]
         return compare(self.measurements, {k: float(np.mean([v[k] for v in vals])) for k in self.keys},
                        {k: float(np.std([v[k] for v in vals], ddof=1)) for k in self.keys})
 
 
-def twin(tmp_path, truth: dict, effects, nu_extra=0.0):
+def twin(tmp_path, truth: dict, effects, nu_extra=0.0, rock=rock):
     vals = [rock(truth, effects, s, nu_extra) for s in (101, 102, 103)]
     rows = []
     units = {"ucs_p0_peak_stress": ("ucs", "peak_stress", "MPa", 1e6),

@@ -5,11 +5,13 @@ carried to where it puts the point (``linear_screen.scale_step``, ``rescaled_jac
 The case is the one the 500-sphere range twin met: an effect (bonds across gaps) switched on at
 the bond strengths the effect-free base needed, so that its first run is 2-3x too strong; a
 bounded linear step from there went back to the effect switched off."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 import test_effects_verdicts as standin
-from yadecal.diagnosis import linear_screen
+from yadecal.diagnosis import effects, linear_screen
 from yadecal.diagnosis.effects import apply_effects, get
 from yadecal.diagnosis.linear_screen import rescaled_jacobian, scale_step
 from yadecal.diagnosis.results import Candidate
@@ -214,3 +216,80 @@ def test_when_no_step_helps_the_last_try_is_the_best_screen_level_at_its_scales(
     assert c.checked_error < 0.5 * first
     assert c.screened_point["bond_detection_factor"] in [get("interaction_range").value_at(t)["bond_detection_factor"]
                                                           for t in LEVELS]
+
+
+def rough_grains(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
+    """The stand-in rock with grains: clumps raise UCS/T and nu, and every clump aspect builds
+    another packing, so the response ripples about its trend (UCS by 6 %, nu by 3 %)."""
+    out = standin.rock(p, effects, seed, nu_extra)
+    if "grain_shape" in effects:
+        g = p.get("clump_aspect", 1.0) - 1.0
+        out["ucs_p0_peak_stress"] *= 1 + 1.2 * g + 0.06 * np.sin(80 * g)
+        out["ucs_p0_poissons_ratio"] *= 1 + 0.4 * g + 0.03 * np.sin(80 * g + 1)
+    return out
+
+
+class RoughGrains(standin.StandIn):
+    """The stand-in on that rock, with a run store: a point run before on a packing is not new."""
+    rock = staticmethod(rough_grains)
+
+    def _runs(self, project, points, desc, seed=None):
+        key = self.seed if seed is None else seed
+        new = [p for p in points if (tuple(sorted(p.items())), key) not in self._stored]
+        self._stored.update((tuple(sorted(p.items())), key) for p in new)
+        self.dem_runs -= 4 * (len(points) - len(new))           # the stand-in counts every point
+        return super()._runs(project, points, desc, seed)
+
+    @property
+    def _stored(self) -> set:
+        return self.__dict__.setdefault("_store_keys", set())
+
+
+def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_path, monkeypatch):
+    """Grain shape's parameter builds another packing (``Effect.sampled``): its check runs the
+    projection and every screen level on the check's packings, starts from the one that predicts
+    best at its scales, takes the clump aspect's Jacobian column as the least-squares slope through
+    the levels (no finite difference in it), ends no worse than that start predicted, and keeps
+    to the plan's price (the levels' screen-packing runs are in the store)."""
+    truth = {**standin.BASE, "bond_tensile_strength": 14e6, "clump_aspect": 1.5}    # between levels 1.3 and 1.6
+    meas = standin.twin(tmp_path, truth, ("grain_shape",), rock=rough_grains)
+    e = get("grain_shape")
+    levels = [e.value_at(t) for t in LEVELS]
+    spent, priced, differenced = {}, {}, {}
+    for sampled in (False, True):
+        monkeypatch.setitem(effects.EFFECTS, "grain_shape", replace(e, sampled=sampled))
+        d = RoughGrains(None, meas, standin.base_project(150, validation_seeds=2), standin.BASE,
+                        effects=["grain_shape"], budget=4000, log=lambda s: None)
+        d._state = {"baseline": None}
+        priced[sampled] = d.plan()["check"] // len(meas.conditions())
+        d.screener.prepare(dict(standin.BASE))          # where the screen's levels ran
+        proj = apply_effects(d.project, ("grain_shape",))
+        d._runs(proj, [{**standin.BASE, **lv} for lv in levels], "screen: grain_shape")   # the store holds them
+        jacobian = d._jacobian
+        monkeypatch.setattr(d, "_jacobian", lambda p, pt, names, r0, desc: (
+            differenced.__setitem__(sampled, list(names)) or jacobian(p, pt, names, r0, desc)))
+        start = {**standin.BASE, "clump_aspect": 1.15}
+        c = Candidate(("grain_shape",), ["clump_aspect"], screened_error=0.1, screened_point=dict(start),
+                      thetas=[0.15 / 0.9], curves=[((0.0, *LEVELS), None)])
+        before = d.dem_runs
+        d.screener.check(c, start, None, None, steps=2)
+        spent[sampled] = (d.dem_runs - before) // 4
+    assert "clump_aspect" in differenced[False] and "clump_aspect" not in differenced[True]
+    words = c.evidence[-1]
+    assert "clump_aspect sampled" in words and "slope through its levels" in words
+    # the start predicted best among the projection and the levels, at its scales
+    predictions = {}
+    for point in [start] + [{**standin.BASE, **lv} for lv in levels]:
+        runs = linear_screen.mean_runs(d._runs_on_packings(proj, point, "again", d.rank_seeds))
+        step = scale_step(meas, d.project, point, runs)
+        predictions[point["clump_aspect"]] = rms(step[1] if step else relative_residuals(meas, runs))
+    assert c.checked_error <= min(predictions.values()) + 1e-9, (c.checked_error, predictions)
+    # the column: the slope of the levels' averaged residuals over the range coordinate
+    u = np.array([(lv["clump_aspect"] - 1.0) / 0.9 for lv in levels])
+    R = np.array([relative_residuals(meas, linear_screen.mean_runs(
+        d._runs_on_packings(proj, {**standin.BASE, **lv}, "again", d.rank_seeds))) for lv in levels])
+    slope = np.polyfit(u, R, 1)[0]
+    got = d.screener.sampled_start(c, proj)[3]
+    assert np.allclose(got, slope)
+    # the second packing's three levels replace the clump aspect's one finite difference
+    assert spent[True] <= priced[True] and priced[True] - priced[False] == len(LEVELS) - 1, (spent, priced)

@@ -8,12 +8,16 @@ triaxial peaks at 5, 10 and 20 MPa) that hides an effect, made unlike the model:
   (yadecal.calibration.twin_data.honest_twin).
 
     python workflows/default_diagnose.py --effect interaction_range [--particles 500] [--out out/default_diag]
-        [--workers 1] [--make-only] [--truth-check]
+        [--workers 1] [--make-only] [--truth-check] [--hidden clump_aspect=1.5]
 
 ``--particles`` is the sphere count of the default D x 2D specimen whose sphere size the twin
 keeps (500 is the default of `yadecal diagnose`; another count is passed to it as --particles).  The diagnose command runs with the default
 budget (500) and the default specimen; ``--workers 1`` is added (machine rule: one engine
 process at a time), which changes the wall time only.  Set YADECAL_STORE to keep the runs.
+
+``--hidden`` sets the hidden effect's values (default: ``yadecal.diagnosis.twin.HIDDEN``), so
+that a twin need not sit on one of the screen's levels (clumps 1.6 is the grain-shape screen's
+middle level).
 
 ``--truth-check`` then runs the twin's own truth (its base parameters and hidden effect) on the
 model that diagnosed it (the project of the diagnosis's base calibration), at its closed-form
@@ -40,24 +44,31 @@ TRUTH = {"bond_tensile_strength": 40e6, "bond_shear_strength": 60e6, "contact_mo
 
 
 def main():
+    from yadecal.diagnosis.effects import parse_point
     from yadecal.diagnosis.twin import HIDDEN
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--effect", default="interaction_range", help="hidden effect(s), 'a+b' for a pair, or 'none'")
     ap.add_argument("--particles", type=int, default=500)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default="out/default_diag")
+    ap.add_argument("--hidden", default="", help="the hidden effect's values, name=value,... (default: twin.HIDDEN)")
     ap.add_argument("--make-only", action="store_true", help="write the measurements and stop")
     ap.add_argument("--truth-check", action="store_true",
                     help="then run the twin's truth on the diagnosing model (validation packings)")
     a = ap.parse_args()
     if a.truth_check and a.effect == "none":
         ap.error("--truth-check needs a hidden effect: --effect none has no truth beyond the base to check")
-    out = Path(a.out) / a.effect
+    names = [] if a.effect == "none" else a.effect.split("+")
+    hidden = {k: v for name in names for k, v in HIDDEN[name].items()}
+    given = parse_point(a.hidden, "--hidden")
+    if set(given) - set(hidden):
+        ap.error(f"--hidden: {', '.join(sorted(set(given) - set(hidden)))} is not a parameter of {a.effect}")
+    hidden.update(given)
+    out = Path(a.out) / (a.effect + "".join(f"_{k}{v:g}" for k, v in given.items()))
     out.mkdir(parents=True, exist_ok=True)
     truth, numerics, packing = dict(TRUTH), dict(TWIN_NUMERICS), {}
-    for name in ([] if a.effect == "none" else a.effect.split("+")):
-        for k, v in HIDDEN[name].items():
-            (numerics if k in NUMERICS else packing if k in SPECIMEN_FACTORS else truth)[k] = v
+    for k, v in hidden.items():
+        (numerics if k in NUMERICS else packing if k in SPECIMEN_FACTORS else truth)[k] = v
     t0 = time.perf_counter()
     path = honest_twin(Laboratory(), truth, out / "measurements.csv", quantities=FULL_QUANTITIES,
                        particles=a.particles, numerics=numerics, progress=False, packing=packing)

@@ -17,9 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from yadecal.calibration.measurements import Measurements
-from yadecal.stats.strength import closest_monotone, confinement_gain, mohr_coulomb_triaxial
+from yadecal.stats.strength import (closest_monotone, closest_straight, confinement_gain, mohr_coulomb_sigma1,
+                                    mohr_coulomb_triaxial)
 
 Z_FAIL = 2.0
+STRAIGHT_WORTH_SAYING = 0.05    # a straight envelope's floor (rms over UCS, c, phi) said above this
 NAMES = {"peak_stress": "peak stress", "youngs_modulus": "Young's modulus", "poissons_ratio": "Poisson's ratio",
          "tensile_strength": "tensile strength", "cohesion": "cohesion", "friction_angle": "friction angle",
          "peak_shear_stress": "peak shear stress", "residual_shear_stress": "residual shear stress",
@@ -242,25 +244,44 @@ def envelope_rows(measurements: Measurements) -> tuple | None:
 def consistency_findings(measurements: Measurements) -> list[str]:
     """What the measurements say of each other before any run: a UCS above the strength of the
     triaxial envelope at its lowest confinement, and what the closest model whose strength rises
-    with confinement can match of UCS, c and phi then (``strength.closest_monotone``)."""
+    with confinement can match of UCS, c and phi then (``strength.closest_monotone``); a UCS far
+    from the intercept of its triaxial line, and what a model whose envelope is one straight line
+    from sigma3 = 0 can match then, over the three and over every measured quantity
+    (``strength.closest_straight``)."""
     triple = envelope_rows(measurements)
     if not triple:
         return []
     u, c, phi = triple
+    out = []
     lo = c.confining_range[0]
     gain = confinement_gain(u.value, c.value, phi.value, lo)
-    if gain >= 1.0:
-        return []
-    words = (f"the measurements disagree with each other: the UCS ({u.value / 1e6:.1f} MPa) lies above the "
-             f"triaxial envelope's strength at σ3 = {lo / 1e6:g} MPa ({gain * u.value / 1e6:.1f} MPa), which no "
-             f"strength rising with confinement can do")
+    if gain < 1.0:
+        words = (f"the measurements disagree with each other: the UCS ({u.value / 1e6:.1f} MPa) lies above the "
+                 f"triaxial envelope's strength at σ3 = {lo / 1e6:g} MPa ({gain * u.value / 1e6:.1f} MPa), which no "
+                 f"strength rising with confinement can do")
+        try:
+            best = closest_monotone(u.value, c.value, phi.value, lo)
+            du, dc, dphi = (100 * v for v in best["relative_changes"])
+            words += (f"; the closest model that does is off by UCS {du:+.1f} %, cohesion {dc:+.1f} %, "
+                      f"friction angle {dphi:+.1f} % (rms {100 * best['rms']:.1f} % over the three)")
+        except ValueError:
+            pass
+        out.append(words)
     try:
-        best = closest_monotone(u.value, c.value, phi.value, lo)
+        line = closest_straight(u.value, c.value, phi.value)
     except ValueError:
-        return [words]
-    du, dc, dphi = (100 * v for v in best["relative_changes"])
-    return [f"{words}; the closest model that does is off by UCS {du:+.1f} %, cohesion {dc:+.1f} %, "
-            f"friction angle {dphi:+.1f} % (rms {100 * best['rms']:.1f} % over the three)"]
+        return out
+    if line["rms"] > STRAIGHT_WORTH_SAYING:
+        du, dc, dphi = (100 * v for v in line["relative_changes"])
+        intercept = mohr_coulomb_sigma1(c.value, phi.value, 0.0)
+        out.append(f"the UCS ({u.value / 1e6:.1f} MPa) is {u.value / intercept:.2f}x the intercept of the triaxial "
+                   f"line ({intercept / 1e6:.1f} MPa): a model whose envelope is one straight line from σ3 = 0 "
+                   f"is off by at least UCS {du:+.1f} %, cohesion {dc:+.1f} %, friction angle {dphi:+.1f} % "
+                   f"(rms {100 * line['rms']:.1f} % over the three, "
+                   f"{100 * math.sqrt(line['sum_of_squares'] / len(measurements)):.1f} % over all "
+                   f"{len(measurements)} quantities with the others exact); to do better its UCS must lie "
+                   f"above its own triaxial line")
+    return out
 
 
 def symptoms_of(rows: list[dict], derived: list[dict]) -> list[str]:

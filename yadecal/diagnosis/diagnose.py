@@ -270,7 +270,8 @@ class Diagnoser:
                                    for a, b in itertools.combinations(screened, 2))
         budget_plan = BudgetPlan(costs, self.screener, pairs, len(screened),
                                  max([len(get(e).free) for e in screened], default=1),
-                                 self._state["baseline"] is None, self._scaled_base_runs())
+                                 self._state["baseline"] is None, self._scaled_base_runs(),
+                                 max([self.screener.effect_points(get(e)) for e in screened], default=1))
         effort = Effort(self.confirm, self.checked, self.check_steps, self.check_pair)
         plan, shrunk = budget_plan.fit(effort, self.budget - self.dem_runs)
         self.confirm, self.checked, self.check_steps = effort.confirm, effort.checked, effort.check_steps

@@ -51,6 +51,13 @@ class Effect:
     needs_joint_dip: bool = False
     source: str = ""                # the paper that proposed it as a remedy
     on_fraction: float = ON         # "on" beyond this fraction of its range from 'off' (diagnose._on)
+    # its parameter builds another packing (a clump packing changes with the clump aspect), so a
+    # finite difference in it is rough: the check samples its levels (LinearScreen.sampled_start)
+    sampled: bool = False
+
+    def __post_init__(self):
+        if self.sampled and len(self.free) != 1:
+            raise ValueError(f"effect {self.name}: a sampled effect has one parameter, not {len(self.free)}")
 
     @property
     def n_parameters(self) -> int:
@@ -143,7 +150,8 @@ EFFECTS = {e.name: e for e in [
            signature={"ucs_over_tensile": +1, "friction_angle": +1, "peak_stress": +1},
            cures=("low_ucs_over_t", "low_friction_angle", "flat_envelope"),
            source="Cho, Martin & Sego (2007), Int. J. Rock Mech. Min. Sci. 44: clumped particles "
-                  "raise UCS/T and the friction angle of bonded-particle models"),
+                  "raise UCS/T and the friction angle of bonded-particle models",
+           sampled=True),
     Effect("porosity",
            "Packing density as a calibration variable (compaction friction of the packing stage: "
            "lower friction, denser packing, more contacts per sphere). Denser packings are stiffer, "

@@ -25,7 +25,7 @@ from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, poi
 from yadecal.diagnosis.results import Candidate
 from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, mean_runs, relative_residuals,
                                             rms as _rms, scale_bounds, scaled_point)
-from yadecal.diagnosis.screen import Screen
+from yadecal.diagnosis.screen import LEVELS, Screen
 
 
 def curve(levels, shift):
@@ -178,6 +178,53 @@ class LinearScreen(Screen):
                 best = (start, err, t)
         return best
 
+    def sampled(self, c: Candidate):
+        """The effect of a single whose check samples its levels (``Effect.sampled``), else None."""
+        if len(c.effects) != 1 or self.base_point is None:
+            return None
+        e = get(c.effects[0])
+        return e if e.sampled else None
+
+    def sampled_start(self, c: Candidate, proj) -> tuple[dict, dict, dict, np.ndarray, str]:
+        """Where the check of a sampled single starts, and its parameter's Jacobian column
+        (``Effect.sampled``: its parameter builds another packing, so a finite difference of 10 %
+        of its range in it is rough; from the 300-sphere grain-shape twin's projected clump
+        aspect 1.15 no step helped, session 10).  Its projected point and each screen level (at
+        the base the levels ran at, whose screen-packing runs are in the store) run on the
+        check's packings; the start is the one whose runs, at their closed-form scales, predict
+        the least error; the column is the least-squares slope of the levels' averaged residuals
+        over the parameter's range coordinate (a secant across the whole range, not a difference).
+        (start point, its averaged runs, its screen-packing runs, the column, the words)."""
+        e, d = get(c.effects[0]), self.diagnoser
+        (name, (lo, hi)), = e.free.items()
+        tries = [(dict(c.screened_point), "its projection")] + \
+                [({**self.base_point, **e.value_at(t)}, f"level {_fmt(e.value_at(t))}") for t in LEVELS]
+        best, said, levels = None, [], []
+        for i, (point, what) in enumerate(tries):
+            runs, screen_runs = self._ranked(proj, point, f"check {c.effect}: {what}")
+            r = relative_residuals(d.measurements, runs)
+            if i:
+                levels.append(((point[name] - lo) / (hi - lo), r))
+            step = scale_step(d.measurements, self.project, point, runs)
+            err = _rms(step[1] if step else r)
+            said.append(f"{what} {100 * err:.1f} %")
+            if best is None or err < best[0]:
+                best = (err, point, runs, screen_runs, what)
+        u = np.array([x for x, _ in levels])
+        R = np.array([r for _, r in levels])
+        column = np.nan_to_num(((u - u.mean()) @ (R - R.mean(axis=0))) / ((u - u.mean()) @ (u - u.mean())))
+        words = (f"; {name} sampled, each at its scales ({', '.join(said)}): started at {best[4]}, "
+                 f"its Jacobian column the slope through its levels")
+        return best[1], best[2], best[3], column, words
+
+    def effect_points(self, effect) -> int:
+        """Check points a single's own part costs: its Jacobian columns, or for a sampled effect
+        its screen levels on the check's other packings (their screen-packing runs are stored;
+        its projected point is the start every check runs)."""
+        if effect.sampled:
+            return (len(self.check_seeds()) - 1) * len(LEVELS)
+        return effect.n_parameters
+
     def fallback(self, c: Candidate, start: dict, error: float) -> dict | None:
         """The last try of a check in which no step helped: the single's best screen level at the
         closed-form scales its runs call for (``level_start``, no new run to find it), when that
@@ -195,16 +242,13 @@ class LinearScreen(Screen):
               steps: int) -> tuple[dict, np.ndarray]:
         """A cheap re-fit of ``c`` on the check's packings (``check_seeds``: the screen's and the
         next validation packings, their runs averaged), every parameter (base and effect) free:
-        run its start (the screen's optimum), take the closed-form scale step from those runs,
-        compute the candidate's own Jacobian there (one point per parameter: bonds across gaps
-        multiply the UCS 6-8x at the top screen level, so the base's Jacobian is no guide there;
-        corrected by rank-one updates it ranked rolling resistance at 32.7 % where one step on
-        its own Jacobian reached 7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton
-        tries: one that helps (no worse than its start, run or predicted by the scales) is the
-        next one's start (its Jacobian carried there), one that does not halves the trust
-        region, and the last try runs the scaled point itself if no step helped (or, from a run
-        start, the best screen level at its scales: ``fallback``).  The Jacobian is taken on the
-        screen packing alone (one point per parameter); the points that decide, start and tries,
+        run its start (``start``: the screen's optimum, or a sampled single's best level), take
+        the closed-form scale step from those runs, compute the candidate's own Jacobian there
+        (``own_jacobian``, one point per parameter: bonds across gaps multiply the UCS 6-8x at
+        the top screen level, so the base's Jacobian is no guide there; corrected by rank-one
+        updates it ranked rolling resistance at 32.7 % where one step on its own Jacobian reached
+        7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton tries (``tries``).  The
+        Jacobian is taken on the screen packing alone; the points that decide, start and tries,
         run on every check packing: one 300-sphere packing put grain shape's truth at 18.7 %
         where three put it at 7.8 %.  Sets ``checked_error`` and moves ``screened_point`` to the
         best point run (its confirmation then only compares: ``Diagnoser.refitted``).  The base
@@ -214,57 +258,90 @@ class LinearScreen(Screen):
         d = self.diagnoser
         proj = apply_effects(d.project, c.effects)
         names = list(proj.free)
-        point, label = dict(c.screened_point), c.effect
-        runs, screen_runs = self._ranked(proj, point, f"check {label}: start")
+        point, runs, screen_runs, column, words = self.start(c, proj)
         r, r_screen = relative_residuals(d.measurements, runs), relative_residuals(d.measurements, screen_runs)
-        first = _rms(r)
-        anchor, r_anchor, run_anchor, words = point, r, True, ""
+        anchor, r_anchor = point, r
         scaled = scale_step(d.measurements, self.project, point, runs)       # None when not scalable
         if scaled is not None:                 # the steps start where the scales put it (not run)
             anchor, r_anchor, (fs, fm) = scaled
-            run_anchor = False
-            words = (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
-                     f"{100 * _rms(r_anchor):.1f} %")
+            words += (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
+                      f"{100 * _rms(r_anchor):.1f} %")
         proj = boxed_around(proj, [point, anchor])      # the scales may have left the base's box
-        Jc = d._jacobian(proj, point, names, r_screen, f"check {label}: its Jacobian")
-        Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor if scaled is not None else r, anchor)
-        best, trust = (point, r), TRUST
+        Jc = self.own_jacobian(c, proj, names, point, r_screen, column)
+        Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor, anchor)
+        best, said = self.tries(c, proj, names, (point, r), (anchor, r_anchor, scaled is None), Jc, steps,
+                                fallback=column is None)
+        c.checked_error, c.screened_point = _rms(best[1]), best[0]
+        c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
+        c.evidence.append(f"checked on {d.checked_on} (re-fitted on its own Jacobian, {len(names)} parameters): "
+                          f"rms error {100 * _rms(r):.1f} % at the start (projected {100 * c.screened_error:.1f} %)"
+                          f"{words}{said}, {100 * c.checked_error:.1f} % at the best point run "
+                          f"({_fmt({k: v for k, v in best[0].items() if k not in self.project.free})})")
+        return best
+
+    def start(self, c: Candidate, proj) -> tuple[dict, dict, dict, np.ndarray | None, str]:
+        """The check's start, run on its packings: the screen's optimum, or for a sampled single
+        the best of its levels (``sampled_start``, with its parameter's Jacobian column).
+        (point, averaged runs, screen-packing runs, the sampled column or None, words)."""
+        if self.sampled(c) is not None:
+            return self.sampled_start(c, proj)
+        point = dict(c.screened_point)
+        runs, screen_runs = self._ranked(proj, point, f"check {c.effect}: start")
+        return point, runs, screen_runs, None, ""
+
+    def own_jacobian(self, c: Candidate, proj, names: list, point: dict, r_screen: np.ndarray,
+                     column: np.ndarray | None) -> np.ndarray:
+        """The candidate's Jacobian at its start, on the screen packing: one finite difference per
+        parameter, but a sampled parameter's column is the slope through its levels (``column``)."""
+        d, sampled = self.diagnoser, self.sampled(c)
+        differenced = [n for n in names if column is None or n not in sampled.free]
+        Jd = d._jacobian(proj, point, differenced, r_screen, f"check {c.effect}: its Jacobian")
+        if column is None:
+            return Jd
+        return np.column_stack([Jd[:, differenced.index(n)] if n in differenced else column for n in names])
+
+    def tries(self, c: Candidate, proj, names: list, start: tuple, anchor: tuple, Jc: np.ndarray, steps: int,
+              fallback: bool = True) -> tuple[tuple[dict, np.ndarray], str]:
+        """Up to ``steps`` bounded Gauss-Newton tries from ``anchor`` = (point, residual, whether
+        it ran), each run on the check's packings: one that helps (no worse than its anchor, run
+        or predicted by the scales) is the next one's anchor, its Jacobian carried there; one that
+        does not halves the trust region; the last try runs the scaled anchor itself if it never
+        ran, or (``fallback``, from a run start where no step helped) the single's best screen
+        level at its scales.  The best (point, residual) run, ``start`` included, and the words."""
+        d, words = self.diagnoser, ""
+        point = start[0]
+        (a_point, r_anchor, run_anchor), best, trust = anchor, start, TRUST
         for k in range(steps):
             last = k == steps - 1 and k > 0
-            level = self.fallback(c, point, _rms(best[1])) if last and run_anchor and best[0] is point else None
+            level = (self.fallback(c, point, _rms(best[1]))
+                     if fallback and last and run_anchor and best[0] is point else None)
             if not run_anchor and last:
-                new = anchor                   # the last try: the scaled point itself
+                new = a_point                  # the last try: the scaled point itself
             elif level is not None:
                 new = level                    # nothing helped: the best screen level, scaled
                 words += "; no step helped, so the last try ran its best screen level at its scales"
             else:
-                u = coordinates(proj, anchor, names)
+                u = coordinates(proj, a_point, names)
                 du = bounded_step(r_anchor, Jc, u, trust)
                 if np.max(np.abs(du), initial=0.0) < 1e-3:
                     if run_anchor:
                         break
                     du = np.zeros(len(names))
-                new = point_at(proj, anchor, names, u + du)
-            r_new = relative_residuals(d.measurements, self._ranked(proj, new, f"check {label}: step")[0])
+                new = point_at(proj, a_point, names, u + du)
+            r_new = relative_residuals(d.measurements, self._ranked(proj, new, f"check {c.effect}: step")[0])
             if _rms(r_new) < _rms(best[1]):
                 best = (new, r_new)
-            if _rms(r_new) <= _rms(r_anchor) and new is not anchor:
+            if _rms(r_new) <= _rms(r_anchor) and new is not a_point:
                 # a try that helped (as good as its start, run or predicted by the scales): the
                 # next one starts from it, the Jacobian carried there (the 500-sphere range twin's
                 # check went 29.8 -> 11.4 % in one try, its truth 5.8 %)
-                Jc = rescaled_jacobian(Jc, names, r_anchor, anchor, r_new, new)
-                anchor, r_anchor, run_anchor = new, r_new, True
+                Jc = rescaled_jacobian(Jc, names, r_anchor, a_point, r_new, new)
+                a_point, r_anchor, run_anchor = new, r_new, True
                 continue
-            if new is anchor:
+            if new is a_point:
                 break
             trust /= 2
-        c.checked_error, c.screened_point = _rms(best[1]), best[0]
-        c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
-        c.evidence.append(f"checked on {d.checked_on} (re-fitted on its own Jacobian, {len(names)} parameters): "
-                          f"rms error {100 * first:.1f} % at the start (projected {100 * c.screened_error:.1f} %)"
-                          f"{words}, {100 * c.checked_error:.1f} % at the best point run "
-                          f"({_fmt({k: v for k, v in best[0].items() if k not in self.project.free})})")
-        return best
+        return best, words
 
     def check_words(self, steps: int) -> str:
         return "nothing (re-fitted on its own Jacobian before the screen)"

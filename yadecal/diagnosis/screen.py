@@ -112,6 +112,10 @@ class Screen(ABC):
                      effect_parameters: int = 1) -> int:
         """Points the check runs at most (the budget plan)."""
 
+    def effect_points(self, effect) -> int:
+        """Check points a checked single's own part costs (the budget plan): its parameters."""
+        return effect.n_parameters
+
     def factor_points(self) -> int:
         """Points the screen runs for the base's factors (the budget plan)."""
         return 0

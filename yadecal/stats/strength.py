@@ -5,7 +5,8 @@
 - Mohr–Coulomb from direct shear: tau = c + sigma_n tan phi.
 - Consistency of a UCS with an envelope fitted at higher confinement: a rock's strength can only
   rise with confinement, so UCS <= sigma1(sigma3_low) on that envelope (``confinement_gain``,
-  ``closest_monotone``).
+  ``closest_monotone``); and what a straight envelope from sigma3 = 0 can match of UCS, c and
+  phi together (``closest_straight``).
 - Hoek–Brown (intact rock, s = 1, a = 0.5): sigma1 = sigma3 + sigma_c sqrt(m_i sigma3/sigma_c + 1).
 - Mogi (1967), 003_da92f10f9c887c06.txt Eq. 3: (sigma1 - sigma3)/2 = f[(sigma1 + beta sigma2 + sigma3)/2],
   f parabolic (A x^2 + B x + C); beta chosen to minimise the misfit.
@@ -68,6 +69,29 @@ def closest_monotone(ucs: float, cohesion: float, friction_angle: float, sigma3_
     u, c, phi = (float(v) for v in at(res.x))
     return {"ucs": u, "cohesion": c, "friction_angle": phi, "relative_changes": tuple(float(v) for v in res.x),
             "rms": float(math.sqrt(np.dot(res.x, res.x) / 3))}
+
+
+def closest_straight(ucs: float, cohesion: float, friction_angle: float) -> dict:
+    """The (UCS, c, phi) nearest in relative terms (least squares of the three relative changes)
+    to the given ones with the UCS on the envelope's own line, UCS = 2 c sqrt(q): what a model
+    whose strength is one straight Mohr-Coulomb line from sigma3 = 0 through the triaxial range
+    can match of these three.  The Shuichang granite (UCS 125.7 MPa on a line whose intercept is
+    54.8 MPa) allows no better than UCS -32 %, c +18 %, phi +26 %."""
+    def at(x):
+        return ucs * (1 + x[0]), cohesion * (1 + x[1]), friction_angle * (1 + x[2])
+
+    def on_line(x):                                    # = 0: the UCS on its own line (units of the UCS)
+        u, c, phi = at(x)
+        return (mohr_coulomb_sigma1(c, phi, 0.0) - u) / ucs
+
+    res = minimize(lambda x: float(np.dot(x, x)), np.zeros(3), method="SLSQP",
+                   bounds=[(-0.9, 2.0), (-0.9, 2.0), (-0.9, min(2.0, 89.0 / max(friction_angle, 1e-3) - 1))],
+                   constraints=[{"type": "eq", "fun": on_line}])
+    if not res.success or abs(on_line(res.x)) > 1e-6:
+        raise ValueError(f"no straight envelope found near {ucs:g}, {cohesion:g}, {friction_angle:g}: {res.message}")
+    u, c, phi = (float(v) for v in at(res.x))
+    return {"ucs": u, "cohesion": c, "friction_angle": phi, "relative_changes": tuple(float(v) for v in res.x),
+            "sum_of_squares": float(np.dot(res.x, res.x)), "rms": float(math.sqrt(np.dot(res.x, res.x) / 3))}
 
 
 def mohr_coulomb_shear(normal_stress, shear_stress) -> dict:
