@@ -246,11 +246,11 @@ class RoughGrains(standin.StandIn):
 
 
 def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_path, monkeypatch):
-    """Grain shape's parameter builds another packing (``Effect.sampled``): its check runs the
-    projection and every screen level on the check's packings, starts from the one that predicts
-    best at its scales, takes the clump aspect's Jacobian column as the least-squares slope through
-    the levels (no finite difference in it), ends no worse than that start predicted, and keeps
-    to the plan's price (the levels' screen-packing runs are in the store)."""
+    """Grain shape's parameter builds another packing (``Effect.sampled``): its check runs every
+    screen level on the check's packings, starts from the one that predicts best at its scales,
+    takes the clump aspect's Jacobian column as the least-squares slope through the levels (no
+    finite difference in it), ends no worse than that start predicted, and costs what the plain
+    check costs (the levels' screen-packing runs are in the store)."""
     truth = {**standin.BASE, "bond_tensile_strength": 14e6, "clump_aspect": 1.5}    # between levels 1.3 and 1.6
     meas = standin.twin(tmp_path, truth, ("grain_shape",), rock=rough_grains)
     e = get("grain_shape")
@@ -276,10 +276,10 @@ def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_pa
         spent[sampled] = (d.dem_runs - before) // 4
     assert "clump_aspect" in differenced[False] and "clump_aspect" not in differenced[True]
     words = c.evidence[-1]
-    assert "clump_aspect sampled" in words and "slope through its levels" in words
-    # the start predicted best among the projection and the levels, at its scales
+    assert "clump_aspect sampled at its screen levels" in words and "slope through the levels" in words
+    # the start predicted best among the levels, at its scales
     predictions = {}
-    for point in [start] + [{**standin.BASE, **lv} for lv in levels]:
+    for point in [{**standin.BASE, **lv} for lv in levels]:
         runs = linear_screen.mean_runs(d._runs_on_packings(proj, point, "again", d.rank_seeds))
         step = scale_step(meas, d.project, point, runs)
         predictions[point["clump_aspect"]] = rms(step[1] if step else relative_residuals(meas, runs))
@@ -291,5 +291,5 @@ def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_pa
     slope = np.polyfit(u, R, 1)[0]
     got = d.screener.sampled_start(c, proj)[3]
     assert np.allclose(got, slope)
-    # the second packing's three levels replace the clump aspect's one finite difference
-    assert spent[True] <= priced[True] and priced[True] - priced[False] == len(LEVELS) - 1, (spent, priced)
+    # the second packing's three levels replace the start and the clump aspect's finite difference
+    assert spent[True] <= priced[True] == priced[False], (spent, priced)

@@ -189,22 +189,21 @@ class LinearScreen(Screen):
         """Where the check of a sampled single starts, and its parameter's Jacobian column
         (``Effect.sampled``: its parameter builds another packing, so a finite difference of 10 %
         of its range in it is rough; from the 300-sphere grain-shape twin's projected clump
-        aspect 1.15 no step helped, session 10).  Its projected point and each screen level (at
-        the base the levels ran at, whose screen-packing runs are in the store) run on the
-        check's packings; the start is the one whose runs, at their closed-form scales, predict
-        the least error; the column is the least-squares slope of the levels' averaged residuals
-        over the parameter's range coordinate (a secant across the whole range, not a difference).
+        aspect 1.15 no step helped, session 10).  Each screen level (at the base the levels ran
+        at, whose screen-packing runs are in the store) runs on the check's packings; the start
+        is the one whose runs, at their closed-form scales, predict the least error; the column
+        is the least-squares slope of the levels' averaged residuals over the parameter's range
+        coordinate (a secant across the whole range, not a difference).  On two check packings
+        that costs what the plain check's start and finite difference cost.
         (start point, its averaged runs, its screen-packing runs, the column, the words)."""
         e, d = get(c.effects[0]), self.diagnoser
         (name, (lo, hi)), = e.free.items()
-        tries = [(dict(c.screened_point), "its projection")] + \
-                [({**self.base_point, **e.value_at(t)}, f"level {_fmt(e.value_at(t))}") for t in LEVELS]
         best, said, levels = None, [], []
-        for i, (point, what) in enumerate(tries):
+        for t in LEVELS:
+            point, what = {**self.base_point, **e.value_at(t)}, f"level {_fmt(e.value_at(t))}"
             runs, screen_runs = self._ranked(proj, point, f"check {c.effect}: {what}")
             r = relative_residuals(d.measurements, runs)
-            if i:
-                levels.append(((point[name] - lo) / (hi - lo), r))
+            levels.append(((point[name] - lo) / (hi - lo), r))
             step = scale_step(d.measurements, self.project, point, runs)
             err = _rms(step[1] if step else r)
             said.append(f"{what} {100 * err:.1f} %")
@@ -213,16 +212,17 @@ class LinearScreen(Screen):
         u = np.array([x for x, _ in levels])
         R = np.array([r for _, r in levels])
         column = np.nan_to_num(((u - u.mean()) @ (R - R.mean(axis=0))) / ((u - u.mean()) @ (u - u.mean())))
-        words = (f"; {name} sampled, each at its scales ({', '.join(said)}): started at {best[4]}, "
-                 f"its Jacobian column the slope through its levels")
+        words = (f"; {name} sampled at its screen levels, each at its scales ({', '.join(said)}): started "
+                 f"at {best[4]}, its Jacobian column the slope through the levels")
         return best[1], best[2], best[3], column, words
 
     def effect_points(self, effect) -> int:
-        """Check points a single's own part costs: its Jacobian columns, or for a sampled effect
-        its screen levels on the check's other packings (their screen-packing runs are stored;
-        its projected point is the start every check runs)."""
+        """Check points a single's own part costs beyond its start: its Jacobian columns, or for a
+        sampled effect its screen levels on the check's other packings (their screen-packing runs
+        are stored) less the start they replace."""
         if effect.sampled:
-            return (len(self.check_seeds()) - 1) * len(LEVELS)
+            seeds = len(self.check_seeds())
+            return max(0, (seeds - 1) * len(LEVELS) - seeds)
         return effect.n_parameters
 
     def fallback(self, c: Candidate, start: dict, error: float) -> dict | None:
