@@ -9,7 +9,9 @@ runs averaged): the candidate's start run, the closed-form scale step from
 those runs (``scale_step``: an effect that puts 3x more bonds per sphere needs bond strengths 3x
 lower, one scale away, which a linear step in a bounded box cannot reach), the candidate's own
 Jacobian, and a bounded Gauss-Newton step.  A single the projection left off starts at the
-screen level whose runs, scaled in closed form, predict the least error (``level_start``).
+screen level whose runs, scaled in closed form, predict the least error (``level_start``).  A
+sampled single (grain shape: its parameter builds another packing) is not differentiated in its
+parameter: its check samples the screen levels on the check's packings (``sampled_start``).
 """
 from __future__ import annotations
 
