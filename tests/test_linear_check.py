@@ -233,16 +233,16 @@ class RoughGrains(standin.StandIn):
     """The stand-in on that rock, with a run store: a point run before on a packing is not new."""
     rock = staticmethod(rough_grains)
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._stored = set()
+
     def _runs(self, project, points, desc, seed=None):
         key = self.seed if seed is None else seed
         new = [p for p in points if (tuple(sorted(p.items())), key) not in self._stored]
         self._stored.update((tuple(sorted(p.items())), key) for p in new)
         self.dem_runs -= 4 * (len(points) - len(new))           # the stand-in counts every point
         return super()._runs(project, points, desc, seed)
-
-    @property
-    def _stored(self) -> set:
-        return self.__dict__.setdefault("_store_keys", set())
 
 
 def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_path, monkeypatch):

@@ -17,7 +17,8 @@ process at a time), which changes the wall time only.  Set YADECAL_STORE to keep
 
 ``--hidden`` sets the hidden effect's values (default: ``yadecal.diagnosis.twin.HIDDEN``), so
 that a twin need not sit on one of the screen's levels (clumps 1.6 is the grain-shape screen's
-middle level).
+middle level); the results then go to ``<out>/<effect>_<name><value>`` (e.g.
+``grain_shape_clump_aspect1.5``), apart from the default twin's.
 
 ``--truth-check`` then runs the twin's own truth (its base parameters and hidden effect) on the
 model that diagnosed it (the project of the diagnosis's base calibration), at its closed-form
@@ -59,6 +60,8 @@ def main():
     if a.truth_check and a.effect == "none":
         ap.error("--truth-check needs a hidden effect: --effect none has no truth beyond the base to check")
     names = [] if a.effect == "none" else a.effect.split("+")
+    if set(names) - set(HIDDEN):
+        ap.error(f"--effect: {', '.join(sorted(set(names) - set(HIDDEN)))} has no twin; known: {', '.join(HIDDEN)}")
     hidden = {k: v for name in names for k, v in HIDDEN[name].items()}
     given = parse_point(a.hidden, "--hidden")
     if set(given) - set(hidden):
