@@ -96,7 +96,7 @@ class BudgetPlan:
     largest_effect: int         # parameters of the largest screened effect
     baseline_to_run: bool
     scaled_base_runs: int       # the base's scaled re-fit, while not yet paid
-    check_effect_points: int | None = None  # a checked single's own part at most (Screen.effect_points)
+    check_effect_points: int    # a checked single's own part at most (Screen.effect_points)
 
     def phases(self, effort: Effort) -> dict:
         """New DEM runs per phase at most."""
@@ -106,8 +106,7 @@ class BudgetPlan:
                 "screen": (len(LEVELS) * self.screened + self.screen.factor_points()) * tests,
                 "check": (self.screen.check_points(min(effort.checked, self.screened), effort.check_steps,
                                                    self.pairs and effort.check_pair, self.costs.base_parameters,
-                                                   self.largest_effect if self.check_effect_points is None
-                                                   else self.check_effect_points) * tests
+                                                   self.check_effect_points) * tests
                           if effort.confirm else 0),
                 "re-tuned base on the validation packings": 2 * v * tests if effort.confirm else 0,
                 "confirmations": effort.confirm * self.costs.confirmation(self.largest_effect, self.screen.refits)
