@@ -29,6 +29,9 @@ def test_every_combination_with_the_shear_bond_strength_from_its_ratio(grid):
 @pytest.mark.parametrize("args, words", [
     (["--at", "bond_tensile_strength=4e6", "--grid", "kn_ks=1,2"], "'kn_ks' is not a micro-parameter"),
     (["--at", "friction_angle=20", "--grid", "bond_strength_ratio=4"], "needs bond_tensile_strength in --at"),
+    (["--at", "bond_tensile_strength=4e6", "--grid", "friction_angle=20,30"], "--at must give contact_modulus"),
+    (["--at", "bond_tensile_strength=4e6,contact_modulus=1e11", "--grid", "friction_angle=20", "--rescale", "-1"],
+     "--rescale -1 must be 0 or more"),
     (["--at", "friction_angle=twenty", "--grid", "stiffness_ratio=2"], "--at: 'friction_angle=twenty'"),
     (["--at", "friction_angle=20", "--grid", "stiffness_ratio="], "gives no value"),
 ])
@@ -37,6 +40,14 @@ def test_bad_input_is_refused_in_one_sentence_before_any_run(grid, args, words, 
         grid.main(args + ["--store", str(tmp_path / "store")])
     assert words in str(stop.value)
     assert not (tmp_path / "store").exists()
+
+
+def test_unseen_packings_that_the_grid_uses_are_refused_before_any_run(grid, tmp_path):
+    with pytest.raises(SystemExit) as stop:
+        grid.main(["--at", "bond_tensile_strength=4e6,contact_modulus=1e11", "--grid", "friction_angle=20",
+                   "--unseen", "2,3", "--store", str(tmp_path / "store")])
+    assert "--unseen 2,3 overlaps the packings the grid and its confirmations run on (1, 2)" in str(stop.value)
+    assert not list((tmp_path / "store").glob("runs/*"))
 
 
 def test_several_packings_are_averaged_per_property_where_their_runs_succeeded(grid):

@@ -63,7 +63,8 @@ def test_ucs_returns_curve_and_properties_and_is_cached(lab, tiny):
 
 def test_trends_of_the_bonded_model(lab, tiny):
     """UCS rises with bond strength; E with contact modulus; nu with kn/ks; rolling resistance
-    raises the triaxial peak; unbonded contacts lower E and the tensile strength."""
+    raises the triaxial peak; unbonded contacts lower E and the tensile strength; cohesion that
+    disables friction breaks more bonds in shear under confinement."""
     base = {"bond_tensile_strength": 20e6, "bond_shear_strength": 20e6}
     q = lab.request
     reqs = [q("ucs", material=base, specimen=tiny),
@@ -76,8 +77,10 @@ def test_trends_of_the_bonded_model(lab, tiny):
               conditions={"confining_pressure": 2e6}, specimen=tiny),
             q("direct_tension", material=base, specimen=tiny),
             q("direct_tension", material=dict(base, unbonded_fraction=0.4), specimen=tiny),
-            q("ucs", material=dict(base, unbonded_fraction=0.4), specimen=tiny)]
-    (ucs, strong, stiff, kr1, kr3, tx, tx_roll, dt, dt_unb, ucs_unb) = run_all(lab, reqs)
+            q("ucs", material=dict(base, unbonded_fraction=0.4), specimen=tiny),
+            q("triaxial_compression", material=dict(base, cohesion_disables_friction=1.0),
+              conditions={"confining_pressure": 2e6}, specimen=tiny)]
+    (ucs, strong, stiff, kr1, kr3, tx, tx_roll, dt, dt_unb, ucs_unb, tx_cdf) = run_all(lab, reqs)
     assert strong["peak_stress"] > 1.5 * ucs["peak_stress"]
     assert stiff["youngs_modulus"] > 1.6 * ucs["youngs_modulus"]
     assert kr3["poissons_ratio"] > kr1["poissons_ratio"] + 0.03
@@ -85,6 +88,8 @@ def test_trends_of_the_bonded_model(lab, tiny):
     assert tx_roll["peak_stress"] > 1.05 * tx["peak_stress"]
     assert dt_unb["tensile_strength"] < 0.8 * dt["tensile_strength"]
     assert ucs_unb["youngs_modulus"] < 0.95 * ucs["youngs_modulus"]
+    # without friction a compressed bond is weaker in shear: measured 68 shear breaks against 28
+    assert tx_cdf["broken_bonds_shear"] > 1.5 * tx["broken_bonds_shear"]
 
 
 def test_other_tests_run(lab, tiny):
@@ -108,6 +113,10 @@ def test_bad_parameters_are_rejected_before_yade_starts(lab, tiny):
         lab.request("ucs", material={"bond_strenght": 1e6})
     with pytest.raises(ParameterError, match="confining_pressure"):
         lab.request("triaxial_compression", conditions={"confining_pressure": float("nan")})
+    with pytest.raises(ParameterError, match="cohesion_disables_friction = 0.5 is a switch"):
+        lab.request("ucs", material={"cohesion_disables_friction": 0.5})
+    with pytest.raises(ParameterError, match="does not exist in the jcfpm model"):
+        lab.request("ucs", model="jcfpm", material={"cohesion_disables_friction": 1})
 
 
 def test_hung_run_is_killed_and_recorded_and_the_batch_goes_on(tmp_path, yade_available, tiny, lab,

@@ -101,6 +101,17 @@ def test_reference_table_by_rock():
     assert {r.property for r in j} == {"cohesion", "friction_angle"}
 
 
+def test_several_rocks_without_a_choice_named_in_one_sentence():
+    """A file of several rocks read without naming one: one sentence that lists them, not a
+    duplicate per row of the others."""
+    from _reference import REFERENCE
+    with pytest.raises(MeasurementError) as err:
+        load_measurements(REFERENCE / "lab_measurements.csv")
+    assert len(err.value.problems) == 1
+    assert "shuichang_granite, shuichang_granite_joint" in err.value.problems[0]
+    assert "--rock" in err.value.problems[0]
+
+
 def test_written_measurements_read_back(tmp_path):
     """write_measurements (used by the twins) writes what load_measurements reads, in SI."""
     from yadecal.calibration.measurements import load_measurements, write_measurements

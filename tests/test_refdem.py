@@ -192,6 +192,8 @@ CASES = {
     "ucs_kr3": ("ucs", {"stiffness_ratio": 3.0}),
     "tension": ("direct_tension", {}),
     "tension_strong": ("direct_tension", {"bond_tensile_strength": 40e6, "bond_shear_strength": 40e6}),
+    "ucs_phi45": ("ucs", {"friction_angle": 45.0}),
+    "ucs_phi45_cdf": ("ucs", {"friction_angle": 45.0, "cohesion_disables_friction": 1.0}),
 }
 
 
@@ -246,7 +248,8 @@ def test_same_bonds_and_elastic_constants_on_a_random_specimen(random_runs):
 
 
 def test_same_strengths_on_a_random_specimen(random_runs):
-    for name, prop in (("ucs", "peak_stress"), ("ucs_kr3", "peak_stress"),
+    for name, prop in (("ucs", "peak_stress"), ("ucs_kr3", "peak_stress"), ("ucs_phi45", "peak_stress"),
+                       ("ucs_phi45_cdf", "peak_stress"),
                        ("tension", "tensile_strength"), ("tension_strong", "tensile_strength")):
         y, r = random_runs[name]["yade"], random_runs[name]["reference"]
         assert r[prop] == pytest.approx(y[prop], rel=TOL[prop]), name
@@ -255,12 +258,16 @@ def test_same_strengths_on_a_random_specimen(random_runs):
         assert broken_r > 0 and broken_y > 0
 
 
-def test_same_trends_with_bond_strength_and_stiffness_ratio(random_runs):
+def test_same_trends_with_bond_strength_stiffness_ratio_and_bond_friction(random_runs):
     def ratio(engine, a, b, prop):
         return random_runs[a][engine][prop] / random_runs[b][engine][prop]
     for engine in ("yade", "reference"):
         assert ratio(engine, "tension_strong", "tension", "tensile_strength") > 1.5
         assert ratio(engine, "ucs_kr3", "ucs", "youngs_modulus") < 0.95
         assert random_runs["ucs_kr3"][engine]["poissons_ratio"] > random_runs["ucs"][engine]["poissons_ratio"] + 0.03
-    for a, b, prop in (("tension_strong", "tension", "tensile_strength"), ("ucs_kr3", "ucs", "youngs_modulus")):
+        # a bond in tension keeps its whole shear strength when cohesion disables friction
+        # (YADE adds Fn tan(phi) < 0 otherwise): measured +35 % UCS in both engines at 45 deg
+        assert ratio(engine, "ucs_phi45_cdf", "ucs_phi45", "peak_stress") > 1.2
+    for a, b, prop in (("tension_strong", "tension", "tensile_strength"), ("ucs_kr3", "ucs", "youngs_modulus"),
+                       ("ucs_phi45_cdf", "ucs_phi45", "peak_stress")):
         assert ratio("reference", a, b, prop) == pytest.approx(ratio("yade", a, b, prop), rel=0.05)

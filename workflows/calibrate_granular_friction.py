@@ -25,7 +25,7 @@ from pathlib import Path
 from yadecal.calibration.calibrate import Calibrator
 from yadecal.calibration.result import save_calibration
 from yadecal.lab.laboratory import Laboratory
-from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.project import load_project
 
 HERE = Path(__file__).resolve().parent / "granular"
@@ -44,7 +44,10 @@ def main(argv=None) -> int:
     project = load_project(a.project)
     if a.particles:
         project = replace(project, specimen=replace(project.specimen, n_particles=a.particles))
-    measurements = load_measurements(a.measurements)
+    try:
+        measurements = load_measurements(a.measurements)
+    except MeasurementError as err:
+        raise SystemExit(str(err))
     t0 = time.perf_counter()
     cal = Calibrator(Laboratory(a.store), project, measurements, progress=not a.quiet).run()
     print(cal.summary())

@@ -41,7 +41,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.project import load_project
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis.diagnose import Diagnoser
@@ -78,7 +78,10 @@ def main():
     ap.add_argument("--store", default=None)
     ap.add_argument("--check", default=None, help="evaluate this one point instead (name=value,...)")
     a = ap.parse_args()
-    meas = load_measurements(a.measurements, rock="shuichang_granite")
+    try:
+        meas = load_measurements(a.measurements, rock="shuichang_granite")
+    except MeasurementError as err:
+        raise SystemExit(str(err))
     project = load_project(a.project)
     if a.validation_seeds:
         project = replace(project, validation_seeds=a.validation_seeds)

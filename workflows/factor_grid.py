@@ -30,12 +30,13 @@ import sys
 from pathlib import Path
 
 from yadecal.calibration.calibrate import Calibrator, simulated_value
-from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.project import load_project
 from yadecal.diagnosis.compare import compare, derived_quantities
 from yadecal.diagnosis.effects import EFFECTS, apply_effects, effects_of, parse_point
 from yadecal.diagnosis.scaled_refit import (RATIO, best_scales, mean_runs, relative_residuals, rescaled_runs, rms,
                                             scale_bounds, scaled_point)
+from yadecal.lab.cluster import BatchInterrupted
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import MATERIAL, NUMERICS
 
@@ -110,17 +111,32 @@ def main(argv=None):
                     help="take the project from this calibration (e.g. a diagnosis's base_calibration.json)")
     ap.add_argument("--seeds", default="1", help="the packings every grid point runs on, e.g. 1,2")
     ap.add_argument("--confirm", type=int, default=1, help="best scaled points run on the validation packings")
+    ap.add_argument("--rescale", type=int, default=0,
+                    help="after a confirmation, fit the two scales again on its own runs and confirm "
+                         "that point, this many times (the closed-form scaling is not exact)")
+    ap.add_argument("--unseen", default="",
+                    help="packings (e.g. 3,4) the grid and its confirmations never ran on: the best confirmed "
+                         "point is run there too, so its error is not only that of the packings it was fitted on")
     ap.add_argument("--budget", type=int, default=100, help="new DEM runs at most")
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="out/factor_grid")
     a = ap.parse_args(argv)
     rock = a.rock or ("shuichang_granite" if a.measurements == str(DATA) else None)
-    meas = load_measurements(a.measurements, rock=rock)
+    try:
+        meas = load_measurements(a.measurements, rock=rock)
+    except MeasurementError as err:
+        raise SystemExit(str(err))
     at, grid = parse_at(a.at), parse_grid(a.grid)
     try:
         grid_seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
     except ValueError:
         raise SystemExit(f"factor_grid: --seeds '{a.seeds}' is not a list of packing numbers (1,2)")
+    try:
+        unseen = [int(x) for x in a.unseen.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"factor_grid: --unseen '{a.unseen}' is not a list of packing numbers (3,4)")
+    if a.rescale < 0:
+        raise SystemExit(f"factor_grid: --rescale {a.rescale} must be 0 or more")
     known = set(MATERIAL) | set(NUMERICS) | {RATIO} | {k for e in EFFECTS.values() for k in e.free}
     for name in [*at, *grid]:
         if name not in known:
@@ -130,21 +146,28 @@ def main(argv=None):
     points = grid_points(at, grid)
     effects = sorted({e for p in points for e in effects_of(p)})
     project = apply_effects(base_project(a), effects)
+    for scale in ("bond_tensile_strength", "contact_modulus"):
+        if scale not in at:
+            raise SystemExit(f"factor_grid: --at must give {scale}: the grid's closed-form scales start from it")
     cal = Calibrator(Laboratory(a.store), project, meas, progress=True, log=print)
     per_point = len(cal.conditions)
     seeds = cal.validation_seeds()
-    need = per_point * (len(points) * len(grid_seeds) + a.confirm * len(seeds))
+    confirmations = a.confirm * (1 + a.rescale)
+    fitted_on = set(grid_seeds) | set(seeds)
+    if fitted_on & set(unseen):
+        raise SystemExit(f"factor_grid: --unseen {a.unseen} overlaps the packings the grid and its confirmations "
+                         f"run on ({', '.join(map(str, sorted(fitted_on)))})")
+    need = per_point * (len(points) * len(grid_seeds) + confirmations * len(seeds) + len(unseen))
     if need > a.budget:
         print(f"factor_grid: the grid needs up to {need} DEM runs ({len(points)} points x {per_point} tests "
-              f"x {len(grid_seeds)} packing(s), plus {a.confirm} confirmation(s)), more than --budget {a.budget}", file=sys.stderr)
+              f"x {len(grid_seeds)} packing(s), plus {confirmations} confirmation(s)), more than --budget {a.budget}", file=sys.stderr)
         return 2
     print(f"grid: {len(points)} points x {per_point} tests on packing(s) {a.seeds}, "
           f"effects {', '.join(effects) or 'none'}")
     cal.evaluate([(p, seed) for p in points for seed in grid_seeds], "grid", a.budget)
     rows = []
     for p in points:
-        runs = mean_runs([next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == seed)
-                          for seed in grid_seeds])
+        runs = mean_runs([cal.runs_of(p, seed) for seed in grid_seeds])
         r_run = relative_residuals(meas, runs)
         fs, fm, r_scaled = best_scales(meas, runs, scale_bounds(project, p))
         rows.append({"point": p, "rms_run": rms(r_run), "strength_factor": fs, "modulus_factor": fm,
@@ -167,19 +190,43 @@ def main(argv=None):
     confirmed = []
     for r in rows[:a.confirm]:
         point = scaled_point(r["point"], r["strength_factor"], r["modulus_factor"])
-        mean, std, _ = cal.seed_statistics(point, "confirm", a.budget - cal.dem_runs)
+        predicted, source = r["rms_scaled"], f"packing(s) {a.seeds}"
+        for step in range(1 + a.rescale):
+            mean, std, _ = cal.seed_statistics(point, "confirm", a.budget - cal.dem_runs)
+            comp = compare(meas, mean, std)
+            confirmed.append({"point": point, "predicted": predicted, "error": comp.error, "rescale_step": step,
+                              "failing": len(comp.failing), "seeds": seeds})
+            print(f"\nconfirmed at its scales on packings {seeds}{f' (rescale {step})' if step else ''}: "
+                  f"rms error {100 * comp.error:.1f} % (predicted {100 * predicted:.1f} % from {source}), "
+                  f"{len(comp.failing)} of {len(meas)} fail")
+            print("\n".join(comp.markdown()))
+            if step < a.rescale:
+                runs = mean_runs([cal.runs_of(point, seed) for seed in seeds])
+                fs, fm, r_scaled = best_scales(meas, runs, scale_bounds(project, point))
+                point, predicted = scaled_point(point, fs, fm), rms(r_scaled)
+                source = f"the confirmation's own runs (f_s {fs:.3g}, f_m {fm:.3g})"
+    unseen_check = None
+    if unseen and confirmed:
+        best = min(confirmed, key=lambda c: c["error"])
+        plan = [(s, tuple(cal.conditions)) for s in unseen]
+        mean, std, _ = cal.seed_statistics(best["point"], "unseen packings", a.budget - cal.dem_runs, plan=plan)
         comp = compare(meas, mean, std)
-        confirmed.append({"point": point, "predicted": r["rms_scaled"], "error": comp.error,
-                          "failing": len(comp.failing), "seeds": seeds})
-        print(f"\nconfirmed at its scales on packings {seeds}: rms error {100 * comp.error:.1f} % "
-              f"(predicted {100 * r['rms_scaled']:.1f} % from packing(s) {a.seeds}), {len(comp.failing)} of {len(meas)} fail")
+        unseen_check = {"point": best["point"], "seeds": unseen, "error": comp.error, "failing": len(comp.failing),
+                        "fitted_error": best["error"]}
+        print(f"\nthe best confirmed point ({100 * best['error']:.1f} % on packings {seeds}) on unseen packings "
+              f"{unseen}: rms error {100 * comp.error:.1f} %, {len(comp.failing)} of {len(meas)} fail")
         print("\n".join(comp.markdown()))
     Path(a.out).mkdir(parents=True, exist_ok=True)
     (Path(a.out) / "grid.json").write_text(json.dumps({"at": at, "grid": grid, "rows": rows, "confirmed": confirmed,
+                                                       "unseen": unseen_check,
                                                        "new_dem_runs": cal.dem_runs}, indent=1, default=float))
     print(f"\n{cal.dem_runs} new DEM runs, {cal.cached_runs} from the store; wrote {a.out}/grid.json")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except BatchInterrupted as stop:          # Ctrl-C: one sentence; the same command resumes
+        print(stop, file=sys.stderr)
+        sys.exit(130)

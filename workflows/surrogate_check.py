@@ -24,7 +24,7 @@ import numpy as np
 import yadecal.calibration.sequential as sequential
 from yadecal.calibration import packings
 from yadecal.calibration.calibrate import Calibrator
-from yadecal.calibration.measurements import load_measurements
+from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.ranges import REFERENCE, default_project, free_parameter_names
 from yadecal.calibration.scaling import ScaledSpace
 from yadecal.calibration.settings import default_specimen
@@ -82,7 +82,10 @@ def main():
     a = ap.parse_args()
     store = Path(a.store).resolve()
     lab = Laboratory(str(store))
-    meas = load_measurements(a.measurements)
+    try:
+        meas = load_measurements(a.measurements)
+    except MeasurementError as err:
+        raise SystemExit(str(err))
     project = default_project(meas, lab, default_specimen(a.particles), progress=False, workers=1)
     calibrator = Calibrator(lab, project, meas, progress=False, log=lambda s: None, method="scaled")
     stored_points(store, calibrator, a.particles)

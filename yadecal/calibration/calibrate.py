@@ -204,6 +204,11 @@ class Calibrator:
             out.append(resp)
         return out, failed
 
+    def runs_of(self, factors: dict, seed: int) -> dict:
+        """The runs ({condition: RunResult}) of one point on one packing, once ``evaluate`` has
+        run it."""
+        return next(p["runs"] for p in self.points if p["factors"] == factors and p["seed"] == seed)
+
     # -- surfaces and optimum ---------------------------------------------------------
     def fit_surfaces(self, problem: Problem) -> dict:
         """Surfaces over ``problem`` from every point inside it, each run taken to the mean

@@ -261,9 +261,15 @@ def load_measurements(path: str | Path, rock: str | None = None) -> Measurements
                                 f"(required: {', '.join(REQUIRED)})"])
     if rock is not None and "rock" not in header:
         raise MeasurementError([f"{path}:1: --rock given but the file has no 'rock' column"])
+    raw_rows = list(reader)
+    if rock is None and "rock" in header:
+        rocks = sorted({(r.get("rock") or "").strip() for r in raw_rows} - {""})
+        if len(rocks) > 1:
+            raise MeasurementError([f"{path}: the file holds {len(rocks)} rocks ({', '.join(rocks)}); "
+                                    "name one (--rock)"])
     rows, seen, density = [], {}, None
     rocks_seen = set()
-    for n, raw in enumerate(reader, start=2):
+    for n, raw in enumerate(raw_rows, start=2):
         where = f"{path}:{n}"
         if rock is not None:
             rocks_seen.add(raw.get("rock"))

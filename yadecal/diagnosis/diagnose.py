@@ -735,15 +735,17 @@ class Diagnoser:
         """The runs ({condition: RunResult}) of every point on one packing (default the screen's),
         in the budget."""
         seed = self.seed if seed is None else seed
-        with self._batch(project, desc) as cal:
-            cal.evaluate([(p, seed) for p in points], desc, self.budget - self.dem_runs)
-        return [next(q["runs"] for q in cal.points if q["factors"] == p and q["seed"] == seed) for p in points]
+        return self._runs_at(project, [(p, seed) for p in points], desc)
 
     def _runs_on_packings(self, project: Project, point: dict, desc: str, seeds: list) -> list[dict]:
         """The runs of one point on each of ``seeds``, in one batch (the engines share it), in the budget."""
+        return self._runs_at(project, [(point, s) for s in seeds], desc)
+
+    def _runs_at(self, project: Project, pairs: list, desc: str) -> list[dict]:
+        """The runs of every (point, packing) pair, in one batch, in the budget."""
         with self._batch(project, desc) as cal:
-            cal.evaluate([(point, s) for s in seeds], desc, self.budget - self.dem_runs)
-        return [next(q["runs"] for q in cal.points if q["factors"] == point and q["seed"] == s) for s in seeds]
+            cal.evaluate(pairs, desc, self.budget - self.dem_runs)
+        return [cal.runs_of(p, s) for p, s in pairs]
 
     @property
     def checked_on(self) -> str:

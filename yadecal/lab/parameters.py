@@ -24,6 +24,7 @@ class Parameter:
     high: float
     meaning: str
     models: tuple[str, ...] = ("cohfrict", "jcfpm")
+    switch: bool = False                  # on (1) or off (0), nothing between
 
     def check(self, value) -> float:
         try:
@@ -32,6 +33,8 @@ class Parameter:
             raise ParameterError(f"{self.name}: {value!r} is not a number") from None
         if not math.isfinite(v):
             raise ParameterError(f"{self.name}: {v} is not finite")
+        if self.switch and v not in (0.0, 1.0):
+            raise ParameterError(f"{self.name} = {v:g} is a switch: 1 (on) or 0 (off) ({self.meaning})")
         if not self.low <= v <= self.high:
             raise ParameterError(
                 f"{self.name} = {v:g} {self.unit} is outside its valid range "
@@ -57,6 +60,10 @@ MATERIAL = {p.name: p for p in [
        "rolling strength etaRoll: max rolling moment = etaRoll R |Fn|", ("cohfrict",)),
     _P("twisting_stiffness", "-", 0.0, 0.0, 100.0, "twisting stiffness factor alphaKtw", ("cohfrict",)),
     _P("twisting_strength", "-", 0.1, 0.0, 10.0, "twisting strength etaTwist", ("cohfrict",)),
+    _P("cohesion_disables_friction", "-", 0.0, 0.0, 1.0,
+       "1: a bonded contact's shear strength is its bond's alone (YADE CohFrictPhys.cohesionDisablesFriction), "
+       "friction acts once the bond has broken; 0: bond strength plus normal force x tan(friction)", ("cohfrict",),
+       switch=True),
     _P("unbonded_fraction", "-", 0.0, 0.0, 1.0,
        "fraction of initial contacts left without cement (crack density), chosen at random with the seed"),
     _P("strength_cv", "-", 0.0, 0.0, 1.0,

@@ -18,7 +18,8 @@ What it implements (each item follows YADE 2023.02a where YADE defines it):
   of a bond); the shear force is rotated with the contact normal, then incremented by
   ``-ks dus`` with the relative tangential velocity of the contact point (sphere radii as
   lever arms); a bond breaks in tension when ``-Fn > pi sigma_t min(R)^2`` (the contact is
-  removed) and in shear when ``|Fs| > pi tau_s min(R)^2 + Fn tan(phi)`` (it then becomes a
+  removed) and in shear when ``|Fs| > pi tau_s min(R)^2 + Fn tan(phi)`` (without the friction
+  term with ``cohesion_disables_friction``, as YADE's CohFrictPhys) (it then becomes a
   frictional contact, ``|Fs| <= max(0, Fn tan(phi))``, removed as soon as it goes into
   tension).  Unbonded contacts exist while the spheres overlap, with ``unp = 0``;
 * optional rolling resistance (``rolling_stiffness`` > 0): bending moment increment
@@ -100,6 +101,7 @@ class ContactModel:
     twisting_strength: float = MATERIAL["twisting_strength"].default
     unbonded_fraction: float = MATERIAL["unbonded_fraction"].default
     strength_cv: float = MATERIAL["strength_cv"].default
+    cohesion_disables_friction: float = MATERIAL["cohesion_disables_friction"].default
 
     @classmethod
     def from_material(cls, material: Mapping | None = None) -> "ContactModel":
@@ -131,6 +133,7 @@ class Assembly:
         self.time = 0.0
         self.iter = 0
         self.tan_phi = math.tan(math.radians(model.friction_angle))
+        self.cohesion_disables_friction = bool(model.cohesion_disables_friction)
         self.clamped = np.zeros(self.n, bool)     # all DOFs blocked, velocity prescribed
         self.walls: list[Wall] = []
         self.hooks: list = []
@@ -272,7 +275,10 @@ class Assembly:
         vrel = vrel - _dot(vrel, nrm)[:, None] * nrm
         fs = fs - ks[:, None] * vrel * dt
         fs_norm = np.sqrt(_dot(fs, fs))
-        max_fs = np.maximum(0.0, self.fs_adh[a] + fn * self.tan_phi)
+        friction = fn * self.tan_phi
+        if self.cohesion_disables_friction:         # YADE: friction only once the bond is gone
+            friction = np.where(self.fs_adh[a] > 0, 0.0, friction)
+        max_fs = np.maximum(0.0, self.fs_adh[a] + friction)
         slip = fs_norm > max_fs
         if slip.any():
             s = a[slip]

@@ -50,6 +50,7 @@ def bond(ctx):
                 area = math.pi * min(O.bodies[i.id1].shape.radius, O.bodies[i.id2].shape.radius) ** 2
                 p.normalAdhesion = mat["bond_tensile_strength"] * area * factor
                 p.shearAdhesion = mat["bond_shear_strength"] * area * factor
+                p.cohesionDisablesFriction = bool(mat["cohesion_disables_friction"])
         else:
             if leave_unbonded and not p.isOnJoint:
                 p.isCohesive, p.FnMax, p.FsMax = False, 0.0, 0.0
