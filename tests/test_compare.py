@@ -237,3 +237,19 @@ def test_an_effect_compare_points_at_is_checked_even_when_its_projection_leaves_
     d.screener = SimpleNamespace(level_start=lambda c: starts[c.effect])
     d.checked, d._state = 3, {}
     assert d.to_check([unbonded, rng, shape_on, rolling]) == [rolling, rng, shape_on]
+
+
+def test_each_packing_s_own_error_and_when_the_packings_disagree(tmp_path):
+    """With the runs of every packing, compare gives each packing's rms error alone and says
+    when they differ by more than 5 points; a packing that misses a quantity is left out."""
+    m = meas(tmp_path, ["ucs,0,peak_stress,100,MPa,,", "ucs,0,youngs_modulus,50,GPa,,"])
+    ucs, e = "ucs_p0_peak_stress", "ucs_p0_youngs_modulus"
+    by_packing = {1: {ucs: 80e6, e: 50e9}, 2: {ucs: 130e6, e: 50e9}, 3: {ucs: 100e6, e: float("nan")}}
+    comp = compare(m, {ucs: 105e6, e: 50e9}, {}, by_packing=by_packing)
+    assert comp.per_packing == pytest.approx({1: np.sqrt(0.2 ** 2 / 2), 2: np.sqrt(0.3 ** 2 / 2)})
+    text = " | ".join(comp.findings)
+    assert "the packings disagree: rms error 14.1 % on packing 1, 21.2 % on packing 2" in text
+    assert "rms error of each packing alone: packing 1 14.1 %, packing 2 21.2 %" in comp.markdown()
+    close = compare(m, {ucs: 105e6, e: 50e9}, {}, by_packing={1: {ucs: 100e6, e: 50e9}, 2: {ucs: 106e6, e: 50e9}})
+    assert not any("packings disagree" in f for f in close.findings)
+    assert compare(m, {ucs: 105e6, e: 50e9}, {}).per_packing == {}

@@ -68,7 +68,8 @@ class StandIn(Diagnoser):
         self._count(4 * len(seeds), desc)
         vals = [self.rock(factors, project.effects, s) for s in seeds]
         return compare(self.measurements, {k: float(np.mean([v[k] for v in vals])) for k in self.keys},
-                       {k: float(np.std([v[k] for v in vals], ddof=1)) for k in self.keys})
+                       {k: float(np.std([v[k] for v in vals], ddof=1)) for k in self.keys},
+                       by_packing=dict(zip(seeds, vals)))
 
 
 def twin(tmp_path, truth: dict, effects, nu_extra=0.0, rock=rock):
@@ -107,6 +108,10 @@ def test_hidden_interaction_range_is_missing_with_proof(tmp_path):
     assert f"{100 * top.confirmed_error:.1f} %" in diag.explanation[0]
     # compare pointed at it before any run (UCS/T too low)
     assert "interaction_range" in {c["effect"] for c in diag.baseline.candidates}
+    # the confirmation says what each validation packing reads alone
+    confirmed = next(e for e in top.evidence if e.startswith("confirmed"))
+    assert all(f"% on packing {k}" in confirmed for k in top.comparison.per_packing) and " alone)" in confirmed
+    assert len(top.comparison.per_packing) == 3            # the stand-in project's validation packings
 
 
 def test_base_that_fits_says_so_and_spends_nothing(tmp_path):

@@ -193,7 +193,7 @@ def main(argv=None):
         predicted, source = r["rms_scaled"], f"packing(s) {a.seeds}"
         for step in range(1 + a.rescale):
             mean, std, _ = cal.seed_statistics(point, "confirm", a.budget - cal.dem_runs)
-            comp = compare(meas, mean, std)
+            comp = compare(meas, mean, std, by_packing=cal.responses_by_packing(point, seeds))
             confirmed.append({"point": point, "predicted": predicted, "error": comp.error, "rescale_step": step,
                               "failing": len(comp.failing), "seeds": seeds})
             print(f"\nconfirmed at its scales on packings {seeds}{f' (rescale {step})' if step else ''}: "
@@ -210,7 +210,7 @@ def main(argv=None):
         best = min(confirmed, key=lambda c: c["error"])
         plan = [(s, tuple(cal.conditions)) for s in unseen]
         mean, std, _ = cal.seed_statistics(best["point"], "unseen packings", a.budget - cal.dem_runs, plan=plan)
-        comp = compare(meas, mean, std)
+        comp = compare(meas, mean, std, by_packing=cal.responses_by_packing(best["point"], unseen))
         unseen_check = {"point": best["point"], "seeds": unseen, "error": comp.error, "failing": len(comp.failing),
                         "fitted_error": best["error"]}
         print(f"\nthe best confirmed point ({100 * best['error']:.1f} % on packings {seeds}) on unseen packings "

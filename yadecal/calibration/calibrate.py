@@ -209,6 +209,12 @@ class Calibrator:
         run it."""
         return next(p["runs"] for p in self.points if p["factors"] == factors and p["seed"] == seed)
 
+    def responses_by_packing(self, factors: dict, seeds=None) -> dict:
+        """packing (seed) -> the responses (measurement key -> SI value) of one point on every
+        packing it has run on (or on ``seeds`` only)."""
+        return {p["seed"]: p["responses"] for p in self.points
+                if p["factors"] == factors and (seeds is None or p["seed"] in seeds)}
+
     # -- surfaces and optimum ---------------------------------------------------------
     def fit_surfaces(self, problem: Problem) -> dict:
         """Surfaces over ``problem`` from every point inside it, each run taken to the mean

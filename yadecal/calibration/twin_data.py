@@ -53,16 +53,23 @@ def honest_twin(lab, truth: dict, path, quantities=None, particles: int = 300, s
     rows = []
     for test, cp, prop in quantities:
         vals = [results[(test, cp, s)].properties.get(prop) for s in seeds if results[(test, cp, s)].ok]
-        vals = [v for v in vals if v is not None]
-        if not vals:
-            raise RuntimeError(f"twin: every {test} run at {cp / 1e6:g} MPa failed")
-        mean, sd = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else 0.0
-        value = mean * (1 + noise * rng.standard_normal())
-        unit = DISPLAY_UNIT[prop]
-        f = PROPERTIES[prop][unit]
-        std = float(np.hypot(noise * mean, sd / np.sqrt(len(vals))))
-        rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
-                     "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
+        rows.append({**measured_row(test, cp, prop, vals, noise, rng),
                      "source": f"twin: {shape} H/D {height_ratio:g}, seeds {','.join(map(str, seeds))}, "
                                f"noise {100 * noise:g} %"})
     return write_measurements(rows, path)
+
+
+def measured_row(test: str, confining_pressure: float, prop: str, values: list, noise: float, rng) -> dict:
+    """One row of a twin's measurements file from the runs' values of one quantity: their mean
+    with a relative Gaussian ``noise`` drawn from ``rng``, and as its std the noise and the
+    standard error of that mean combined; in the property's display unit."""
+    vals = [v for v in values if v is not None]
+    if not vals:
+        raise RuntimeError(f"twin: every {test} run at {confining_pressure / 1e6:g} MPa failed")
+    mean, sd = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else 0.0
+    value = mean * (1 + noise * rng.standard_normal())
+    unit = DISPLAY_UNIT[prop]
+    f = PROPERTIES[prop][unit]
+    std = float(np.hypot(noise * mean, sd / np.sqrt(len(vals))))
+    return {"test": test, "confining_pressure_MPa": f"{confining_pressure / 1e6:g}", "property": prop,
+            "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}"}

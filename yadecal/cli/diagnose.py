@@ -89,9 +89,9 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
     meas = load_inputs(measurements, rock)
     cal = _load_calibration(calibration)
     lab = _lab(store)
-    mean, std, _ = Calibrator(lab, cal["project"], meas, progress=not quiet, log=lambda s: None) \
-        .seed_statistics(cal["factors"], "model runs")
-    comp = compare(meas, mean, std)
+    calibrator = Calibrator(lab, cal["project"], meas, progress=not quiet, log=lambda s: None)
+    mean, std, _ = calibrator.seed_statistics(cal["factors"], "model runs")
+    comp = compare(meas, mean, std, by_packing=calibrator.responses_by_packing(cal["factors"]))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     comp.figures.append(plot_residuals({"calibrated model": comp}, out / "residuals.png"))

@@ -21,6 +21,7 @@ from yadecal.stats.strength import (closest_monotone, closest_straight, confinem
                                     mohr_coulomb_triaxial)
 
 Z_FAIL = 2.0
+PACKINGS_DISAGREE = 0.05        # packings whose rms errors differ by more are said to disagree
 STRAIGHT_WORTH_SAYING = 0.05    # a straight envelope's floor (rms over UCS, c, phi) said above this
 NAMES = {"peak_stress": "peak stress", "youngs_modulus": "Young's modulus", "poissons_ratio": "Poisson's ratio",
          "tensile_strength": "tensile strength", "cohesion": "cohesion", "friction_angle": "friction angle",
@@ -42,6 +43,7 @@ class Comparison:
     symptoms: list = field(default_factory=list)     # keys of effects.SYMPTOMS
     candidates: list = field(default_factory=list)   # effects that cure them: {effect, cures}
     specimens: list = field(default_factory=list)    # porosity and bond coordination of every run
+    per_packing: dict = field(default_factory=dict)  # packing (seed) -> rms relative error of its runs alone
 
     @property
     def failing(self) -> list:
@@ -50,7 +52,8 @@ class Comparison:
     def to_json(self) -> dict:
         return {"error": self.error, "chi2": self.chi2, "rows": self.rows, "derived": self.derived,
                 "findings": self.findings, "failing": len(self.failing), "symptoms": self.symptoms,
-                "candidates": self.candidates, "specimens": self.specimens}
+                "candidates": self.candidates, "specimens": self.specimens,
+                "per_packing": {str(k): v for k, v in self.per_packing.items()}}
 
     def markdown(self) -> list[str]:
         out = ["| measured quantity | measured | model ± seeds | relative | normalised | |",
@@ -61,6 +64,9 @@ class Comparison:
             z = "-" if r["z"] is None else f"{r['z']:+.1f}"
             out.append(f"| {r['label']} [{r['unit']}] | {r['measured']:.4g} | {sim} | {rel} | {z} | "
                        f"{'**fails**' if r['fails'] else 'ok'} |")
+        if self.per_packing:
+            out += ["", "rms error of each packing alone: " + ", ".join(
+                f"packing {k} {100 * v:.1f} %" for k, v in sorted(self.per_packing.items()))]
         if self.derived:
             out += ["", "| derived quantity | measured | model |", "|---|---:|---:|"]
             for d in self.derived:
@@ -335,21 +341,52 @@ def symptoms_of(rows: list[dict], derived: list[dict]) -> list[str]:
     return out
 
 
-def compare(measurements: Measurements, simulated: dict, simulated_std: dict) -> Comparison:
+def rms_error(measurements: Measurements, simulated: dict) -> float:
+    """The rms relative error of ``simulated`` (measurement key -> SI value) over the quantities
+    it gives; nan if it gives none."""
+    rels = [(simulated[m.key] - m.value) / abs(m.value) for m in measurements
+            if m.value and simulated.get(m.key) is not None and math.isfinite(simulated[m.key])]
+    return math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
+
+
+def packing_errors(measurements: Measurements, by_packing: dict) -> dict:
+    """packing -> the rms relative error of that packing's runs alone, for the packings that
+    gave every measured quantity (``by_packing``: packing -> measurement key -> SI value)."""
+    return {k: rms_error(measurements, sim) for k, sim in by_packing.items()
+            if all(sim.get(m.key) is not None and math.isfinite(sim[m.key]) for m in measurements)}
+
+
+def packings_finding(per_packing: dict) -> list[str]:
+    """One sentence when the packings' own errors differ by more than PACKINGS_DISAGREE."""
+    if len(per_packing) < 2:
+        return []
+    (lo_k, lo), (hi_k, hi) = min(per_packing.items(), key=lambda kv: kv[1]), max(per_packing.items(), key=lambda kv: kv[1])
+    if hi - lo <= PACKINGS_DISAGREE:
+        return []
+    return [f"the packings disagree: rms error {100 * lo:.1f} % on packing {lo_k}, {100 * hi:.1f} % on packing "
+            f"{hi_k}; an error that differs from another by less than that may be the packings, not the model"]
+
+
+def compare(measurements: Measurements, simulated: dict, simulated_std: dict,
+            by_packing: dict | None = None) -> Comparison:
+    """The model (mean and sd over packings, measurement key -> SI value) against the
+    measurements; ``by_packing`` (packing -> key -> value): each packing's own error too."""
     from yadecal.diagnosis.effects import SYMPTOMS, candidates_for
     rows = residual_rows(measurements, simulated, simulated_std)
     rels = [r["relative_error"] for r in rows if r["relative_error"] is not None]
     err = math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
     chi2 = float(sum(r["z"] ** 2 for r in rows if r["z"] is not None))
     derived = derived_quantities(measurements, simulated)
-    findings = findings_for(rows) + consistency_findings(measurements)
+    per_packing = packing_errors(measurements, by_packing or {})
+    findings = findings_for(rows) + packings_finding(per_packing) + consistency_findings(measurements)
     symptoms = symptoms_of(rows, derived) if any(r["fails"] for r in rows) else []
     cands = [{"effect": e, "cures": [SYMPTOMS[s] for s in hit]} for e, hit in candidates_for(symptoms)]
     if symptoms:
         findings.append("symptoms: " + "; ".join(SYMPTOMS[s] for s in symptoms))
         findings.append("candidates before any run: " + ("; ".join(
             f"{c['effect']} (cures {', '.join(c['cures'])})" for c in cands) or "none in the catalogue"))
-    return Comparison(rows, derived, findings, err, chi2, symptoms=symptoms, candidates=cands)
+    return Comparison(rows, derived, findings, err, chi2, symptoms=symptoms, candidates=cands,
+                      per_packing=per_packing)
 
 
 def plot_residuals(comparisons: dict, path, title: str = "") -> str:

@@ -479,9 +479,11 @@ class Diagnoser:
             point, how = c.screened_point, "at the screen's optimum"
         comp = self.model_comparison(proj, point, f"confirm {c.effect}")
         c.comparison, c.confirmed_error, c.confirmed_point = comp, comp.error, point
+        alone = ", ".join(f"{100 * e:.1f} % on packing {k}" for k, e in sorted(comp.per_packing.items()))
         c.evidence.append(f"confirmed {how} on {self.project.validation_seeds} validation packings "
-                          f"({_fmt(point)}): rms error {100 * comp.error:.1f} %, "
-                          f"{len(comp.failing)} of {len(comp.rows)} quantities fail")
+                          f"({_fmt(point)}): rms error {100 * comp.error:.1f} %"
+                          + (f" ({alone} alone)" if len(comp.per_packing) > 1 else "")
+                          + f", {len(comp.failing)} of {len(comp.rows)} quantities fail")
         if self.confirm_by != "recalibration":
             self.switched_off(c)
 
@@ -727,7 +729,7 @@ class Diagnoser:
         """``factors`` on the validation packings, compared with the measurements."""
         with self._batch(project, desc) as cal:
             mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
-        comp = compare(self.measurements, mean, std)
+        comp = compare(self.measurements, mean, std, by_packing=cal.responses_by_packing(factors))
         comp.specimens = specimens_of(cal.points)
         return comp
 

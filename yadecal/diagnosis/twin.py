@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from yadecal.calibration.measurements import DISPLAY_UNIT, PROPERTIES, write_measurements
+from yadecal.calibration.measurements import write_measurements
 from yadecal.calibration.project import SPECIMEN_FACTORS, Project
-from yadecal.calibration.twin_data import TWIN_HEIGHT_RATIO, TWIN_NUMERICS, TWIN_SEEDS, TWIN_SHAPE
+from yadecal.calibration.twin_data import TWIN_HEIGHT_RATIO, TWIN_NUMERICS, TWIN_SEEDS, TWIN_SHAPE, measured_row
 from yadecal.lab.laboratory import Laboratory
 from yadecal.lab.parameters import NUMERICS
 
@@ -52,15 +52,7 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
     for test, cp, dip, prop in quantities:
         vals = [results[(test, cp, dip, s)].properties.get(prop) for s in seeds
                 if results[(test, cp, dip, s)].ok]
-        if not vals:
-            raise RuntimeError(f"twin: every {test} run failed")
-        mean, sd = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else 0.0
-        value = mean * (1 + noise * rng.standard_normal())
-        unit = DISPLAY_UNIT[prop]
-        f = PROPERTIES[prop][unit]
-        std = float(np.hypot(noise * mean, sd / np.sqrt(len(vals))))     # of the mean, as twin_data
-        rows.append({"test": test, "confining_pressure_MPa": f"{cp / 1e6:g}", "property": prop,
-                     "value": f"{value / f:.6g}", "unit": unit, "std": f"{std / f:.3g}",
+        rows.append({**measured_row(test, cp, prop, vals, noise, rng),
                      "joint_dip_deg": "" if dip is None else f"{dip:g}"})
     return write_measurements(rows, path)
 
