@@ -64,7 +64,7 @@ class Comparison:
             z = "-" if r["z"] is None else f"{r['z']:+.1f}"
             out.append(f"| {r['label']} [{r['unit']}] | {r['measured']:.4g} | {sim} | {rel} | {z} | "
                        f"{'**fails**' if r['fails'] else 'ok'} |")
-        if self.per_packing:
+        if len(self.per_packing) > 1:
             out += ["", "rms error of each packing alone: " + ", ".join(
                 f"packing {k} {100 * v:.1f} %" for k, v in sorted(self.per_packing.items()))]
         if self.derived:
@@ -341,12 +341,15 @@ def symptoms_of(rows: list[dict], derived: list[dict]) -> list[str]:
     return out
 
 
-def rms_error(measurements: Measurements, simulated: dict) -> float:
-    """The rms relative error of ``simulated`` (measurement key -> SI value) over the quantities
-    it gives; nan if it gives none."""
-    rels = [(simulated[m.key] - m.value) / abs(m.value) for m in measurements
-            if m.value and simulated.get(m.key) is not None and math.isfinite(simulated[m.key])]
+def rows_rms(rows: list[dict]) -> float:
+    """The rms relative error over the rows (``residual_rows``) the model gives; nan if none."""
+    rels = [r["relative_error"] for r in rows if r["relative_error"] is not None]
     return math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
+
+
+def rms_error(measurements: Measurements, simulated: dict) -> float:
+    """The rms relative error of ``simulated`` (measurement key -> SI value), as ``compare`` has it."""
+    return rows_rms(residual_rows(measurements, simulated, {}))
 
 
 def packing_errors(measurements: Measurements, by_packing: dict) -> dict:
@@ -373,8 +376,7 @@ def compare(measurements: Measurements, simulated: dict, simulated_std: dict,
     measurements; ``by_packing`` (packing -> key -> value): each packing's own error too."""
     from yadecal.diagnosis.effects import SYMPTOMS, candidates_for
     rows = residual_rows(measurements, simulated, simulated_std)
-    rels = [r["relative_error"] for r in rows if r["relative_error"] is not None]
-    err = math.sqrt(sum(x * x for x in rels) / len(rels)) if rels else float("nan")
+    err = rows_rms(rows)
     chi2 = float(sum(r["z"] ** 2 for r in rows if r["z"] is not None))
     derived = derived_quantities(measurements, simulated)
     per_packing = packing_errors(measurements, by_packing or {})
