@@ -3,7 +3,8 @@
     python workflows/crosscheck.py [--particles 1000] [--seed 1] [--json OUT] [--store DIR]
 
 Runs UCS and direct tension on one cached specimen in both engines, at the base
-micro-parameters and with kn/ks = 3 (UCS) and doubled bond strengths (tension), prints
+micro-parameters and with kn/ks = 3 (UCS), doubled bond strengths (tension), and friction 45 deg
+with and without friction on bonded contacts (``cohesion_disables_friction``, UCS), prints
 the table quantity / YADE / reference / relative difference / tolerance, and the wall-time
 ratio of the two engines at equal particle count.  YADE runs in a background thread (one
 process), the reference DEM in this process: two busy processes at most.
@@ -32,6 +33,8 @@ CASES = {
     "ucs kn/ks=3": ("ucs", {"stiffness_ratio": 3.0}),
     "tension": ("direct_tension", {}),
     "tension 2x bonds": ("direct_tension", {"bond_tensile_strength": 40e6, "bond_shear_strength": 40e6}),
+    "ucs phi45": ("ucs", {"friction_angle": 45.0}),
+    "ucs phi45 cdf": ("ucs", {"friction_angle": 45.0, "cohesion_disables_friction": 1.0}),
 }
 # quantity -> (case, property, tolerance: relative, or ("abs", value))
 QUANTITIES = [
@@ -49,10 +52,13 @@ QUANTITIES = [
     ("tensile strength [Pa]", "tension", "tensile_strength", 0.05),
     ("E (tension) [Pa]", "tension", "youngs_modulus_tension", 0.05),
     ("tensile strength (2x bonds) [Pa]", "tension 2x bonds", "tensile_strength", 0.05),
+    ("UCS (friction 45 deg) [Pa]", "ucs phi45", "peak_stress", 0.05),
+    ("UCS (45 deg, no bonded friction) [Pa]", "ucs phi45 cdf", "peak_stress", 0.05),
 ]
 TRENDS = [("E ratio kn/ks=3 : 2", "ucs kn/ks=3", "ucs", "youngs_modulus", 0.05),
           ("UCS ratio kn/ks=3 : 2", "ucs kn/ks=3", "ucs", "peak_stress", 0.07),
-          ("tensile ratio 2x bonds : 1x", "tension 2x bonds", "tension", "tensile_strength", 0.07)]
+          ("tensile ratio 2x bonds : 1x", "tension 2x bonds", "tension", "tensile_strength", 0.07),
+          ("UCS ratio bonded friction off : on", "ucs phi45 cdf", "ucs phi45", "peak_stress", 0.07)]
 
 
 def _get(props, name):
