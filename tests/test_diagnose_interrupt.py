@@ -47,7 +47,7 @@ def test_an_interrupted_diagnosis_is_written_incomplete_with_what_was_left(tmp_p
     diag = StoppedAt(None, meas, base_project(150), BASE, effects=EFFECTS, budget=2000, log=lambda s: None).run()
     assert not diag.complete and diag.interrupted and diag.verdict == "undecided"
     assert diag.stopped.startswith("interrupted during 'screen: rolling_resistance'") and "run store" in diag.stopped
-    assert diag.left_undone[0] == "screen" and diag.left_undone[-1] == "confirmations"
+    assert diag.left_undone[0] == "screen" and diag.left_undone[-2:] == ["confirmations", "unseen packings"]
     assert "baseline" not in diag.left_undone                   # done before the interrupt
     assert diag.baseline is not None and diag.dem_runs > 0      # what ran before is kept
     write_diagnosis(diag, meas, tmp_path / "d")
@@ -60,12 +60,14 @@ def test_an_interrupted_diagnosis_is_written_incomplete_with_what_was_left(tmp_p
 
 def test_left_undone_follows_the_plan():
     plan = {"baseline": 21, "base re-fit (Jacobian, step)": 56, "screen": 126, "check": 0,
-            "re-tuned base on the validation packings": 42, "confirmations": 112}
+            "re-tuned base on the validation packings": 42, "confirmations": 112, "unseen packings": 42}
     assert left_undone(plan, "check grain_shape: step") == ["check", "re-tuned base on the validation packings",
-                                                            "confirmations"]
+                                                            "confirmations", "unseen packings"]
     assert left_undone(plan, "re-fit the base") == ["base re-fit (Jacobian, step)", "screen",
-                                                    "re-tuned base on the validation packings", "confirmations"]
-    assert left_undone(plan, "control: grain_shape switched off") == ["confirmations"]
+                                                    "re-tuned base on the validation packings", "confirmations",
+                                                    "unseen packings"]
+    assert left_undone(plan, "control: grain_shape switched off") == ["confirmations", "unseen packings"]
+    assert left_undone(plan, "unseen packings: interaction_range") == ["unseen packings"]
     assert left_undone(plan, None) == [p for p, r in plan.items() if r]
 
 

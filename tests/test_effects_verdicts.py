@@ -63,8 +63,8 @@ class StandIn(Diagnoser):
     def _runs_on_packings(self, project, point, desc, seeds):
         return [self._runs(project, [point], desc, seed=s)[0] for s in seeds]
 
-    def model_comparison(self, project, factors, desc):
-        seeds = [self.seed + j for j in range(project.validation_seeds)]
+    def model_comparison(self, project, factors, desc, seeds=None):
+        seeds = seeds or [self.seed + j for j in range(project.validation_seeds)]
         self._count(4 * len(seeds), desc)
         vals = [self.rock(factors, project.effects, s) for s in seeds]
         return compare(self.measurements, {k: float(np.mean([v[k] for v in vals])) for k in self.keys},
@@ -112,6 +112,42 @@ def test_hidden_interaction_range_is_missing_with_proof(tmp_path):
     confirmed = next(e for e in top.evidence if e.startswith("confirmed"))
     assert all(f"% on packing {k}" in confirmed for k in top.comparison.per_packing) and " alone)" in confirmed
     assert len(top.comparison.per_packing) == 3            # the stand-in project's validation packings
+    # and it holds on two packings no step ran on, beside the reference run there too
+    assert diag.unseen_packings == [4, 5] and set(top.unseen_comparison.per_packing) == {4, 5}
+    assert top.holds_unseen and top.unseen_error <= 0.5 * top.unseen_reference_error
+    assert "On packings 4–5, which no step before ran on" in diag.explanation[0]
+
+
+def lucky_rock(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
+    """The stand-in rock, but bonds across gaps help only on the first three packings (those the
+    diagnosis validates on): a match that is the packings', not the rock's."""
+    return rock(p if seed <= 3 else {**p, "bond_detection_factor": 1.0}, effects, seed, nu_extra)
+
+
+def test_an_explanation_that_does_not_hold_on_unseen_packings_is_not_named(tmp_path):
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    said = []
+
+    class Lucky(StandIn):
+        rock = staticmethod(lucky_rock)
+
+    diag = Lucky(None, meas, base_project(150), BASE, effects=["interaction_range"], budget=2000,
+                 log=said.append).run()
+    c = next(c for c in diag.ranking if c.effect == "interaction_range")
+    assert c.explains and c.confirmed_error < 0.5 * diag.reference_error          # on packings 1-3
+    assert c.holds_unseen is False and c.unseen_error > c.unseen_reference_error  # on 4-5
+    assert diag.verdict == "unexplained" and diag.missing_effect is None, diag.explanation
+    assert "not on unseen ones" in diag.explanation[0]
+    assert any(line.startswith("interaction_range on packings 4–5") and "does not hold" in line for line in said)
+    # the plan priced the hold-out before the first run, and without one the match is named
+    assert "unseen packings" in said[0] and diag.plan["unseen packings"] > 0
+    write_diagnosis(diag, meas, tmp_path / "out")
+    assert ", does not hold |" in (tmp_path / "out" / "report.md").read_text()
+    saved = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert saved["unseen_packings"] == [4, 5] and saved["ranking"][0]["holds_on_unseen_packings"] is False
+    blind = Lucky(None, meas, base_project(150), BASE, effects=["interaction_range"], budget=2000,
+                  unseen_packings=0, log=lambda s: None).run()
+    assert blind.verdict == "effect_missing" and "no hold-out asked" in blind.explanation[0]
 
 
 def test_base_that_fits_says_so_and_spends_nothing(tmp_path):

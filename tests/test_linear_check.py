@@ -119,10 +119,10 @@ class OddFirstPacking(standin.StandIn):
                 runs[("ucs", 0.0, None)].properties["peak_stress"] *= 1.25
         return out
 
-    def model_comparison(self, project, factors, desc):
-        """The validation packings, read through ``_runs`` (the odd packing included)."""
-        per_packing = [self._runs(project, [factors], desc, seed=self.seed + j)[0]
-                       for j in range(project.validation_seeds)]
+    def model_comparison(self, project, factors, desc, seeds=None):
+        """The validation packings (or ``seeds``), read through ``_runs`` (the odd packing included)."""
+        seeds = seeds or [self.seed + j for j in range(project.validation_seeds)]
+        per_packing = [self._runs(project, [factors], desc, seed=s)[0] for s in seeds]
         values = [{m.key: (1 + r) * abs(m.value) for m, r in zip(self.measurements, relative_residuals(self.measurements, runs))}
                   for runs in per_packing]
         return standin.compare(self.measurements, {k: float(np.mean([v[k] for v in values])) for k in self.keys},

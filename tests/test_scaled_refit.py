@@ -127,7 +127,7 @@ def test_the_diagnosis_confirms_a_given_candidate_by_the_scaled_refit(granite):
             self.dem_runs += len(points) * 5
             return [model(p) for p in points]
 
-        def model_comparison(self, project, factors, desc):
+        def model_comparison(self, project, factors, desc, seeds=None):       # noise-free: any packing
             values = {m.key: simulated_value(m, model({**project.fixed, **factors})) for m in self.measurements}
             return compare(self.measurements, values, {})
 

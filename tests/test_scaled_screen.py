@@ -70,8 +70,8 @@ class StandIn(Diagnoser):
     def _rel(self, project, points, desc):
         return [relative_residuals(self.measurements, runs) for runs in self._runs(project, points, desc)]
 
-    def model_comparison(self, project, factors, desc):
-        seeds = [self.seed + j for j in range(project.validation_seeds)]
+    def model_comparison(self, project, factors, desc, seeds=None):
+        seeds = seeds or [self.seed + j for j in range(project.validation_seeds)]
         self._count(len(CONDITIONS) * len(seeds), desc)
         vals = [{m.key: simulated_value(m, self.rock(factors, project.effects, s)) for m in self.measurements}
                 for s in seeds]

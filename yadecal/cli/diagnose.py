@@ -118,21 +118,25 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
                                       "by the scaled method (bond-strength and modulus scales in closed form).")
 @click.option("--rank-packings", type=click.IntRange(min=1), default=None,
               help="Packings each check runs on before the ranking (default 2; at most the validation packings).")
+@click.option("--unseen-packings", type=click.IntRange(min=0), default=None,
+              help="Packings no other step runs on, where the explaining candidate and the reference are run "
+                   "again before an effect is named (default 2; 0: no hold-out).")
 @particles_option(default=None, help="Sphere count when the base model is calibrated here.")
 @setting_option("workers", type=int, default=None, help="YADE processes side by side on this machine (default 2).")
 @store_option
 @out_dir_option(help="Output folder: diagnosis.json, report.md, report.html.")
 @click.option("--quiet", is_flag=True)
 @click.pass_context
-def diagnose_cmd(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, rank_packings, particles,
-                 workers, store, out_dir, quiet):
+def diagnose_cmd(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, rank_packings,
+                 unseen_packings, particles, workers, store, out_dir, quiet):
     """Which physical effect is missing?  Without --calibration the base model is calibrated
     first, on at most 40 % of the budget (it stops early when quantities are out of its
     reach).  Then the base is re-fitted, every candidate effect is screened at three levels on
     one packing, the best are checked by real runs on the first validation packings
     (--rank-packings) and ranked by that checked error, and the
     best is confirmed (--confirm-by) on the validation packings, with the effect switched off
-    as a control.  One measure throughout: the rms relative error, penalised for the extra
+    as a control; an effect is named only if it also explains the misfit on packings no step
+    ran on (--unseen-packings).  One measure throughout: the rms relative error, penalised for the extra
     parameters.  Verdict: base_fits, effect_missing (with the proof), unexplained (with the
     best partial candidates), or undecided when stopped before a confirmation.  Writes
     diagnosis.json and report.md/html: the verdict and the quantities still failing, the
@@ -143,12 +147,12 @@ def diagnose_cmd(ctx, measurements, rock, calibration, effects, budget, confirm,
     is written the same way, with the phases left undone, and exits 130.  Every finished DEM
     run is in the run store: the same command resumes without repeating one."""
     with _sigterm_interrupts():
-        _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, rank_packings, particles,
-                  workers, store, out_dir, quiet)
+        _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, rank_packings,
+                  unseen_packings, particles, workers, store, out_dir, quiet)
 
 
-def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, rank_packings, particles,
-              workers, store, out_dir, quiet):
+def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, confirm_by, rank_packings,
+              unseen_packings, particles, workers, store, out_dir, quiet):
     from yadecal.calibration.budget import BudgetExhausted
     from yadecal.cli.calibrate import plan_and_build, run_calibration
     from yadecal.diagnosis.diagnose import Diagnoser, Diagnosis
@@ -211,6 +215,8 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
     click.echo(f"diagnosis: {left} DEM runs left for the screen and confirmations")
     try:
         ranking = {} if rank_packings is None else {"rank_packings": rank_packings}
+        if unseen_packings is not None:
+            ranking["unseen_packings"] = unseen_packings
         diag = Diagnoser(lab, meas, project, factors, effects=names, budget=left, confirm=confirm,
                          confirm_by=confirm_by, progress=not quiet, log=click.echo, **ranking).run()
     except BudgetExhausted as exc:

@@ -40,15 +40,22 @@ results (results.py); this module runs them in order, top to bottom (``Diagnoser
    candidate is judged against the best base version, fitted as hard as it was.  The best pair is confirmed when no
    single effect leaves every quantity within its uncertainty; the penalised score then
    chooses between the single effect and the pair.
+4b. Hold-out (``unseen_packings``): the candidate that explains the misfit and the reference
+   it was judged against are run on packings no step ran on (the next seeds after the
+   validation ones).  There too it must earn its penalty and explain the misfit; else the next
+   explaining candidate is tried.  A match fitted on a few small packings can be theirs, not
+   the rock's (granite, session 12: 21.6 % on packings 1-2, 29.8 % on 3-4).
 5. Verdict, one of three:
    - ``base_fits``: every measurement within its uncertainty, as given or once re-tuned (and
      no candidate explains more);
    - ``effect_missing``: a confirmed candidate (one effect or a pair) earns its penalty and
-     explains the misfit (halves the error, ``EXPLAINS``, or leaves every |z| <= 2); of several,
+     explains the misfit (halves the error, ``EXPLAINS``, or leaves every |z| <= 2), on the
+     validation packings and, unless ``unseen_packings`` is 0, on the hold-out's; of several,
      one that leaves every |z| <= 2 is named before one that leaves quantities failing, and the
      penalised score chooses among those alike;
    - ``unexplained``: the base does not fit and nothing in the catalogue explains it; the
-     best partial candidates are listed.
+     best partial candidates are listed (with those whose explanation did not hold on the
+     unseen packings).
    ``undecided`` only when the budget (or ``confirm=0``) stopped the diagnosis before any
    confirmation; the diagnosis is then marked incomplete, never a traceback.
    An interrupt (Ctrl-C, SIGTERM) stops it the same way: the Diagnosis is marked incomplete
@@ -89,6 +96,8 @@ CHECK_STEPS = 2         # Gauss-Newton tries per checked candidate (one point = 
 # packings a check runs its points on (the first validation packings): one 300-sphere packing put
 # grain shape's own truth at 18.7 % where three put it at 7.8 % (session 9)
 RANK_PACKINGS = 2
+# packings of the hold-out (4b): no step before it runs on them
+UNSEEN_PACKINGS = 2
 
 # what callers import from here (workflows/, the CLI, report.py, twin.py, tests)
 __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "required_error", "bic",
@@ -103,12 +112,17 @@ class Diagnoser:
     def __init__(self, lab: Laboratory, measurements: Measurements, project: Project, factors: dict,
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
                  pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
-                 refit_iterations: int = 1, hold_factors: tuple = (), rank_packings: int = RANK_PACKINGS):
+                 refit_iterations: int = 1, hold_factors: tuple = (), rank_packings: int = RANK_PACKINGS,
+                 unseen_packings: int = UNSEEN_PACKINGS):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         if int(rank_packings) != rank_packings or rank_packings < 1:
             raise ValueError(f"rank_packings = {rank_packings!r}: the packings a check runs on must be a whole "
                              "number, at least 1")
+        if int(unseen_packings) != unseen_packings or unseen_packings < 0:
+            raise ValueError(f"unseen_packings = {unseen_packings!r}: the hold-out's packings must be a whole "
+                             "number, 0 (no hold-out) or more")
+        self.unseen_packings = int(unseen_packings)
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
         self.effects = list(effects or EFFECTS)
         for name in self.effects:
@@ -136,6 +150,8 @@ class Diagnoser:
         self.seed = project.specimen.seed
         # the check's packings: the screen's and the next validation ones (never one not validated)
         self.rank_seeds = [self.seed + j for j in range(max(1, min(int(rank_packings), project.validation_seeds)))]
+        # the hold-out's packings: the next ones after the validation packings
+        self.unseen_seeds = [self.seed + project.validation_seeds + j for j in range(self.unseen_packings)]
         self.warnings = []
         if any(c[0] == "brazilian" for c in measurements.conditions()):
             warning = disc_resolution(project.specimen)[1]
@@ -148,7 +164,7 @@ class Diagnoser:
         """The whole diagnosis (``base``: the baseline comparison if already run); a stop by the
         budget or an interrupt gives an incomplete Diagnosis, never a traceback."""
         self._state = {"baseline": base, "reference": base, "reference_name": "base as given",
-                       "cands": [], "base_refit": None}
+                       "reference_at": (self.project, self.factors), "cands": [], "base_refit": None}
         complete, stopped, interrupted = True, None, False
         try:
             self._run()
@@ -179,6 +195,7 @@ class Diagnoser:
         # 1. baseline
         if s["baseline"] is None:
             s["baseline"] = s["reference"] = self.model_comparison(self.project, self.factors, "baseline")
+            s["reference_at"] = (self.project, self.factors)
         base = s["baseline"]
         self.log(f"baseline: rms error {100 * base.error:.1f} %, {len(base.failing)} of {n} quantities fail; "
                  + "; ".join(base.findings))
@@ -229,7 +246,7 @@ class Diagnoser:
             comp = self.model_comparison(self.project, refit, "confirm the re-fitted base")
             self.log(f"re-fitted base on the validation packings: rms error {100 * comp.error:.1f} %")
             if comp.error < s["reference"].error:
-                s["reference"], s["reference_name"] = comp, "base re-fitted"
+                self._new_reference(comp, "base re-fitted", self.project, refit)
         # the screen's projection may say that the base, re-tuned further, fits better than any
         # effect (its optimum leaves the effect off): that base point is confirmed too
         projected_off = s.get("projected_off", {})         # checked from a level, projected off
@@ -243,7 +260,8 @@ class Diagnoser:
                 self.log(f"base re-tuned as the screen projects it: rms error {100 * comp.error:.1f} % "
                          "on the validation packings")
                 if comp.error < s["reference"].error:
-                    s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-tuned by the screen", point
+                    self._new_reference(comp, "base re-tuned by the screen", self.screen_project, point)
+                    s["base_refit"] = point
         ref_err = s["reference"].error
         if self.pair_first(singles, pairs):
             self.confirm_pairs(singles, pairs, ref_err, why="the checked pair outranks every checked single")
@@ -253,12 +271,15 @@ class Diagnoser:
             self.confirm_singles(singles, ref_err)
             if self.confirm > 0 and not any(c.explains and not c.comparison.failing for c in singles) and pairs:
                 self.confirm_pairs(singles, pairs, ref_err, why="no single effect fits every quantity")
+        # 4b. the explanation on packings no step ran on
+        self.hold_out()
 
     # -- the budget plan (plan.py) -----------------------------------------------------------
     @property
     def costs(self) -> Costs:
         """The counts the plan's phases and a confirmation's runs are made of (plan.Costs)."""
-        return Costs.of(self.measurements, self.project, self.confirm_by, self.refit_iterations)
+        return Costs.of(self.measurements, self.project, self.confirm_by, self.refit_iterations,
+                        self.unseen_packings)
 
     def plan(self) -> dict:
         """New DEM runs per phase at most (a point = every test once; the validation seeds for
@@ -539,7 +560,8 @@ class Diagnoser:
         comp = self.model_comparison(proj, point, "confirm the base re-fitted by the scaled method")
         self.log(f"base re-fitted by the scaled method, on the validation packings: rms error {100 * comp.error:.1f} %")
         if comp.error < s["reference"].error:
-            s["reference"], s["reference_name"], s["base_refit"] = comp, "base re-fitted by the scaled method", point
+            self._new_reference(comp, "base re-fitted by the scaled method", proj, point)
+            s["base_refit"] = point
 
     def switched_off(self, c: Candidate):
         """The control: the confirmed point's base parameters with the effect(s) switched off, on
@@ -552,10 +574,60 @@ class Diagnoser:
         c.evidence.append(f"control, the same base parameters with {c.effect} switched off: rms error "
                           f"{100 * comp.error:.1f} %, {len(comp.failing)} of {len(comp.rows)} quantities fail")
         if comp.error < s["reference"].error:
-            s["reference"], s["reference_name"] = comp, f"base at the re-fitted point of {c.effect}"
+            self._new_reference(comp, f"base at the re-fitted point of {c.effect}", self.project, point)
             s["base_refit"] = point
             self.log(f"the base at {c.effect}'s re-fitted point, effect off: rms error {100 * comp.error:.1f} % "
                      "(the new reference)")
+
+    def _new_reference(self, comp: Comparison, name: str, project: Project, point: dict):
+        """The best base version so far: its comparison, its name, and where it runs (the hold-out
+        runs it again on other packings)."""
+        self._state.update(reference=comp, reference_name=name, reference_at=(project, point))
+
+    def hold_out(self):
+        """4b: the explaining candidates, in the verdict's order, on the unseen packings with the
+        reference beside them, until one explains the misfit there too."""
+        s = self._state
+        if not self.unseen_seeds or self.confirm < 1:
+            return
+        for c in s["cands"]:
+            self._judge(c)                   # against the final reference
+        where = self.unseen_words
+        for c in sorted((c for c in s["cands"] if c.confirmed_error is not None and c.explains),
+                        key=self._verdict_key):
+            if s.get("reference_unseen") is None:
+                project, point = s["reference_at"]
+                s["reference_unseen"] = self.model_comparison(project, point, f"unseen packings: {s['reference_name']}",
+                                                              seeds=self.unseen_seeds)
+            ref = s["reference_unseen"]
+            comp = self.model_comparison(self._confirmed_project(c), c.confirmed_point,
+                                         f"unseen packings: {c.effect}", seeds=self.unseen_seeds)
+            need = required_error(ref.error, len(c.parameters), len(self.measurements))
+            c.unseen_comparison, c.unseen_reference_error = comp, ref.error
+            c.holds_unseen = bool(comp.error < need and (not comp.failing or comp.error <= EXPLAINS * ref.error))
+            c.evidence.append(f"on {where}, which no step before ran on: rms error {100 * comp.error:.1f} % "
+                              f"({s['reference_name']} {100 * ref.error:.1f} %, needs < {100 * need:.1f} %), "
+                              f"{len(comp.failing)} of {len(comp.rows)} quantities fail: the explanation "
+                              + ("holds" if c.holds_unseen else "does not hold"))
+            self.log(f"{c.effect} on {where}: rms error {100 * comp.error:.1f} % against {100 * ref.error:.1f} % "
+                     f"({s['reference_name']}): " + ("holds" if c.holds_unseen else "does not hold"))
+            if c.holds_unseen:
+                break
+
+    def _confirmed_project(self, c: Candidate) -> Project:
+        """The project a candidate's confirmed point belongs to (the scaled re-fit frees kn/ks)."""
+        proj = apply_effects(self.project, c.effects)
+        return with_free_stiffness_ratio(proj, self.measurements) if self.confirm_by == "scaled" else proj
+
+    @staticmethod
+    def _verdict_key(c: Candidate):
+        """Of the explaining candidates: one that fits every quantity first, then the penalised score."""
+        return bool(c.comparison is not None and c.comparison.failing), c.score
+
+    @property
+    def unseen_words(self) -> str:
+        seeds = self.unseen_seeds
+        return f"packing {seeds[0]}" if len(seeds) == 1 else f"packings {seeds[0]}–{seeds[-1]}"
 
     # -- judgement and verdict ---------------------------------------------------------------
     @staticmethod
@@ -614,12 +686,12 @@ class Diagnoser:
             verdict = "base_fits"
             words.append("the base fits: every measurement is matched within its uncertainty (|z| ≤ 2); "
                          "no effect is needed")
-        elif any(c.explains for c in confirmed):
+        elif any(c.explains and c.holds_unseen is not False for c in confirmed):
             verdict = "effect_missing"
             # one that fits every quantity within its uncertainty beats one that leaves some failing;
-            # among those alike, the penalised score decides
-            best = min((c for c in confirmed if c.explains),
-                       key=lambda c: (bool(c.comparison is not None and c.comparison.failing), c.score))
+            # among those alike, the penalised score decides (_verdict_key); one whose explanation
+            # did not hold on the unseen packings is not named
+            best = min((c for c in confirmed if c.explains and c.holds_unseen is not False), key=self._verdict_key)
             missing = best.effect
             words.append(f"missing: {best.effect}. Confirmed on the validation packings, the rms error falls "
                          f"from {100 * ref.error:.1f} % ({s['reference_name']}) to {100 * best.confirmed_error:.1f} %, "
@@ -627,7 +699,11 @@ class Diagnoser:
                          f"{len(best.parameters)} extra parameter(s) require"
                          + (", and every quantity is matched within its uncertainty"
                             if not best.comparison.failing else
-                            f"; {len(best.comparison.failing)} quantities still fail"))
+                            f"; {len(best.comparison.failing)} quantities still fail")
+                         + (f". On {self.unseen_words}, which no step before ran on, it reads "
+                            f"{100 * best.unseen_error:.1f} % against {100 * best.unseen_reference_error:.1f} % "
+                            f"({s['reference_name']}): the explanation holds" if best.holds_unseen else
+                            f". Not run on unseen packings ({'the budget stopped it first' if self.unseen_seeds else 'no hold-out asked'})"))
             close, unchecked, spread = not_ruled_out(best, cands)
             alternatives = [c.effect for c in close + unchecked]
             if alternatives:
@@ -649,8 +725,12 @@ class Diagnoser:
             words.append(f"the base does not fit ({100 * ref.error:.1f} %, {len(ref.failing)} of {n} quantities "
                          "fail) and nothing in the catalogue explains it. Best partial candidates: "
                          + "; ".join(f"{c.effect} {100 * c.confirmed_error:.1f} % "
-                                     f"({'earns' if c.earns_penalty else 'does not earn'} its penalty: needs "
-                                     f"< {100 * required_error(ref.error, len(c.parameters), n):.1f} %)"
+                                     + (f"on the validation packings but {100 * c.unseen_error:.1f} % on "
+                                        f"{self.unseen_words} against {100 * c.unseen_reference_error:.1f} % "
+                                        "(explains the misfit on the packings it was fitted on, not on unseen ones)"
+                                        if c.holds_unseen is False else
+                                        f"({'earns' if c.earns_penalty else 'does not earn'} its penalty: needs "
+                                        f"< {100 * required_error(ref.error, len(c.parameters), n):.1f} %)")
                                      for c in sorted(confirmed, key=lambda c: c.confirmed_error)))
         else:
             verdict = "undecided" if (not complete or self.confirm == 0) else "unexplained"
@@ -675,6 +755,7 @@ class Diagnoser:
                          complete, stopped, words, partial, n, k, s["base_refit"], self.warnings)
         diag.not_ruled_out = alternatives if verdict == "effect_missing" else []
         diag.checked_on = self.checked_on
+        diag.unseen_packings = list(self.unseen_seeds)
         return diag
 
     # -- one candidate without a screen ------------------------------------------------------
@@ -687,7 +768,7 @@ class Diagnoser:
         if c.effect not in self.confirm_from:
             raise ValueError(f"confirm_only needs a start point for {c.effect} (confirm_from)")
         self._state = {"baseline": None, "reference": None, "reference_name": "base as given",
-                       "cands": [c], "base_refit": None}
+                       "reference_at": (self.project, self.factors), "cands": [c], "base_refit": None}
         complete, stopped = True, None
         try:
             s = self._state
@@ -698,6 +779,7 @@ class Diagnoser:
             self.log(f"confirming {c.effect} from the given start")
             self.confirm_candidate(c)
             self._judge(c)
+            self.hold_out()
         except BudgetExhausted as exc:
             complete, stopped = False, f"stopped by the budget of {self.budget} new DEM runs: {exc}"
             self.log(f"diagnosis incomplete: {stopped}")
@@ -725,11 +807,13 @@ class Diagnoser:
             out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
         return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
 
-    def model_comparison(self, project: Project, factors: dict, desc: str) -> Comparison:
-        """``factors`` on the validation packings, compared with the measurements."""
+    def model_comparison(self, project: Project, factors: dict, desc: str, seeds: list | None = None) -> Comparison:
+        """``factors`` on the validation packings (or on ``seeds``, every test on each),
+        compared with the measurements."""
         with self._batch(project, desc) as cal:
-            mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs)
-        comp = compare(self.measurements, mean, std, by_packing=cal.responses_by_packing(factors))
+            plan = [(seed, tuple(cal.conditions)) for seed in seeds] if seeds else None
+            mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs, plan=plan)
+        comp = compare(self.measurements, mean, std, by_packing=cal.responses_by_packing(factors, seeds))
         comp.specimens = specimens_of(cal.points)
         return comp
 

@@ -2,7 +2,8 @@
 first run and shrunk to fit the budget; and, when a diagnosis stops, the phases left undone.
 
 A point is every test once on one packing; a comparison runs every test on each validation
-packing.  What does not fit the budget is shrunk, in this order: fewer candidates confirmed
+packing; the hold-out runs the reference and the explaining candidates on packings no other
+phase runs on.  What does not fit the budget is shrunk, in this order: fewer candidates confirmed
 (down to one: the check ranks by real runs), no pair checked, fewer steps in each check, fewer
 candidates checked.
 """
@@ -23,11 +24,18 @@ class Costs:
     confirm_by: str
     refit_iterations: int       # Gauss-Newton iterations of a scaled re-fit
     scaled_base_factors: int    # the base's dimensionless factors in a scaled re-fit (kn/ks freed when nu is measured)
+    unseen_packings: int = 0    # packings of the hold-out, which no other phase runs on
 
     @classmethod
-    def of(cls, measurements, project, confirm_by: str, refit_iterations: int) -> Costs:
+    def of(cls, measurements, project, confirm_by: str, refit_iterations: int, unseen_packings: int = 0) -> Costs:
         return cls(len(measurements.conditions()), project.validation_seeds, len(project.free), confirm_by,
-                   refit_iterations, len(with_free_stiffness_ratio(project, measurements).free) - 2)
+                   refit_iterations, len(with_free_stiffness_ratio(project, measurements).free) - 2,
+                   unseen_packings)
+
+    def hold_out(self, confirm: int) -> int:
+        """At most: the reference and up to ``confirm`` explaining candidates, each on every
+        unseen packing."""
+        return (1 + confirm) * self.unseen_packings * self.tests if confirm and self.unseen_packings else 0
 
     def confirmation(self, effect_parameters: int, refitted: bool = False) -> int:
         """At most: the re-fit of a candidate with that many effect parameters, its comparison on
@@ -110,7 +118,8 @@ class BudgetPlan:
                           if effort.confirm else 0),
                 "re-tuned base on the validation packings": 2 * v * tests if effort.confirm else 0,
                 "confirmations": effort.confirm * self.costs.confirmation(self.largest_effect, self.screen.refits)
-                                 + self.scaled_base_runs}
+                                 + self.scaled_base_runs,
+                "unseen packings": self.costs.hold_out(effort.confirm)}
 
     def fit(self, effort: Effort, left: int) -> tuple[dict, list[str]]:
         """The phases once ``effort`` is shrunk (in place) to fit ``left`` runs, and each shrink said."""
@@ -134,6 +143,8 @@ def phase_of(desc: str | None) -> str | None:
         return "check"
     if desc in ("confirm the re-fitted base", "confirm the base re-tuned by the screen"):
         return "re-tuned base on the validation packings"
+    if desc.startswith("unseen packings"):
+        return "unseen packings"
     return "confirmations"
 
 

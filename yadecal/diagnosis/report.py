@@ -41,6 +41,9 @@ def headline(diag) -> str:
     if chosen is not None:
         steps.append(f"{100 * chosen.confirmed_error:.1f} % (base + {chosen.effect}, confirmed on the validation "
                      "packings)")
+        if chosen.unseen_error is not None:
+            steps.append(f"{100 * chosen.unseen_error:.1f} % on {len(diag.unseen_packings)} packings no step had run "
+                         f"on (the reference {100 * chosen.unseen_reference_error:.1f} % there)")
         final = chosen.comparison
     elif diag.reference is not None:
         final = diag.reference
@@ -106,17 +109,20 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
     md += ["", "## Ranking (one measure: the rms relative error over the validation packings)", "",
            "Projected: the screen's linear projection; checked: run at the screen's optimum and "
            f"re-fitted there, on {diag.checked_on} (what the ranking uses); confirmed: re-fitted "
-           "and run on the validation packings; base factors: the base's dimensionless factors the "
-           "scaled screen's projection chose with the candidate.", "",
+           "and run on the validation packings; unseen: the confirmed point on packings no step had "
+           "run on, with the reference there in brackets (only for a candidate that explained the "
+           "misfit); base factors: the base's dimensionless factors the scaled screen's projection "
+           "chose with the candidate.", "",
            "| model version | parameters | base factors | projected error | checked error | confirmed error | "
-           "needed to earn its penalty | penalised score |", "|---|---|---|---:|---:|---:|---:|---:|",
-           f"| base as given | | | | | {100 * diag.baseline.error:.2f} % | | |"]
+           "unseen packings | needed to earn its penalty | penalised score |",
+           "|---|---|---|---:|---:|---:|---:|---:|---:|",
+           f"| base as given | | | | | {100 * diag.baseline.error:.2f} % | | | |"]
     if diag.base_projection:
         bp = diag.base_projection
         md.append(f"| base re-tuned alone (screen) | | {factor_words(bp['factors']) or '-'} | "
-                  f"{100 * bp['projected_error']:.2f} % | | | | |")
+                  f"{100 * bp['projected_error']:.2f} % | | | | | |")
     if diag.reference_name != "base as given":
-        md.append(f"| {diag.reference_name} | | | | | {100 * ref.error:.2f} % | | {diag.baseline_score:.1f} |")
+        md.append(f"| {diag.reference_name} | | | | | {100 * ref.error:.2f} % | | | {diag.baseline_score:.1f} |")
     for c in diag.ranking:
         s = "-" if c.screened_error is None else f"{100 * c.screened_error:.2f} %"
         ch = ("-" if c.checked_error is None else f"{100 * c.checked_error:.2f} %" if math.isfinite(c.checked_error)
@@ -125,7 +131,9 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
         need = f"{100 * required_error(ref.error, len(c.parameters), n):.2f} %"
         b = "-" if c.score is None else f"{c.score:.1f}"
         f = factor_words(c.projected_factors) if c.projected_factors else "-"
-        md.append(f"| {c.effect} | {', '.join(c.parameters)} | {f} | {s} | {ch} | {k} | {need} | {b} |")
+        u = ("-" if c.unseen_error is None else f"{100 * c.unseen_error:.2f} % ({100 * c.unseen_reference_error:.2f} %)"
+             + ("" if c.holds_unseen else ", does not hold"))
+        md.append(f"| {c.effect} | {', '.join(c.parameters)} | {f} | {s} | {ch} | {k} | {u} | {need} | {b} |")
     versions = {"base": diag.baseline}
     if diag.reference_name != "base as given":
         versions[diag.reference_name] = ref

@@ -7,7 +7,8 @@ extra parameters earns its place only if its error falls below ``e_ref n^(-m / 2
 (``required_error``), and every sentence that says so quotes those two errors.
 
 ``Candidate``: one effect or a pair, with what the screen projected, the check ran on one
-packing and the confirmation ran on the validation packings.  ``Diagnosis``: the verdict (one
+packing, the confirmation ran on the validation packings and the hold-out read on packings
+no step had run on.  ``Diagnosis``: the verdict (one
 of ``VERDICTS``), the ranking and the words; both write themselves to diagnosis.json.
 """
 from __future__ import annotations
@@ -57,6 +58,15 @@ class Candidate:
     thetas: list | None = None           # the screen's optimum along each effect's path
     checked_error: float | None = None   # run (one packing) at the screen's optimum, then re-fitted
     projected_factors: dict | None = None   # scaled screen: the base's dimensionless factors its projection chose
+    # the confirmed point on packings no step of the diagnosis ran on (Diagnoser.hold_out), the
+    # reference there, and whether the explanation held on them
+    unseen_comparison: Comparison | None = None
+    unseen_reference_error: float | None = None
+    holds_unseen: bool | None = None
+
+    @property
+    def unseen_error(self) -> float | None:
+        return self.unseen_comparison.error if self.unseen_comparison is not None else None
 
     @property
     def effect(self) -> str:
@@ -88,6 +98,9 @@ class Candidate:
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
                 "projected_factors": self.projected_factors,
+                "unseen_error": number(self.unseen_error), "unseen_reference_error": number(self.unseen_reference_error),
+                "holds_on_unseen_packings": self.holds_unseen,
+                "unseen_rows": self.unseen_comparison.rows if self.unseen_comparison is not None else [],
                 "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
                 "specimens": self.comparison.specimens if self.comparison is not None else [],
                 "rows": self.comparison.rows if self.comparison is not None else []}   # per quantity, confirmed
@@ -136,6 +149,7 @@ class Diagnosis:
     base_projection: dict | None = None   # scaled screen: the base re-tuned alone (factors, scales), projected
     not_ruled_out: list = field(default_factory=list)  # effect_missing: candidates the runs cannot exclude
     checked_on: str = "one packing"       # where the checks ran ('packings 1–2')
+    unseen_packings: list = field(default_factory=list)   # the hold-out's packings (seeds)
 
     @property
     def baseline_error(self) -> float | None:
@@ -156,6 +170,7 @@ class Diagnosis:
                 "measure": "rms relative error; penalised score n ln(e^2) + k ln n",
                 "missing_effect": self.missing_effect, "best_partial_candidates": self.best_partial,
                 "not_ruled_out": self.not_ruled_out, "checked_on": self.checked_on,
+                "unseen_packings": self.unseen_packings,
                 "baseline_error": self.baseline_error, "reference": self.reference_name,
                 "reference_error": self.reference_error, "baseline_score": self.baseline_score,
                 "base_refit_point": self.base_refit_point, "base_projection": self.base_projection,
