@@ -101,7 +101,8 @@ def write_twin(path, rows=ROWS, truth=TRUTH, override=None, seeds=(101, 102, 103
 def full_project(**kw):
     opts = dict(free={"bond_tensile_strength": (20e6, 80e6), "bond_shear_strength": (30e6, 120e6),
                       "contact_modulus": (15e9, 60e9), "stiffness_ratio": (1.0, 4.0), "friction_angle": (20.0, 50.0)},
-                specimen=Specimen(n_particles=300), tolerance=0.03, budget=150, workers=1)
+                specimen=Specimen(n_particles=300), tolerance=0.03, budget=150, workers=1,
+                unseen_packings=0)       # the hold-out: its own tests below, the rest count the answer's runs
     opts.update(kw)
     return Project(**opts)
 
@@ -120,10 +121,17 @@ def test_scaled_space_splits_scales_from_dimensionless_factors(stub, tmp_path):
 def test_scaled_loop_matches_a_five_parameter_twin_in_few_runs(stub, tmp_path):
     meas = write_twin(tmp_path / "m.csv")
     logs = []
-    cal = Calibrator(stub, full_project(), meas, progress=False, log=logs.append).run()
+    cal = Calibrator(stub, full_project(unseen_packings=2), meas, progress=False, log=logs.append).run()
     assert cal.method == "scaled" and cal.converged, cal.summary()
     assert logs[0].startswith("budget plan, 150 DEM runs: design")
-    assert stub.runs <= 80 and cal.dem_runs == stub.runs
+    assert cal.runs_used <= 80 and cal.dem_runs == stub.runs        # the answer's own runs
+    # then the answer once more on two packings no step ran on: every test on each, where it holds
+    u = cal.unseen
+    assert u["packings"][0] > max(p["seed"] for p in cal.points if p["seed"] not in u["packings"])
+    assert len(u["packings"]) == 2 and all(r["seeds"] == 2 for r in u["rows"])
+    assert stub.runs == cal.runs_used + 2 * len(meas.conditions())
+    assert u["within_tolerance"] and u["error"] <= 0.03
+    assert "which no step ran on" in cal.summary() and "within the tolerance there too" in cal.summary()
     assert all(abs(r["relative_error"]) <= 0.03 for r in cal.comparison)
     assert all(r["seeds"] == 3 and r["simulated_se"] is not None and r["z"] is not None for r in cal.comparison)
     ints = cal.intervals["intervals"]
@@ -283,3 +291,52 @@ def test_better_ranks_a_resolved_validation_above_a_lucky_one():
     assert better(resolved[2], resolved[0], lucky, resolved[3])     # resolved beats lucky
     assert not better(lucky[2], lucky[0], resolved, lucky[3])
     assert better(rows(11), 0.01, resolved, {"k": {"resolved": True}})    # then the lower error
+
+
+class LuckyLab(StubLab):
+    """The stub rock, but every packing after the third carries 15 % more in compression: the
+    validation packings (1-3) agree with each other, the rock does not."""
+
+    def run_many(self, requests, **kw):
+        out = super().run_many(requests, **kw)
+        for r, q in zip(out, requests):
+            if q.specimen.seed > 3 and "peak_stress" in r.properties:
+                r.properties["peak_stress"] *= 1.15
+        return out
+
+
+def test_the_hold_out_says_when_the_match_rests_on_the_validation_packings(tmp_path):
+    lab = LuckyLab()
+    lab.engine = StubEngine()
+    meas = write_twin(tmp_path / "m.csv")
+    logs = []
+    cal = Calibrator(lab, full_project(unseen_packings=2), meas, progress=False, log=logs.append).run()
+    assert cal.converged and cal.error <= 0.03                     # on packings 1-3 (and the design's)
+    u = cal.unseen
+    assert not u["within_tolerance"] and u["error"] > 0.05, cal.summary()
+    ucs = next(r for r in u["rows"] if r["key"] == "ucs_p0_peak_stress")
+    assert ucs["relative_error"] == pytest.approx(0.15, abs=0.03)
+    assert "NOT within the tolerance there" in cal.summary() and any("which no step ran on" in x for x in logs)
+    save_calibration(cal, tmp_path / "c.json")
+    saved = json.loads((tmp_path / "c.json").read_text())["unseen_packings"]
+    assert saved["packings"] == u["packings"] and saved["within_tolerance"] is False
+
+
+def test_the_hold_out_is_not_run_beyond_the_budget_or_on_an_answer_that_does_not_match(stub, tmp_path):
+    from dataclasses import replace
+    meas = write_twin(tmp_path / "m.csv")
+    c = Calibrator(stub, full_project(unseen_packings=0), meas, progress=False, log=lambda s: None)
+    cal = c.run()
+    assert cal.converged and cal.unseen == {}                             # none asked
+    c.project = replace(c.project, unseen_packings=2, budget=c.dem_runs + 5)
+    runs = stub.runs
+    c.hold_out(cal)
+    tests = len(meas.conditions())
+    assert cal.unseen["note"] == (f"not run: the answer on packings {cal.unseen['packings'][0]}–"
+                                  f"{cal.unseen['packings'][1]} needs {2 * tests} new DEM runs, 5 left in the budget")
+    assert stub.runs == runs and "unseen packings: not run" in cal.summary()
+    far = write_twin(tmp_path / "far.csv", override={"poissons_ratio": 0.45})    # out of the model's reach
+    stub3 = StubLab()
+    stub3.engine = StubEngine()
+    off = Calibrator(stub3, full_project(unseen_packings=2), far, progress=False, log=lambda s: None).run()
+    assert not off.converged and off.unseen["note"].startswith("not run: the answer is not within the tolerance")

@@ -113,6 +113,7 @@ def test_bom_file_is_read_and_binary_or_utf16_files_are_one_sentence(tmp_path, f
     (PROJECT + "importance: {ucs_p0_peak_strength: 3}\n", 4, "importance: ucs_p0_peak_strength",
      "no measured quantity"),
     (PROJECT + "tolerance: .nan\n", 4, "tolerance", "not finite"),
+    (PROJECT + "unseen_packings: 99\n", 4, "unseen_packings", "outside its valid range"),
     (PROJECT + "engine: {timeout: -1}\n", 4, "engine: timeout", "outside its valid range"),
     (PROJECT + "fixed: {rolling_strength: 0.3}\n", 4, "fixed: rolling_strength",
      "no effect on yade unless rolling_stiffness > 0"),
@@ -178,6 +179,7 @@ def test_one_home_for_the_project_defaults(tmp_path):
     ("--tolerance", "nan", "not finite"),
     ("--tolerance", "0", "outside its valid range"),
     ("--particles", "0", "n_particles = 0 outside"),
+    ("--unseen-packings", "-1", "outside its valid range"),
     ("--with", "rolling_resistence", "unknown effect 'rolling_resistence'"),
 ])
 def test_calibrate_options_are_checked_before_the_pilot_run(tmp_path, files, option, value, reason):
@@ -216,6 +218,7 @@ def test_output_folder_must_be_creatable_and_writable(tmp_path, files):
     (["diagnose", "--measurements", "M", "--confirm", "-1", "--out", "O"], "--confirm", "-1"),
     (["diagnose", "--measurements", "M", "--effects", "joints", "--out", "O"], "--effects", "unknown effect 'joints'"),
     (["diagnose", "--measurements", "M", "--workers", "0", "--out", "O"], "--workers", "outside its valid range"),
+    (["diagnose", "--measurements", "M", "--unseen-packings", "-2", "--out", "O"], "--unseen-packings", "-2"),
 ])
 def test_run_and_diagnose_options(tmp_path, files, args, option, reason):
     m, _ = files

@@ -36,7 +36,7 @@ from yadecal.calibration.measurements import Measurement, Measurements
 from yadecal.lab.parameters import MATERIAL
 from yadecal.stats.problem import Problem
 from yadecal.calibration.project import Project
-from yadecal.calibration.result import Calibration
+from yadecal.calibration.result import Calibration, packings_words
 from yadecal.lab.specimen import disc_resolution
 from yadecal.stats.rsm import ResponseSurface, model_terms
 from yadecal.stats.strength import mohr_coulomb_shear, mohr_coulomb_triaxial
@@ -425,9 +425,50 @@ class Calibrator:
         self.space = space
         if space is None:
             from yadecal.calibration.full_loop import FullLoop
-            return FullLoop(self).run()
+            return self.hold_out(FullLoop(self).run())
         from yadecal.calibration.scaled_loop import ScaledLoop
-        return ScaledLoop(self).run(space)
+        return self.hold_out(ScaledLoop(self).run(space))
+
+    def unseen_seeds(self) -> list[int]:
+        """The hold-out's packings (``unseen_packings`` of them): after every seed a point ran on."""
+        first = max([p["seed"] for p in self.points] + [self.project.specimen.seed]) + 1
+        return [first + j for j in range(int(self.project.unseen_packings))]
+
+    def hold_out(self, cal: Calibration) -> Calibration:
+        """The validated answer run once more, every test on each of the packings no step ran on,
+        within the budget; a match fitted on a few small packings can be theirs (granite, session
+        12: 21.6 % on packings 1-2, 29.8 % on 3-4).  Not run without a validated answer, or when
+        the budget cannot pay for it (the note says so); an interrupt keeps the answer.  Only
+        for an answer whose validation met the tolerance: that match is what could be luck."""
+        if not self.project.unseen_packings or not cal.validated:
+            return cal
+        seeds = self.unseen_seeds()
+        if not (cal.iterations and cal.iterations[-1].within_tolerance):
+            cal.unseen = {"packings": seeds, "note": "not run: the answer is not within the tolerance on its own "
+                                                     "validation packings"}
+            return cal
+        factors = {k: cal.parameters[k] for k in self.project.free}
+        plan = [(s, tuple(self.conditions)) for s in seeds]
+        where, need = packings_words(seeds), self.new_runs_for(factors, plan)
+        left = self.project.budget - self.dem_runs
+        if need > left:
+            cal.unseen = {"packings": seeds, "note": f"not run: the answer on {where} needs {need} new DEM runs, "
+                                                     f"{left} left in the budget"}
+            self.log(f"unseen packings: {cal.unseen['note']}")
+            return cal
+        try:
+            rows, failed = self.validate(factors, left, plan=plan, desc=f"unseen packings ({where})")
+        except KeyboardInterrupt as exc:          # Ctrl-C or SIGTERM: the answer is kept
+            cal.interrupted = True
+            cal.unseen = {"packings": seeds, "note": "interrupted" + (f" ({exc})" if str(exc) else "")
+                          + "; every finished run is in the run store, and the same command resumes from it"}
+            return cal
+        finally:
+            cal.dem_runs, cal.cached_runs = self.dem_runs, self.cached_runs     # runs_used: the answer's own
+        err, ok, _, _ = self._judge(rows)
+        cal.unseen = {"packings": seeds, "rows": rows, "error": err, "within_tolerance": ok, "failed_runs": failed}
+        self.log(cal.unseen_lines()[0])
+        return cal
 
     def criterion_words(self) -> str:
         tol = f"{100 * self.project.tolerance:g} %"

@@ -18,6 +18,7 @@ ranges of the numeric settings live in :mod:`yadecal.calibration.settings`::
     tolerance: 0.05                   # relative error allowed on every measured quantity
     budget: 200                       # new DEM runs at most
     validation_seeds: 3
+    unseen_packings: 2                # the answer run once more on packings no step ran on
     max_iterations: 4
     shrink: 0.5                       # range fraction kept around the optimum when refining
     importance: {ucs_p0_peak_stress: 5}
@@ -77,6 +78,7 @@ class Project:
     tolerance: float = _default("tolerance")
     budget: int = _default("budget")
     validation_seeds: int = _default("validation_seeds")
+    unseen_packings: int = _default("unseen_packings")
     max_iterations: int = _default("max_iterations")
     shrink: float = _default("shrink")
     importance: dict = field(default_factory=dict)  # response key -> importance 1-5 (default 5)
@@ -257,7 +259,8 @@ class Project:
                 "specimen": self.specimen.as_dict(), "design": {"kind": self.design,
                                                               "centre_points": self.centre_points},
                 "tolerance": self.tolerance, "budget": self.budget,
-                "validation_seeds": self.validation_seeds, "max_iterations": self.max_iterations,
+                "validation_seeds": self.validation_seeds, "unseen_packings": self.unseen_packings,
+                "max_iterations": self.max_iterations,
                 "shrink": self.shrink, "importance": self.importance,
                 "engine": {"workers": self.workers, "timeout": self.timeout,
                            "scheduler": self.scheduler, "cluster": self.cluster},
@@ -361,6 +364,7 @@ def _schema():
         tolerance: float | None = None
         budget: int | None = None
         validation_seeds: int | None = None
+        unseen_packings: int | None = None
         max_iterations: int | None = None
         shrink: float | None = None
         importance: dict[str, float] | None = None
@@ -434,7 +438,8 @@ def project_from_mapping(data, source: str = "project", lines: dict | None = Non
     except ValidationError as exc:
         fail(*_shape_error(exc.errors()[0], schema))
     kw: dict[str, Any] = {k: getattr(f, k) for k in ("model", "fixed", "tolerance", "budget", "validation_seeds",
-                                                   "max_iterations", "shrink", "importance", "engines")
+                                                   "unseen_packings", "max_iterations", "shrink", "importance",
+                                                   "engines")
                           if getattr(f, k) is not None}
     if f.free is not None:
         kw["free"] = dict(f.free)

@@ -60,6 +60,10 @@ class Calibration:
     validated: bool = True               # False: no validation run succeeded (parameters = a guess)
     validation_seed_curves: dict = field(default_factory=dict)   # condition label -> curve paths, by seed
     runs_used: int = 0                   # distinct DEM runs behind the answer (new or from the store)
+    # the answer on packings no step ran on (Calibrator.hold_out): packings, rows, error,
+    # within_tolerance, or a note why it was not run
+    unseen: dict = field(default_factory=dict)
+    interrupted: bool = False            # Ctrl-C or SIGTERM during the hold-out (the answer is kept)
 
     @property
     def converged(self) -> bool:
@@ -91,7 +95,7 @@ class Calibration:
                 "parameter_intervals": self.intervals.get("intervals", {}),
                 "identifiability": {k: v for k, v in self.intervals.items() if k != "intervals"},
                 "out_of_reach": self.out_of_reach, "verdict": self.verdict, "warnings": self.warnings,
-                "scaling": self.scaling,
+                "scaling": self.scaling, "unseen_packings": self.unseen, "interrupted": self.interrupted,
                 "project": self.project.to_dict(), "measurements": self.measurements.path}
 
     def summary(self) -> str:
@@ -125,12 +129,37 @@ class Calibration:
                          f"packings at this point, each run taken to the mean of {paired[0]['paired_seeds']} "
                          "packings by their offsets at other points (± seeds: the packings' scatter; ± mean: the "
                          "corrected runs' and the reference's)")
+        lines += self.unseen_lines()
         lines += [f"warning: {w}" for w in self.warnings]
         if self.verdict:
             lines.append(self.verdict)
         if not self.complete:
             lines.append("left undone: " + "; ".join(self.left_undone))
         return "\n".join(lines)
+
+
+    def unseen_lines(self) -> list[str]:
+        """What the hold-out read: the answer's rms error on packings no step ran on, and each
+        quantity's error there."""
+        u = self.unseen
+        if not u:
+            return []
+        if "rows" not in u:
+            return [f"unseen packings: {u.get('note', 'not run')}"]
+        where = packings_words(u["packings"])
+        lines = [f"the answer on {where}, which no step ran on: rms error {100 * u['error']:.2f} % "
+                 f"(validation {100 * self.error:.2f} %); "
+                 + ("within the tolerance there too" if u["within_tolerance"] else
+                    "NOT within the tolerance there: the validation's match rests on its packings")]
+        for row in u["rows"]:
+            err = row["relative_error"]
+            lines.append(f"  {row['label']:50s} {'-' if err is None else f'{100 * err:+.2f}%':>8s}")
+        return lines
+
+
+def packings_words(seeds: list) -> str:
+    """'packing 4' or 'packings 4–5'."""
+    return f"packing {seeds[0]}" if len(seeds) == 1 else f"packings {seeds[0]}–{seeds[-1]}"
 
 
 def load_calibration(path) -> dict:

@@ -9,6 +9,8 @@ SETTINGS = {p.name: p for p in [
     Parameter("tolerance", "-", 0.05, 1e-4, 1.0, "relative error allowed on every measured quantity", ()),
     Parameter("budget", "runs", 200, 1, 1e6, "new DEM runs at most", ()),
     Parameter("validation_seeds", "seeds", 3, 1, 50, "packing seeds of the validation runs", ()),
+    Parameter("unseen_packings", "seeds", 2, 0, 50,
+              "packings no step ran on, where the answer is run once more (the hold-out; 0: none)", ()),
     Parameter("max_iterations", "-", 4, 1, 50, "refinements of the ranges around the optimum", ()),
     Parameter("shrink", "-", 0.5, 0.05, 1.0, "range fraction kept around the optimum when refining", ()),
     Parameter("centre_points", "runs", 3, 0, 50, "centre replicates of the design (other packing seeds)", ()),

@@ -65,6 +65,8 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
               help="Switch physical effects on (see `yadecal effects`), e.g. --with rolling_resistance.")
 @setting_option("budget", type=int, default=None, help="At most this many new DEM runs.")
 @setting_option("tolerance", type=float, default=None, help="Relative error allowed on every quantity (0.05 = 5 %).")
+@setting_option("unseen_packings", type=int, default=None,
+                help="Packings no step runs on, where the answer is run once more (default 2; 0: none).")
 @particles_option(default=None, help="Target sphere count of the specimens (default 500).")
 @setting_option("workers", type=int, default=None, help="YADE processes side by side on this machine (default 2).")
 @click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler to run batches on.")
@@ -77,7 +79,7 @@ def build_project(meas, lab, project_file, particles, budget, workers, effects, 
               help="Measured curves (curve column) become targets: pre-peak shape, strain at peak, post-peak drop.")
 @click.option("--vtk", "vtk_dir", type=click.Path(file_okay=False), default=None,
               help="Write the validation runs (first seed) at start, peak and end for ParaView into this folder.")
-def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, particles, workers,
+def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, unseen_packings, particles, workers,
                   scheduler, cluster, store, out_dir, quiet, fit_curves, vtk_dir):
     """Calibrate micro-parameters so that the virtual lab matches the measurements.
 
@@ -88,8 +90,10 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     -> validation over packing seeds (more seeds when the scatter asks for it) -> the next
     round reuses every run, until every quantity is within tolerance and resolved, a quantity
     is out of the model's reach, or the budget is spent (calibration.json is then marked
-    incomplete and the command exits 1).  Re-running with the same inputs performs no new
-    DEM run; an interrupted calibration resumes from the run store.
+    incomplete and the command exits 1).  The answer is then run once more on packings no
+    step ran on (--unseen-packings), and what it reads there is reported beside the
+    validation.  Re-running with the same inputs performs no new DEM run; an interrupted
+    calibration resumes from the run store.
     """
     from yadecal.lab.cluster import client_for
     from yadecal.lab.laboratory import Laboratory
@@ -105,6 +109,9 @@ def calibrate_cmd(measurements, rock, project_file, effects, budget, tolerance, 
     lab = Laboratory(store, YadeEngine())
     project, pilot_runs = plan_and_build(meas, lab, project_file, particles, budget, workers, effects, scheduler,
                                          cluster, tolerance, progress=not quiet, log=click.echo)
+    if unseen_packings is not None:
+        from dataclasses import replace
+        project = replace(project, unseen_packings=unseen_packings)
     lab.engine.timeout = project.timeout
     client = client_for(project.scheduler, project.cluster, project.workers)
     run_calibration(lab, project, meas, out, client=client, progress=not quiet, pilot_runs=pilot_runs,
@@ -180,6 +187,13 @@ def run_calibration(lab, project, meas, out: Path, client=None, progress=True, p
         click.echo(f"wrote {out / name}, {html_path} and {md}")
     else:
         click.echo(cal.summary())
+    if cal.interrupted:                  # during the hold-out: the answer is written, then the stop
+        sentence = (f"interrupted during the run on unseen packings; the calibration's answer is in {out / name}, "
+                    "and the same command resumes the hold-out from the run store")
+        if not fail:
+            raise KeyboardInterrupt(sentence)
+        click.echo(sentence, err=True)
+        click.get_current_context().exit(130)
     if not cal.complete and fail:
         raise click.ClickException(f"the calibration stopped early ({cal.stop_reason}); the best validated point "
                                    f"so far is in {out / name}, marked incomplete")

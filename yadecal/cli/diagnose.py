@@ -7,6 +7,7 @@ import math
 import signal
 import threading
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import click
@@ -120,7 +121,7 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
               help="Packings each check runs on before the ranking (default 2; at most the validation packings).")
 @click.option("--unseen-packings", type=click.IntRange(min=0), default=None,
               help="Packings no other step runs on, where the explaining candidate and the reference are run "
-                   "again before an effect is named (default 2; 0: no hold-out).")
+                   "again before an effect is named (default: the project's, 2; 0: no hold-out).")
 @particles_option(default=None, help="Sphere count when the base model is calibrated here.")
 @setting_option("workers", type=int, default=None, help="YADE processes side by side on this machine (default 2).")
 @store_option
@@ -167,7 +168,6 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
         cal = _load_calibration(calibration)
         project, factors = cal["project"], cal["factors"]
         if workers is not None:
-            from dataclasses import replace
             project = replace(project, workers=workers)
     else:
         # the base calibration is a phase of this budget: at most BASE_SHARE of it, and it

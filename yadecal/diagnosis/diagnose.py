@@ -40,7 +40,7 @@ results (results.py); this module runs them in order, top to bottom (``Diagnoser
    candidate is judged against the best base version, fitted as hard as it was.  The best pair is confirmed when no
    single effect leaves every quantity within its uncertainty; the penalised score then
    chooses between the single effect and the pair.
-4b. Hold-out (``unseen_packings``): the candidate that explains the misfit and the reference
+4b. Hold-out (``unseen_packings``, default the project's): the candidate that explains the misfit and the reference
    it was judged against are run on packings no step ran on (the next seeds after the
    validation ones).  There too it must earn its penalty and explain the misfit; else the next
    explaining candidate is tried.  A match fitted on a few small packings can be theirs, not
@@ -96,8 +96,6 @@ CHECK_STEPS = 2         # Gauss-Newton tries per checked candidate (one point = 
 # packings a check runs its points on (the first validation packings): one 300-sphere packing put
 # grain shape's own truth at 18.7 % where three put it at 7.8 % (session 9)
 RANK_PACKINGS = 2
-# packings of the hold-out (4b): no step before it runs on them
-UNSEEN_PACKINGS = 2
 
 # what callers import from here (workflows/, the CLI, report.py, twin.py, tests)
 __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "required_error", "bic",
@@ -113,12 +111,14 @@ class Diagnoser:
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
                  pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
                  refit_iterations: int = 1, hold_factors: tuple = (), rank_packings: int = RANK_PACKINGS,
-                 unseen_packings: int = UNSEEN_PACKINGS):
+                 unseen_packings: int | None = None):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         if int(rank_packings) != rank_packings or rank_packings < 1:
             raise ValueError(f"rank_packings = {rank_packings!r}: the packings a check runs on must be a whole "
                              "number, at least 1")
+        # the hold-out's packings (4b): the project's setting unless given
+        unseen_packings = project.unseen_packings if unseen_packings is None else unseen_packings
         if int(unseen_packings) != unseen_packings or unseen_packings < 0:
             raise ValueError(f"unseen_packings = {unseen_packings!r}: the hold-out's packings must be a whole "
                              "number, 0 (no hold-out) or more")
