@@ -316,3 +316,17 @@ def test_first_screen_says_what_failed_and_what_to_do():
     text = "\n".join(first_screen(good))
     assert "No quantity is outside the tolerance" in text and "Use these micro-parameters" in text
     assert "diagnose" not in text and "Widen" not in text
+
+
+def test_first_screen_says_whether_the_match_holds_on_packings_no_step_ran_on():
+    from yadecal.calibration.report import first_screen
+    free = {"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9)}
+    good = fake_calibration([row("ucs: peak_stress", 100.0, 101.0, 3.0)], {"bond_tensile_strength": 25e6,
+                                                                            "contact_modulus": 21e9}, free)
+    good.unseen = {"packings": [4, 5], "rows": [row("ucs: peak_stress", 100.0, 118.0, 4.0)], "error": 0.18,
+                   "within_tolerance": False}
+    text = "\n".join(first_screen(good))
+    assert "**On packings no step ran on** (seeds 4, 5): rms relative error **18.0 %**" in text
+    assert "does **not** hold there (ucs: peak_stress +18 %" in text
+    good.unseen = {"packings": [4, 5], "note": "not run: the answer on packings 4–5 needs 2 new DEM runs, 0 left"}
+    assert "**On packings no step ran on:** not run: the answer on packings 4–5 needs 2" in "\n".join(first_screen(good))

@@ -296,6 +296,17 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
         how += (f" Seed-to-seed scatter of the model: median ±{100 * float(np.median([t[1] for t in scatter])):.0f} %, "
                 f"up to ±{100 * s:.0f} % ({r['label']}).")
     lines += [how, ""]
+    unseen = getattr(cal, "unseen", {}) or {}
+    if "rows" in unseen:                  # the hold-out (Calibrator.hold_out)
+        off = [r for r in unseen["rows"] if r["relative_error"] is None or abs(r["relative_error"]) > tol]
+        lines += [f"**On packings no step ran on** (seeds {', '.join(str(s) for s in unseen['packings'])}): rms "
+                  f"relative error **{100 * unseen['error']:.1f} %**; "
+                  + ("the match holds there too." if unseen["within_tolerance"] else
+                     "the match does **not** hold there (" + _listing(off) + "): the validation's match rests on "
+                     "its packings, so more spheres or more validation packings are needed before it is trusted."),
+                  ""]
+    elif unseen.get("note"):
+        lines += [f"**On packings no step ran on:** {unseen['note']}.", ""]
     parts = []
     if hard:
         parts.append(_listing(hard))
