@@ -7,7 +7,8 @@ the calibration itself is tested in test_calibrate.py); the diagnosis re-fits th
 
 - a hidden interaction range (bond_detection_factor 1.3) must be ranked first by the check
   (each candidate run at its screened optimum and re-tuned, one packing), found with ONE
-  candidate confirmed by a re-fit, and at least halve the error;
+  candidate confirmed by a re-fit, at least halve the error, and hold on two packings no step
+  of the diagnosis ran on;
 - the negative control (the base model itself, measured unlike the model) must not report
   a missing effect.
 
@@ -38,6 +39,9 @@ def test_hidden_interaction_range_is_found_confirmed_and_halves_the_error(lab, t
     top = diag.ranking[0]
     assert top.effect == "interaction_range" and top.earns_penalty
     assert top.confirmed_error <= 0.5 * diag.baseline_error
+    # and it holds on two packings no step of the diagnosis ran on, beside the reference there
+    assert diag.unseen_packings == [4, 5] and top.holds_unseen is True, top.evidence
+    assert top.unseen_error < top.unseen_reference_error
     data = json.loads((tmp_path / "diagnosis.json").read_text())
     assert data["verdict"] == "effect_missing" and data["complete"] is True and data["dem_runs"] > 0
     # the bond coordination number of every specimen, next to its porosity

@@ -142,7 +142,8 @@ def test_an_explanation_that_does_not_hold_on_unseen_packings_is_not_named(tmp_p
     # the plan priced the hold-out before the first run, and without one the match is named
     assert "unseen packings" in said[0] and diag.plan["unseen packings"] > 0
     write_diagnosis(diag, meas, tmp_path / "out")
-    assert ", does not hold |" in (tmp_path / "out" / "report.md").read_text()
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert ", does not hold |" in report and "| base + interaction_range, unseen packings |" in report
     saved = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
     assert saved["unseen_packings"] == [4, 5] and saved["ranking"][0]["holds_on_unseen_packings"] is False
     blind = Lucky(None, meas, base_project(150), BASE, effects=["interaction_range"], budget=2000,

@@ -140,6 +140,8 @@ def write_diagnosis(diag, measurements, out_dir, base_calibration: dict | None =
     for c in diag.ranking:
         if c.comparison is not None:
             versions[f"base + {c.effect}"] = c.comparison
+        if c.unseen_comparison is not None:       # the hold-out: the same point on packings no step ran on
+            versions[f"base + {c.effect}, unseen packings"] = c.unseen_comparison
     md += ["", "## Error per measurement and model version", "",
            "| measured quantity | " + " | ".join(versions) + " |", "|---|" + "---:|" * len(versions)]
     for i, row in enumerate(diag.baseline.rows):
