@@ -130,8 +130,10 @@ def test_scaled_loop_matches_a_five_parameter_twin_in_few_runs(stub, tmp_path):
     assert u["packings"][0] > max(p["seed"] for p in cal.points if p["seed"] not in u["packings"])
     assert len(u["packings"]) == 2 and all(r["seeds"] == 2 for r in u["rows"])
     assert stub.runs == cal.runs_used + 2 * len(meas.conditions())
-    assert u["within_tolerance"] and u["error"] <= 0.03
-    assert "which no step ran on" in cal.summary() and "within the tolerance there too" in cal.summary()
+    assert u["within_tolerance"] and u["error"] <= 0.03 and u["pooled_error"] <= 0.03
+    assert u["pooled_packings"] == 5 and all(r["seeds"] == 5 for r in u["pooled_rows"])
+    assert "which no step ran on" in cal.summary() and "over all 5 packings" in cal.summary()
+    assert "the match holds" in cal.summary()
     assert all(abs(r["relative_error"]) <= 0.03 for r in cal.comparison)
     assert all(r["seeds"] == 3 and r["simulated_se"] is not None and r["z"] is not None for r in cal.comparison)
     ints = cal.intervals["intervals"]
@@ -316,7 +318,11 @@ def test_the_hold_out_says_when_the_match_rests_on_the_validation_packings(tmp_p
     assert not u["within_tolerance"] and u["error"] > 0.05, cal.summary()
     ucs = next(r for r in u["rows"] if r["key"] == "ucs_p0_peak_stress")
     assert ucs["relative_error"] == pytest.approx(0.15, abs=0.03)
-    assert "NOT within the tolerance there" in cal.summary() and any("which no step ran on" in x for x in logs)
+    # over the five packings the UCS is about 2/5 of 15 % high: beyond the 3 % tolerance still
+    pooled = next(r for r in u["pooled_rows"] if r["key"] == "ucs_p0_peak_stress")
+    assert pooled["relative_error"] == pytest.approx(0.06, abs=0.02)
+    assert "NOT within the tolerance" in cal.summary() and "rests on its packings" in cal.summary()
+    assert any("which no step ran on" in x for x in logs)
     save_calibration(cal, tmp_path / "c.json")
     saved = json.loads((tmp_path / "c.json").read_text())["unseen_packings"]
     assert saved["packings"] == u["packings"] and saved["within_tolerance"] is False

@@ -324,9 +324,11 @@ def test_first_screen_says_whether_the_match_holds_on_packings_no_step_ran_on():
     good = fake_calibration([row("ucs: peak_stress", 100.0, 101.0, 3.0)], {"bond_tensile_strength": 25e6,
                                                                             "contact_modulus": 21e9}, free)
     good.unseen = {"packings": [4, 5], "rows": [row("ucs: peak_stress", 100.0, 118.0, 4.0)], "error": 0.18,
-                   "within_tolerance": False}
+                   "pooled_rows": [row("ucs: peak_stress", 100.0, 108.0, 9.0)], "pooled_error": 0.08,
+                   "pooled_packings": 5, "within_tolerance": False}
     text = "\n".join(first_screen(good))
-    assert "**On packings no step ran on** (seeds 4, 5): rms relative error **18.0 %**" in text
-    assert "does **not** hold there (ucs: peak_stress +18 %" in text
+    assert ("**On packings no step ran on** (seeds 4, 5): rms relative error 18.0 %; over all 5 packings "
+            "**8.0 %**") in text
+    assert "does **not** hold (ucs: peak_stress +8 %" in text and "more validation packings" in text
     good.unseen = {"packings": [4, 5], "note": "not run: the answer on packings 4–5 needs 2 new DEM runs, 0 left"}
     assert "**On packings no step ran on:** not run: the answer on packings 4–5 needs 2" in "\n".join(first_screen(good))

@@ -456,8 +456,16 @@ class Calibrator:
                                                      f"{left} left in the budget"}
             self.log(f"unseen packings: {cal.unseen['note']}")
             return cal
+        validation = [(p["seed"], tuple(p["runs"])) for p in self.points      # the packings the answer ran on
+                      if p["factors"] == factors and p["seed"] not in seeds]
         try:
             rows, failed = self.validate(factors, left, plan=plan, desc=f"unseen packings ({where})")
+            # from the store: the validation packings with these
+            pooled, _ = self.validate(factors, self.project.budget - self.dem_runs, plan=validation + plan,
+                                      desc="every packing")
+        except BudgetExhausted as exc:            # a validation run that had failed, run again
+            cal.unseen = {"packings": seeds, "note": f"not finished: {exc}"}
+            return cal
         except KeyboardInterrupt as exc:          # Ctrl-C or SIGTERM: the answer is kept
             cal.interrupted = True
             cal.unseen = {"packings": seeds, "note": "interrupted" + (f" ({exc})" if str(exc) else "")
@@ -466,8 +474,14 @@ class Calibrator:
         finally:
             cal.dem_runs, cal.cached_runs = self.dem_runs, self.cached_runs     # runs_used: the answer's own
         err, ok, _, _ = self._judge(rows)
-        cal.unseen = {"packings": seeds, "rows": rows, "error": err, "within_tolerance": ok, "failed_runs": failed}
-        self.log(cal.unseen_lines()[0])
+        pooled_err, pooled_ok, _, _ = self._judge(pooled)
+        # what holds is the answer's mean over every packing (with its standard error); the
+        # unseen ones alone carry the scatter of two or three packings
+        cal.unseen = {"packings": seeds, "rows": rows, "error": err, "unseen_within_tolerance": ok,
+                      "pooled_rows": pooled, "pooled_error": pooled_err, "within_tolerance": pooled_ok,
+                      "pooled_packings": len({s for s, _ in validation + plan}), "failed_runs": failed}
+        for line in cal.unseen_lines()[:2]:
+            self.log(line)
         return cal
 
     def criterion_words(self) -> str:

@@ -298,13 +298,13 @@ def first_screen(cal, misfits=(), calibration_file: str = "calibration.json") ->
     lines += [how, ""]
     unseen = getattr(cal, "unseen", {}) or {}
     if "rows" in unseen:                  # the hold-out (Calibrator.hold_out)
-        off = [r for r in unseen["rows"] if r["relative_error"] is None or abs(r["relative_error"]) > tol]
+        off = [r for r in unseen["pooled_rows"] if r["relative_error"] is None or abs(r["relative_error"]) > tol]
         lines += [f"**On packings no step ran on** (seeds {', '.join(str(s) for s in unseen['packings'])}): rms "
-                  f"relative error **{100 * unseen['error']:.1f} %**; "
-                  + ("the match holds there too." if unseen["within_tolerance"] else
-                     "the match does **not** hold there (" + _listing(off) + "): the validation's match rests on "
-                     "its packings, so more spheres or more validation packings are needed before it is trusted."),
-                  ""]
+                  f"relative error {100 * unseen['error']:.1f} %; over all {unseen['pooled_packings']} packings "
+                  f"**{100 * unseen['pooled_error']:.1f} %**: "
+                  + ("the match holds." if unseen["within_tolerance"] else
+                     "the match does **not** hold (" + _listing(off) + "): the validation's match rests on its "
+                     "packings; more validation packings or more spheres narrow the packings' scatter."), ""]
     elif unseen.get("note"):
         lines += [f"**On packings no step ran on:** {unseen['note']}.", ""]
     parts = []

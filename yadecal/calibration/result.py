@@ -148,13 +148,25 @@ class Calibration:
             return [f"unseen packings: {u.get('note', 'not run')}"]
         where = packings_words(u["packings"])
         lines = [f"the answer on {where}, which no step ran on: rms error {100 * u['error']:.2f} % "
-                 f"(validation {100 * self.error:.2f} %); "
-                 + ("within the tolerance there too" if u["within_tolerance"] else
-                    "NOT within the tolerance there: the validation's match rests on its packings")]
-        for row in u["rows"]:
-            err = row["relative_error"]
-            lines.append(f"  {row['label']:50s} {'-' if err is None else f'{100 * err:+.2f}%':>8s}")
+                 f"(validation {100 * self.error:.2f} %); over all {u['pooled_packings']} packings "
+                 f"{100 * u['pooled_error']:.2f} %: "
+                 + ("the match holds" if u["within_tolerance"] else
+                    "NOT within the tolerance: the validation's match rests on its packings")]
+        lines.append(f"  {'measured quantity':50s} {where:>14s} {'all packings':>13s} {'± seeds':>8s} {'± mean':>8s}")
+        for row, all_ in zip(u["rows"], u["pooled_rows"]):
+            lines.append(f"  {row['label']:50s} {_pct(row['relative_error']):>14s} {_pct(all_['relative_error']):>13s} "
+                         f"{_rel(all_, 'simulated_std'):>8s} {_rel(all_, 'simulated_se'):>8s}")
         return lines
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:+.2f}%"
+
+
+def _rel(row, key) -> str:
+    """A row's seed sd or standard error relative to its mean."""
+    v, mean = row.get(key), row.get("simulated")
+    return "-" if v is None or not mean else f"{100 * v / abs(mean):.1f}%"
 
 
 def packings_words(seeds: list) -> str:
