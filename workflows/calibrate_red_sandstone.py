@@ -1,6 +1,6 @@
 """The main job: calibrate the red sandstone of 000_eedc88b12caea1c7.txt (UCS 102.61 MPa,
 E 20.78 GPa, nu 0.258) on YADE, end to end, and say plainly whether the validated match is
-resolved by the seed scatter.  `bash setup.sh demo` runs this.
+resolved by the seed scatter and whether it holds on packings no step ran on.  `bash setup.sh demo` runs this.
 
     python workflows/calibrate_red_sandstone.py [--particles 1000] [--budget 40] [--out out/red_sandstone] [--store DIR]
 
@@ -56,6 +56,13 @@ def run():
             print(f"NOT RESOLVED: the seed scatter is too large for the {100 * tol:g} % tolerance"
                   + (f" (worst {worst[1]}: standard error {worst[0]:.1f} x the tolerance)" if worst else "")
                   + "; the match is not a calibration — see the warning above")
+        u = cal.get("unseen_packings") or {}
+        if "pooled_error" in u:
+            print(f"{'HOLDS' if u['within_tolerance'] else 'DOES NOT HOLD'} on packings no step ran on "
+                  f"({', '.join(str(s) for s in u['packings'])}): rms {100 * u['error']:.2f} % there, "
+                  f"{100 * u['pooled_error']:.2f} % over all {u['pooled_packings']} packings")
+        elif u.get("note"):
+            print(f"packings no step ran on: {u['note']}")
     print(f"report: {Path(a.out).resolve() / 'report.html'}")
     return code
 

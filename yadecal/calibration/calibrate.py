@@ -480,8 +480,7 @@ class Calibrator:
         cal.unseen = {"packings": seeds, "rows": rows, "error": err, "unseen_within_tolerance": ok,
                       "pooled_rows": pooled, "pooled_error": pooled_err, "within_tolerance": pooled_ok,
                       "pooled_packings": len({s for s, _ in validation + plan}), "failed_runs": failed}
-        for line in cal.unseen_lines()[:2]:
-            self.log(line)
+        self.log(cal.unseen_lines()[0])
         return cal
 
     def criterion_words(self) -> str:
