@@ -74,6 +74,7 @@ import numpy as np
 from yadecal.calibration.calibrate import BudgetExhausted, Calibrator
 from yadecal.calibration.measurements import Measurements
 from yadecal.calibration.project import Project
+from yadecal.calibration.result import packings_words
 from yadecal.diagnosis import CONFIRM_BY
 from yadecal.diagnosis import gauss_newton
 from yadecal.diagnosis.compare import Comparison, compare
@@ -626,8 +627,7 @@ class Diagnoser:
 
     @property
     def unseen_words(self) -> str:
-        seeds = self.unseen_seeds
-        return f"packing {seeds[0]}" if len(seeds) == 1 else f"packings {seeds[0]}–{seeds[-1]}"
+        return packings_words(self.unseen_seeds)
 
     # -- judgement and verdict ---------------------------------------------------------------
     @staticmethod
