@@ -266,3 +266,29 @@ def test_the_pair_checked_is_made_of_the_two_best_checked_singles(tmp_path):
                      key=lambda c: penalised(c.checked_error, 1 + len(c.parameters), 4))
     pairs = [c for c in diag.ranking if c.is_pair and c.checked_error is not None]
     assert len(pairs) == 1 and set(pairs[0].effects) == {c.effects[0] for c in singles[:2]}, diag.explanation
+
+
+def test_a_short_budget_drops_the_hold_out_before_the_check_s_second_step(tmp_path):
+    """At 150 spheres one check step misranked a hidden interaction range (session 13): the plan
+    keeps the steps and drops the hold-out first, and the verdict says why it was not run."""
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    effects = ["interaction_range", "rolling_resistance"]
+    full = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=10_000, confirm=1,
+                   log=lambda s: None)
+    full._state = {"baseline": None}
+    need = sum(full.plan().values())
+    said = []
+    tight = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=need - 1, confirm=1,
+                    log=said.append)
+    tight._state = {"baseline": None}
+    plan = tight.plan()
+    assert tight.check_steps == 2 and not tight.holding_out and plan["unseen packings"] == 0
+    assert "no hold-out" in said[0]
+    # the verdict then says why the named effect was not run on unseen packings
+    # (the stand-in's checks cost more than the plan's points, so it runs with room to spare)
+    dropped = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=10_000, confirm=1,
+                      log=lambda s: None)
+    dropped.holding_out = False
+    diag = dropped.run()
+    assert diag.verdict == "effect_missing" and "the budget plan dropped it" in diag.explanation[0]
+    assert all(c.unseen_comparison is None for c in diag.ranking)

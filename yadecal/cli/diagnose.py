@@ -109,7 +109,7 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @click.option("--calibration", "calibration", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Base calibration.json; without it the base model is calibrated first.")
 @click.option("--effects", default=None, metavar="A,B,...", help="Candidate effects (default: all; see `yadecal effects`).")
-@setting_option("budget", type=int, default=500, show_default=True,
+@setting_option("budget", type=int, default=540, show_default=True,
                 help="New DEM runs at most, the base calibration's share (at most 40 %) included.")
 @click.option("--confirm", type=click.IntRange(min=0), default=2, show_default=True,
               help="Candidates to confirm with real DEM runs.")

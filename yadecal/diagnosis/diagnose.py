@@ -153,6 +153,7 @@ class Diagnoser:
         self.rank_seeds = [self.seed + j for j in range(max(1, min(int(rank_packings), project.validation_seeds)))]
         # the hold-out's packings: the next ones after the validation packings
         self.unseen_seeds = [self.seed + project.validation_seeds + j for j in range(self.unseen_packings)]
+        self.holding_out = bool(self.unseen_seeds)     # False once the budget plan drops the hold-out
         self.warnings = []
         if any(c[0] == "brazilian" for c in measurements.conditions()):
             warning = disc_resolution(project.specimen)[1]
@@ -294,10 +295,10 @@ class Diagnoser:
                                  max([len(get(e).free) for e in screened], default=1),
                                  self._state["baseline"] is None, self._scaled_base_runs(),
                                  max([self.screener.effect_points(get(e)) for e in screened], default=1))
-        effort = Effort(self.confirm, self.checked, self.check_steps, self.check_pair)
+        effort = Effort(self.confirm, self.checked, self.check_steps, self.check_pair, self.holding_out)
         plan, shrunk = budget_plan.fit(effort, self.budget - self.dem_runs)
         self.confirm, self.checked, self.check_steps = effort.confirm, effort.checked, effort.check_steps
-        self.check_pair = effort.check_pair
+        self.check_pair, self.holding_out = effort.check_pair, effort.hold_out
         self.log(f"diagnosis plan ({self.budget} new DEM runs, {costs.tests} tests per point, "
                  f"{costs.validation_seeds} validation packings): "
                  + ", ".join(f"{p} {r}" for p, r in plan.items()) + f"; {sum(plan.values())} at most"
@@ -589,7 +590,7 @@ class Diagnoser:
         """4b: the explaining candidates, in the verdict's order, on the unseen packings with the
         reference beside them, until one explains the misfit there too."""
         s = self._state
-        if not self.unseen_seeds or self.confirm < 1:
+        if not self.unseen_seeds or not self.holding_out or self.confirm < 1:
             return
         for c in s["cands"]:
             self._judge(c)                   # against the final reference
@@ -624,6 +625,13 @@ class Diagnoser:
     def _verdict_key(c: Candidate):
         """Of the explaining candidates: one that fits every quantity first, then the penalised score."""
         return bool(c.comparison is not None and c.comparison.failing), c.score
+
+    def _no_hold_out_reason(self) -> str:
+        if not self.unseen_seeds:
+            return "no hold-out asked"
+        if not self.holding_out:
+            return "the budget plan dropped it to keep the check's steps; a larger --budget runs it"
+        return "the budget stopped it first"
 
     @property
     def unseen_words(self) -> str:
@@ -703,7 +711,7 @@ class Diagnoser:
                          + (f". On {self.unseen_words}, which no step before ran on, it reads "
                             f"{100 * best.unseen_error:.1f} % against {100 * best.unseen_reference_error:.1f} % "
                             f"({s['reference_name']}): the explanation holds" if best.holds_unseen else
-                            f". Not run on unseen packings ({'the budget stopped it first' if self.unseen_seeds else 'no hold-out asked'})"))
+                            f". Not run on unseen packings ({self._no_hold_out_reason()})"))
             close, unchecked, spread = not_ruled_out(best, cands)
             alternatives = [c.effect for c in close + unchecked]
             if alternatives:

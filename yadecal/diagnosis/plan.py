@@ -4,8 +4,10 @@ first run and shrunk to fit the budget; and, when a diagnosis stops, the phases 
 A point is every test once on one packing; a comparison runs every test on each validation
 packing; the hold-out runs the reference and the explaining candidates on packings no other
 phase runs on.  What does not fit the budget is shrunk, in this order: fewer candidates confirmed
-(down to one: the check ranks by real runs), no pair checked, fewer steps in each check, fewer
-candidates checked.
+(down to one: the check ranks by real runs), no pair checked, no hold-out, fewer steps in each
+check, fewer candidates checked.  The hold-out goes before the check's second step: on a
+150-sphere twin hiding bonds across gaps, the check with one step misranked the hidden effect
+(session 13), and a hold-out cannot mend a wrong ranking.
 """
 from __future__ import annotations
 
@@ -74,6 +76,7 @@ class Effort:
     checked: int                # single candidates checked before ranking
     check_steps: int            # steps (tries) per check
     check_pair: bool = True     # the best pair is checked too
+    hold_out: bool = True       # the hold-out on the unseen packings is run
 
     def shrink(self) -> bool:
         """One less, in the plan's order; False when nothing is left to shrink."""
@@ -81,6 +84,8 @@ class Effort:
             self.confirm -= 1
         elif self.check_pair:
             self.check_pair = False
+        elif self.hold_out:
+            self.hold_out = False
         elif self.check_steps > 1:
             self.check_steps -= 1
         elif self.checked > 1:
@@ -91,7 +96,8 @@ class Effort:
 
     def __str__(self) -> str:
         return (f"{self.checked} checked with {self.check_steps} step(s)"
-                + ("" if self.check_pair else ", no pair checked") + f", {self.confirm} confirmed")
+                + ("" if self.check_pair else ", no pair checked") + f", {self.confirm} confirmed"
+                + ("" if self.hold_out else ", no hold-out"))
 
 
 @dataclass
@@ -119,7 +125,7 @@ class BudgetPlan:
                 "re-tuned base on the validation packings": 2 * v * tests if effort.confirm else 0,
                 "confirmations": effort.confirm * self.costs.confirmation(self.largest_effect, self.screen.refits)
                                  + self.scaled_base_runs,
-                "unseen packings": self.costs.hold_out(effort.confirm)}
+                "unseen packings": self.costs.hold_out(effort.confirm) if effort.hold_out else 0}
 
     def fit(self, effort: Effort, left: int) -> tuple[dict, list[str]]:
         """The phases once ``effort`` is shrunk (in place) to fit ``left`` runs, and each shrink said."""
