@@ -269,8 +269,8 @@ def test_the_pair_checked_is_made_of_the_two_best_checked_singles(tmp_path):
 
 
 def test_a_short_budget_drops_the_hold_out_before_the_check_s_second_step(tmp_path):
-    """At 150 spheres one check step misranked a hidden interaction range (session 13): the plan
-    keeps the steps and drops the hold-out first, and the verdict says why it was not run."""
+    """A hold-out cannot mend a wrong ranking, the check's tries can: a short budget keeps the
+    steps and drops the hold-out first, and the verdict says why it was not run."""
     meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
     effects = ["interaction_range", "rolling_resistance"]
     full = StandIn(None, meas, base_project(150), BASE, effects=effects, budget=10_000, confirm=1,

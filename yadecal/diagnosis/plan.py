@@ -5,9 +5,9 @@ A point is every test once on one packing; a comparison runs every test on each 
 packing; the hold-out runs the reference and the explaining candidates on packings no other
 phase runs on.  What does not fit the budget is shrunk, in this order: fewer candidates confirmed
 (down to one: the check ranks by real runs), no pair checked, no hold-out, fewer steps in each
-check, fewer candidates checked.  The hold-out goes before the check's second step: on a
-150-sphere twin hiding bonds across gaps, the check with one step misranked the hidden effect
-(session 13), and a hold-out cannot mend a wrong ranking.
+check, fewer candidates checked.  The hold-out goes before the check's second step: a
+hold-out cannot mend a wrong ranking, and the check's tries can (at 500 spheres one try left a
+hidden interaction range unexplained, session 9, and two found it, session 10).
 """
 from __future__ import annotations
 
