@@ -292,3 +292,12 @@ def test_a_short_budget_drops_the_hold_out_before_the_check_s_second_step(tmp_pa
     diag = dropped.run()
     assert diag.verdict == "effect_missing" and "the budget plan dropped it" in diag.explanation[0]
     assert all(c.unseen_comparison is None for c in diag.ranking)
+
+
+def test_the_hold_out_packings_come_after_every_packing_an_earlier_step_used(tmp_path):
+    meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
+    d = StandIn(None, meas, base_project(150), BASE, effects=["interaction_range"], log=lambda s: None)
+    assert d.unseen_seeds == [4, 5]                          # after validation packings 1-3
+    later = StandIn(None, meas, base_project(150), BASE, effects=["interaction_range"], unseen_after=7,
+                    log=lambda s: None)
+    assert later.unseen_seeds == [8, 9]                      # e.g. a base calibration's extra seeds up to 7

@@ -208,8 +208,8 @@ def main(argv=None):
     unseen_check = None
     if unseen and confirmed:
         best = min(confirmed, key=lambda c: c["error"])
-        plan = [(s, tuple(cal.conditions)) for s in unseen]
-        mean, std, _ = cal.seed_statistics(best["point"], "unseen packings", a.budget - cal.dem_runs, plan=plan)
+        mean, std, _ = cal.seed_statistics(best["point"], "unseen packings", a.budget - cal.dem_runs,
+                                           plan=cal.plan_on(unseen))
         comp = compare(meas, mean, std, by_packing=cal.responses_by_packing(best["point"], unseen))
         unseen_check = {"point": best["point"], "seeds": unseen, "error": comp.error, "failing": len(comp.failing),
                         "fitted_error": best["error"]}

@@ -279,6 +279,11 @@ class Calibrator:
             if n < self.seeds_of(c):
                 self.seeds_by_condition[c] = n
 
+    def plan_on(self, seeds) -> list[tuple]:
+        """(seed, conditions) with every test on each of ``seeds``: a plan for ``validate`` or
+        ``seed_statistics`` on given packings (a hold-out's)."""
+        return [(s, tuple(self.conditions)) for s in seeds]
+
     def validation_plan(self, seeds: int | None = None) -> list[tuple]:
         """(seed, conditions) of a validation: every test on the project's seeds, and the
         tests whose scatter asked for more on as many more seeds (replicates only where needed).
@@ -443,12 +448,12 @@ class Calibrator:
         if not self.project.unseen_packings or not cal.validated:
             return cal
         seeds = self.unseen_seeds()
-        if not (cal.iterations and cal.iterations[-1].within_tolerance):
+        if not self._judge(cal.comparison)[1]:          # the answer's own validation
             cal.unseen = {"packings": seeds, "note": "not run: the answer is not within the tolerance on its own "
                                                      "validation packings"}
             return cal
         factors = {k: cal.parameters[k] for k in self.project.free}
-        plan = [(s, tuple(self.conditions)) for s in seeds]
+        plan = self.plan_on(seeds)
         where, need = packings_words(seeds), self.new_runs_for(factors, plan)
         left = self.project.budget - self.dem_runs
         if need > left:

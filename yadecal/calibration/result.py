@@ -137,7 +137,6 @@ class Calibration:
             lines.append("left undone: " + "; ".join(self.left_undone))
         return "\n".join(lines)
 
-
     def unseen_lines(self) -> list[str]:
         """What the hold-out read: the answer's rms error on packings no step ran on, and each
         quantity's error there."""

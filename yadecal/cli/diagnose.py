@@ -163,7 +163,7 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
     lab = _lab(store)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    spent, base_info = 0, None
+    spent, base_info, base_seeds = 0, None, 0
     if calibration:
         cal = _load_calibration(calibration)
         project, factors = cal["project"], cal["factors"]
@@ -206,6 +206,8 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
         elif not base.validated:
             click.echo("base calibration: no validated point; the diagnosis starts from the best design point")
         factors = {k: base.parameters[k] for k in project.free}
+        # the diagnosis's hold-out packings come after every packing the base calibration used
+        base_seeds = max((p["seed"] for p in base.points), default=0)
         base_info = {"budget": base_budget, "dem_runs": spent, "verdict": base.verdict,
                      "validated": bool(base.validated)}
     left = budget - spent
@@ -217,6 +219,8 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
         ranking = {} if rank_packings is None else {"rank_packings": rank_packings}
         if unseen_packings is not None:
             ranking["unseen_packings"] = unseen_packings
+        if base_seeds:
+            ranking["unseen_after"] = base_seeds
         diag = Diagnoser(lab, meas, project, factors, effects=names, budget=left, confirm=confirm,
                          confirm_by=confirm_by, progress=not quiet, log=click.echo, **ranking).run()
     except BudgetExhausted as exc:

@@ -112,7 +112,7 @@ class Diagnoser:
                  effects=None, budget: int = 400, confirm: int = 2, confirm_by: str = "refit",
                  pairs: bool = True, progress: bool = True, log=print, confirm_from: dict | None = None,
                  refit_iterations: int = 1, hold_factors: tuple = (), rank_packings: int = RANK_PACKINGS,
-                 unseen_packings: int | None = None):
+                 unseen_packings: int | None = None, unseen_after: int = 0):
         if confirm_by not in CONFIRM_BY:
             raise ValueError(f"confirm_by = {confirm_by!r}; choose one of {', '.join(CONFIRM_BY)}")
         if int(rank_packings) != rank_packings or rank_packings < 1:
@@ -151,8 +151,10 @@ class Diagnoser:
         self.seed = project.specimen.seed
         # the check's packings: the screen's and the next validation ones (never one not validated)
         self.rank_seeds = [self.seed + j for j in range(max(1, min(int(rank_packings), project.validation_seeds)))]
-        # the hold-out's packings: the next ones after the validation packings
-        self.unseen_seeds = [self.seed + project.validation_seeds + j for j in range(self.unseen_packings)]
+        # the hold-out's packings: the next ones after the validation packings and after
+        # ``unseen_after`` (the last packing an earlier step, e.g. the base calibration, ran on)
+        first = max(self.seed + project.validation_seeds, int(unseen_after) + 1)
+        self.unseen_seeds = [first + j for j in range(self.unseen_packings)]
         self.holding_out = bool(self.unseen_seeds)     # False once the budget plan drops the hold-out
         self.warnings = []
         if any(c[0] == "brazilian" for c in measurements.conditions()):
@@ -819,7 +821,7 @@ class Diagnoser:
         """``factors`` on the validation packings (or on ``seeds``, every test on each),
         compared with the measurements."""
         with self._batch(project, desc) as cal:
-            plan = [(seed, tuple(cal.conditions)) for seed in seeds] if seeds else None
+            plan = cal.plan_on(seeds) if seeds else None
             mean, std, _ = cal.seed_statistics(factors, desc, self.budget - self.dem_runs, plan=plan)
         comp = compare(self.measurements, mean, std, by_packing=cal.responses_by_packing(factors, seeds))
         comp.specimens = specimens_of(cal.points)
