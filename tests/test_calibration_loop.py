@@ -324,8 +324,12 @@ def test_the_hold_out_says_when_the_match_rests_on_the_validation_packings(tmp_p
     assert "NOT within the tolerance" in cal.summary() and "rests on its packings" in cal.summary()
     assert any("which no step ran on" in x for x in logs)
     save_calibration(cal, tmp_path / "c.json")
-    saved = json.loads((tmp_path / "c.json").read_text())["unseen_packings"]
+    data = json.loads((tmp_path / "c.json").read_text())
+    saved = data["unseen_packings"]
     assert saved["packings"] == u["packings"] and saved["within_tolerance"] is False
+    # every packing a run used, the hold-out's included: a later diagnosis's hold-out goes after them
+    assert data["packings_used"] == sorted({p["seed"] for p in cal.points} | set(u["packings"]))
+    assert data["packings_used"][-1] == u["packings"][-1]
 
 
 def test_the_hold_out_is_not_run_beyond_the_budget_or_on_an_answer_that_does_not_match(stub, tmp_path):
@@ -341,6 +345,7 @@ def test_the_hold_out_is_not_run_beyond_the_budget_or_on_an_answer_that_does_not
     assert cal.unseen["note"] == (f"not run: the answer on packings {cal.unseen['packings'][0]}–"
                                   f"{cal.unseen['packings'][1]} needs {2 * tests} new DEM runs, 5 left in the budget")
     assert stub.runs == runs and "unseen packings: not run" in cal.summary()
+    assert cal.packings_used[-1] < cal.unseen["packings"][0]                # a hold-out not run used none
     far = write_twin(tmp_path / "far.csv", override={"poissons_ratio": 0.45})    # out of the model's reach
     stub3 = StubLab()
     stub3.engine = StubEngine()

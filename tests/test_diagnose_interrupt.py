@@ -90,6 +90,22 @@ def stand_in_cli(tmp_path, monkeypatch):
     return invoke, tmp_path / "d"
 
 
+def test_the_hold_out_comes_after_every_packing_the_given_calibration_used(stand_in_cli, monkeypatch):
+    invoke, out = stand_in_cli
+    monkeypatch.setattr("yadecal.cli.diagnose._load_calibration",
+                        lambda path: {"project": base_project(150), "factors": dict(BASE),
+                                      "packings_used": [1, 2, 3, 4, 5, 9]})
+    seen = {}
+
+    class Recorded(StandIn):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            seen["unseen"] = list(self.unseen_seeds)
+    r = invoke(Recorded, "--budget", "40")
+    assert "Traceback" not in r.output, r.output
+    assert seen["unseen"] == [10, 11]            # not 4-5, the seeds after the validation packings
+
+
 @pytest.mark.parametrize("how", ["batch", "sigterm"])
 def test_the_command_writes_and_exits_130_on_an_interrupt(stand_in_cli, how):
     invoke, out = stand_in_cli

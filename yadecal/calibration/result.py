@@ -71,6 +71,15 @@ class Calibration:
             self.iterations[-1].resolved is not False
 
     @property
+    def packings_used(self) -> list[int]:
+        """Every packing a run of this calibration used: its points' and its hold-out's (unless
+        the hold-out was not run).  A later step's "packings no step ran on" come after these."""
+        seeds = {p["seed"] for p in self.points}
+        if not str(self.unseen.get("note", "")).startswith("not run"):
+            seeds |= set(self.unseen.get("packings", []))
+        return sorted(seeds)
+
+    @property
     def resolved(self) -> bool | None:
         vals = [v.get("resolved") for v in self.resolution.values() if v.get("resolved") is not None]
         return all(vals) if vals else None
@@ -96,6 +105,7 @@ class Calibration:
                 "identifiability": {k: v for k, v in self.intervals.items() if k != "intervals"},
                 "out_of_reach": self.out_of_reach, "verdict": self.verdict, "warnings": self.warnings,
                 "scaling": self.scaling, "unseen_packings": self.unseen, "interrupted": self.interrupted,
+                "packings_used": self.packings_used,
                 "project": self.project.to_dict(), "measurements": self.measurements.path}
 
     def summary(self) -> str:

@@ -167,6 +167,9 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
     if calibration:
         cal = _load_calibration(calibration)
         project, factors = cal["project"], cal["factors"]
+        # the hold-out's packings come after every packing that calibration used (an older
+        # calibration.json does not say; then only the validation packings are excluded)
+        base_seeds = max(cal.get("packings_used") or [0])
         if workers is not None:
             project = replace(project, workers=workers)
     else:
@@ -207,7 +210,7 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
             click.echo("base calibration: no validated point; the diagnosis starts from the best design point")
         factors = {k: base.parameters[k] for k in project.free}
         # the diagnosis's hold-out packings come after every packing the base calibration used
-        base_seeds = max((p["seed"] for p in base.points), default=0)
+        base_seeds = max(base.packings_used, default=0)
         base_info = {"budget": base_budget, "dem_runs": spent, "verdict": base.verdict,
                      "validated": bool(base.validated)}
     left = budget - spent
