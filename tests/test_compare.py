@@ -253,3 +253,41 @@ def test_each_packing_s_own_error_and_when_the_packings_disagree(tmp_path):
     close = compare(m, {ucs: 105e6, e: 50e9}, {}, by_packing={1: {ucs: 100e6, e: 50e9}, 2: {ucs: 106e6, e: 50e9}})
     assert not any("packings disagree" in f for f in close.findings)
     assert compare(m, {ucs: 105e6, e: 50e9}, {}).per_packing == {}
+
+
+def test_the_rms_error_s_standard_error_from_the_packings_scatter(tmp_path):
+    """Two packings give the UCS 110 and 130 MPa against 100 (r 0.2, its standard error 0.1) and
+    E exactly: e = 0.2 / sqrt(2), and by the delta method se(e) = 0.2 * 0.1 / (2 e).  Checked
+    against the scatter of e over many simulated pairs of packings of that spread."""
+    from yadecal.diagnosis.compare import rms_error_se
+    m = meas(tmp_path, ["ucs,0,peak_stress,100,MPa,,", "ucs,0,youngs_modulus,50,GPa,,"])
+    ucs, e = "ucs_p0_peak_stress", "ucs_p0_youngs_modulus"
+    by_packing = {1: {ucs: 110e6, e: 50e9}, 2: {ucs: 130e6, e: 50e9}}
+    err = np.sqrt(0.2 ** 2 / 2)
+    assert rms_error_se(m, by_packing) == pytest.approx(0.2 * 0.1 / (2 * err))
+    assert compare(m, {ucs: 120e6, e: 50e9}, {}, by_packing=by_packing).error_se == pytest.approx(0.0707, abs=1e-4)
+    assert rms_error_se(m, {1: by_packing[1]}) is None                       # one packing: no scatter
+    # the delta method against simulation: packings of sd 14.1 MPa about a mean 20 % high
+    rng = np.random.default_rng(3)
+    pairs = rng.normal(120e6, 10e6 * np.sqrt(2), size=(20000, 2))
+    errors = np.abs(pairs.mean(axis=1) / 100e6 - 1) / np.sqrt(2)
+    assert errors.std() == pytest.approx(rms_error_se(m, by_packing), rel=0.05)
+
+
+def test_an_explanation_holds_on_unseen_packings_only_by_more_than_their_scatter():
+    """The hold-out's rule: below the limit (the penalty's, or half the reference's error while
+    quantities still fail) by more than one standard error of the difference.  Session 13's
+    150-sphere grain-shape twin: rolling resistance read 15.85 % against a limit of 15.86 %."""
+    from yadecal.diagnosis.compare import Comparison
+    from yadecal.diagnosis.diagnose import holds_on_unseen
+    failing = [{"fails": True}, {"fails": False}]
+
+    def comp(error, se, rows=failing):
+        return Comparison(rows, [], [], error, 0.0, error_se=se)
+    ref = comp(0.3172, 0.02)
+    ok, words = holds_on_unseen(comp(0.1585, 0.028), ref, need=0.240)
+    assert not ok and "passes by 0.0 points, within the packings' scatter (3.0 points" in words
+    assert holds_on_unseen(comp(0.10, 0.028), ref, need=0.240) == (True, "the explanation holds")
+    assert not holds_on_unseen(comp(0.17, 0.0), ref, need=0.240)[0]              # failing: must halve 31.7 %
+    assert holds_on_unseen(comp(0.17, 0.01, rows=[{"fails": False}]), ref, need=0.240)[0]   # fits: the penalty's
+    assert holds_on_unseen(comp(0.1585, None), comp(0.3172, None), need=0.240)[0]   # no scatter known

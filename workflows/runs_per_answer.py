@@ -22,11 +22,9 @@ import json
 import os
 from pathlib import Path
 
-import math
-
-import numpy as np
 from twin_calibration import calibrate_twin, ucs_project
 
+from yadecal.calibration.calibrate import Calibrator, rms
 from yadecal.calibration.measurements import load_measurements
 from yadecal.lab.laboratory import Laboratory
 
@@ -34,25 +32,23 @@ CHECK_SEEDS_FROM = 201      # calibrations use packings 1, 2, ...; the twins 101
 
 
 def unseen_check(lab, result: dict, particles: int, bond_detection_factor: float, n: int, workers: int = 1):
-    """The calibrated point of a ucs ``result`` run on ``n`` unseen packings: per quantity the
-    mean, its relative error against the measurement, standard error and z."""
-    project = ucs_project(particles, result["tolerance"], 1, bond_detection_factor=bond_detection_factor)
+    """The calibrated point of a ucs ``result`` run on ``n`` unseen packings (the calibration's
+    own validation rule, ``Calibrator.validate`` on ``plan_on`` those packings, outside the
+    budget): per quantity the mean's relative error, its standard error and z."""
+    project = ucs_project(particles, result["tolerance"], 1, workers=workers, bond_detection_factor=bond_detection_factor)
+    cal = Calibrator(lab, project, load_measurements(result["measurements"]), progress=False, log=lambda s: None)
     free = {k: result["parameters"][k] for k in project.free}
-    seeds = range(CHECK_SEEDS_FROM, CHECK_SEEDS_FROM + n)
-    reqs = [lab.request("ucs", model=project.model, material=project.material(free),
-                        specimen=project.specimen_for(free, s), numerics=project.numerics_for(free)) for s in seeds]
-    runs = [r for r in lab.run_many(reqs, workers=workers, progress=False, desc="unseen packings") if r.ok]
-    out = {"seeds": len(runs), "first_seed": CHECK_SEEDS_FROM}
-    for m in load_measurements(result["measurements"]):
-        v = np.array([r.properties[m.property] for r in runs if r.properties.get(m.property) is not None])
-        if len(v) < 2:
+    seeds = list(range(CHECK_SEEDS_FROM, CHECK_SEEDS_FROM + n))
+    rows, _ = cal.validate(free, None, plan=cal.plan_on(seeds), desc="unseen packings")
+    out = {"seeds": min(r["seeds"] for r in rows), "first_seed": CHECK_SEEDS_FROM}
+    for r in rows:
+        if r["simulated_se"] is None:
             continue
-        mean, sd = float(v.mean()), float(v.std(ddof=1))
-        se = sd / math.sqrt(len(v))
-        out[m.property] = {"measured": m.value, "mean": mean, "sd_rel": sd / abs(mean), "se_rel": se / abs(m.value),
-                           "relative_error": mean / m.value - 1, "z": (mean - m.value) / math.hypot(m.std or 0.0, se)}
-    errs = [q["relative_error"] for k, q in out.items() if isinstance(q, dict)]
-    out["rms"] = math.sqrt(sum(e * e for e in errs) / len(errs)) if errs else None
+        out[r["property"]] = {"measured": r["measured"], "mean": r["simulated"],
+                              "sd_rel": r["simulated_std"] / abs(r["simulated"]),
+                              "se_rel": r["simulated_se"] / abs(r["measured"]),
+                              "relative_error": r["relative_error"], "z": r["z"]}
+    out["rms"] = rms(q["relative_error"] for q in out.values() if isinstance(q, dict)) if len(out) > 2 else None
     return out
 
 

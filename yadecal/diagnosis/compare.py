@@ -44,6 +44,7 @@ class Comparison:
     candidates: list = field(default_factory=list)   # effects that cure them: {effect, cures}
     specimens: list = field(default_factory=list)    # porosity and bond coordination of every run
     per_packing: dict = field(default_factory=dict)  # packing (seed) -> rms relative error of its runs alone
+    error_se: float | None = None    # standard error of ``error`` from the packings' scatter (rms_error_se)
 
     @property
     def failing(self) -> list:
@@ -53,7 +54,7 @@ class Comparison:
         return {"error": self.error, "chi2": self.chi2, "rows": self.rows, "derived": self.derived,
                 "findings": self.findings, "failing": len(self.failing), "symptoms": self.symptoms,
                 "candidates": self.candidates, "specimens": self.specimens,
-                "per_packing": {str(k): v for k, v in self.per_packing.items()}}
+                "per_packing": {str(k): v for k, v in self.per_packing.items()}, "error_se": self.error_se}
 
     def markdown(self) -> list[str]:
         out = ["| measured quantity | measured | model ± seeds | relative | normalised | |",
@@ -359,6 +360,26 @@ def packing_errors(measurements: Measurements, by_packing: dict) -> dict:
             if all(sim.get(m.key) is not None and math.isfinite(sim[m.key]) for m in measurements)}
 
 
+def rms_error_se(measurements: Measurements, by_packing: dict) -> float | None:
+    """The standard error of the rms relative error of the packings' mean, from the packings'
+    own scatter (``by_packing``: packing -> measurement key -> SI value); None with fewer than
+    two complete packings.  Delta method: with e = sqrt(mean r_i^2) over the N quantities and
+    s_i the standard error of r_i (the packings' sd / sqrt(n) / |measured|),
+    se(e) = sqrt(sum (r_i s_i)^2) / (N e)."""
+    full = [sim for sim in by_packing.values()
+            if all(sim.get(m.key) is not None and math.isfinite(sim[m.key]) for m in measurements)]
+    if len(full) < 2 or not len(measurements):
+        return None
+    terms = []
+    for m in measurements:
+        v = np.array([sim[m.key] for sim in full])
+        scale = abs(m.value) or 1.0
+        r = (v.mean() - m.value) / scale
+        terms.append((r, v.std(ddof=1) / math.sqrt(len(v)) / scale))
+    e = math.sqrt(sum(r * r for r, _ in terms) / len(terms))
+    return math.sqrt(sum((r * s) ** 2 for r, s in terms)) / (len(terms) * e) if e > 0 else 0.0
+
+
 def packings_finding(per_packing: dict) -> list[str]:
     """One sentence when the packings' own errors differ by more than PACKINGS_DISAGREE."""
     if len(per_packing) < 2:
@@ -380,6 +401,7 @@ def compare(measurements: Measurements, simulated: dict, simulated_std: dict,
     chi2 = float(sum(r["z"] ** 2 for r in rows if r["z"] is not None))
     derived = derived_quantities(measurements, simulated)
     per_packing = packing_errors(measurements, by_packing or {})
+    error_se = rms_error_se(measurements, by_packing or {})
     findings = findings_for(rows) + packings_finding(per_packing) + consistency_findings(measurements)
     symptoms = symptoms_of(rows, derived) if any(r["fails"] for r in rows) else []
     cands = [{"effect": e, "cures": [SYMPTOMS[s] for s in hit]} for e, hit in candidates_for(symptoms)]
@@ -388,7 +410,7 @@ def compare(measurements: Measurements, simulated: dict, simulated_std: dict,
         findings.append("candidates before any run: " + ("; ".join(
             f"{c['effect']} (cures {', '.join(c['cures'])})" for c in cands) or "none in the catalogue"))
     return Comparison(rows, derived, findings, err, chi2, symptoms=symptoms, candidates=cands,
-                      per_packing=per_packing)
+                      per_packing=per_packing, error_se=error_se)
 
 
 def plot_residuals(comparisons: dict, path, title: str = "") -> str:

@@ -103,6 +103,23 @@ __all__ = ["Diagnoser", "Diagnosis", "Candidate", "VERDICTS", "penalised", "requ
            "left_undone", "phase_of"]
 
 
+def holds_on_unseen(comp: Comparison, ref: Comparison, need: float) -> tuple[bool, str]:
+    """Whether an explanation holds on the unseen packings, and why in words.  There it must
+    earn its penalty (error below ``need``) and, with quantities still failing, halve the
+    reference's error, as at the confirmation; and it must do so by more than one standard
+    error of the difference (the two or three packings' own scatter, ``Comparison.error_se``):
+    a pass by less than that is the packings' luck as much as the model's (the 150-sphere
+    grain-shape twin passed by 0.01 points, session 13)."""
+    limit = need if not comp.failing else min(need, EXPLAINS * ref.error)
+    if comp.error >= limit:
+        return False, "the explanation does not hold"
+    noise = math.hypot(comp.error_se or 0.0, (limit / ref.error if ref.error else 0.0) * (ref.error_se or 0.0))
+    if limit - comp.error <= noise:
+        return False, (f"the explanation does not hold: it passes by {100 * (limit - comp.error):.1f} points, "
+                       f"within the packings' scatter ({100 * noise:.1f} points, one standard error)")
+    return True, "the explanation holds"
+
+
 class Diagnoser:
     """The diagnosis of one base model (``project`` at ``factors``) against ``measurements``:
     ``run()`` gives the Diagnosis; ``confirm_only`` confirms one given candidate.  ``budget``
@@ -608,13 +625,12 @@ class Diagnoser:
                                          f"unseen packings: {c.effect}", seeds=self.unseen_seeds)
             need = required_error(ref.error, len(c.parameters), len(self.measurements))
             c.unseen_comparison, c.unseen_reference_error = comp, ref.error
-            c.holds_unseen = bool(comp.error < need and (not comp.failing or comp.error <= EXPLAINS * ref.error))
+            c.holds_unseen, words = holds_on_unseen(comp, ref, need)
             c.evidence.append(f"on {where}, which no step before ran on: rms error {100 * comp.error:.1f} % "
                               f"({s['reference_name']} {100 * ref.error:.1f} %, needs < {100 * need:.1f} %), "
-                              f"{len(comp.failing)} of {len(comp.rows)} quantities fail: the explanation "
-                              + ("holds" if c.holds_unseen else "does not hold"))
+                              f"{len(comp.failing)} of {len(comp.rows)} quantities fail: {words}")
             self.log(f"{c.effect} on {where}: rms error {100 * comp.error:.1f} % against {100 * ref.error:.1f} % "
-                     f"({s['reference_name']}): " + ("holds" if c.holds_unseen else "does not hold"))
+                     f"({s['reference_name']}): {words}")
             if c.holds_unseen:
                 break
 
