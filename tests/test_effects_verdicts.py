@@ -137,7 +137,7 @@ def test_an_explanation_that_does_not_hold_on_unseen_packings_is_not_named(tmp_p
     assert c.explains and c.confirmed_error < 0.5 * diag.reference_error          # on packings 1-3
     assert c.holds_unseen is False and c.unseen_error > c.unseen_reference_error  # on 4-5
     assert diag.verdict == "unexplained" and diag.missing_effect is None, diag.explanation
-    assert "not on unseen ones" in diag.explanation[0]
+    assert "on packings 4–5 against" in diag.explanation[0] and "(the explanation does not hold)" in diag.explanation[0]
     assert any(line.startswith("interaction_range on packings 4–5") and "does not hold" in line for line in said)
     # the plan priced the hold-out before the first run, and without one the match is named
     assert "unseen packings" in said[0] and diag.plan["unseen packings"] > 0

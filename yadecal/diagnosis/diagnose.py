@@ -626,6 +626,7 @@ class Diagnoser:
             need = required_error(ref.error, len(c.parameters), len(self.measurements))
             c.unseen_comparison, c.unseen_reference_error = comp, ref.error
             c.holds_unseen, words = holds_on_unseen(comp, ref, need)
+            c.unseen_judgement = words
             c.evidence.append(f"on {where}, which no step before ran on: rms error {100 * comp.error:.1f} % "
                               f"({s['reference_name']} {100 * ref.error:.1f} %, needs < {100 * need:.1f} %), "
                               f"{len(comp.failing)} of {len(comp.rows)} quantities fail: {words}")
@@ -753,7 +754,7 @@ class Diagnoser:
                          + "; ".join(f"{c.effect} {100 * c.confirmed_error:.1f} % "
                                      + (f"on the validation packings but {100 * c.unseen_error:.1f} % on "
                                         f"{self.unseen_words} against {100 * c.unseen_reference_error:.1f} % "
-                                        "(explains the misfit on the packings it was fitted on, not on unseen ones)"
+                                        f"({c.unseen_judgement})"
                                         if c.holds_unseen is False else
                                         f"({'earns' if c.earns_penalty else 'does not earn'} its penalty: needs "
                                         f"< {100 * required_error(ref.error, len(c.parameters), n):.1f} %)")

@@ -63,6 +63,7 @@ class Candidate:
     unseen_comparison: Comparison | None = None
     unseen_reference_error: float | None = None
     holds_unseen: bool | None = None
+    unseen_judgement: str = ""          # why it holds there or not (diagnose.holds_on_unseen)
 
     @property
     def unseen_error(self) -> float | None:
@@ -99,7 +100,7 @@ class Candidate:
                 "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
                 "projected_factors": self.projected_factors,
                 "unseen_error": number(self.unseen_error), "unseen_reference_error": number(self.unseen_reference_error),
-                "holds_on_unseen_packings": self.holds_unseen,
+                "holds_on_unseen_packings": self.holds_unseen, "unseen_judgement": self.unseen_judgement,
                 "unseen_rows": self.unseen_comparison.rows if self.unseen_comparison is not None else [],
                 "evidence": "; ".join(self.evidence + ([self.judgement] if self.judgement else [])),
                 "specimens": self.comparison.specimens if self.comparison is not None else [],
