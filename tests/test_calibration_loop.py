@@ -116,6 +116,11 @@ def test_scaled_space_splits_scales_from_dimensionless_factors(stub, tmp_path):
     assert v["bond_shear_strength"] == pytest.approx(60e6) and space.shape_of(v)["bond_strength_ratio"] == 1.5
     joint = full_project(model="jcfpm", fixed={"joint_normal_stiffness": 1e10})
     assert ScaledSpace.of(joint, meas)[0] is None
+    # a free numerical setting (`calibrate --with interaction_range`) is a dimensionless factor too;
+    # it raised a KeyError before any run (the tutorial, session 14)
+    from yadecal.diagnosis.effects import apply_effects
+    ranged, why = ScaledSpace.of(apply_effects(full_project(), ["interaction_range"]), meas)
+    assert why == "" and "bond_detection_factor" in ranged.shape_names
 
 
 def test_scaled_loop_matches_a_five_parameter_twin_in_few_runs(stub, tmp_path):

@@ -1,15 +1,19 @@
 """The measurements of docs/tutorial.md: a twin rock made by YADE itself, with an effect the
-base model lacks (rolling resistance, eta 0.3), on packings the calibration never sees
-(seeds 101-103), 2 % noise, std column filled; plus the measured UCS curve (seed 101).
+base model lacks (default: bonds across gaps, bond_detection_factor 1.3), made unlike the
+model that calibrates it (cylinders of H/D 2.5, 2-radius glued ends, packings 101-103 that the
+calibration never sees), 2 % noise, std column filled; plus the measured UCS curve (seed 101).
 
-    python workflows/tutorial_data.py --store STORE --out docs/tutorial
+    python workflows/tutorial_data.py --store STORE --out docs/tutorial [--effect rolling_resistance]
 """
 import argparse
 import csv
 from dataclasses import replace
 from pathlib import Path
 
-from yadecal.diagnosis.twin import HIDDEN, TWIN_BASE, UNCONFINED_QUANTITIES, base_project, make_twin
+from yadecal.calibration.twin_data import TWIN_NUMERICS
+from yadecal.diagnosis.twin import (HIDDEN, TWIN_BASE, UNCONFINED_QUANTITIES, base_project, make_twin,
+                                    twin_specimen_like)
+from yadecal.lab.parameters import NUMERICS
 from yadecal.lab.laboratory import Laboratory
 
 
@@ -18,13 +22,19 @@ def main():
     ap.add_argument("--store", default=None)
     ap.add_argument("--out", default="docs/tutorial")
     ap.add_argument("--particles", type=int, default=150)
+    ap.add_argument("--effect", default="interaction_range", choices=["interaction_range", "rolling_resistance"],
+                    help="the effect the twin hides (its values: yadecal.diagnosis.twin.HIDDEN)")
     a = ap.parse_args()
     out = Path(a.out)
     lab = Laboratory(a.store)
     project = replace(base_project(a.particles), workers=1)
-    truth = dict(TWIN_BASE, **HIDDEN["rolling_resistance"])
-    path = make_twin(lab, project, truth, out / "measurements.csv", quantities=UNCONFINED_QUANTITIES)
-    ucs = lab.run(lab.request("ucs", model=project.model, material=truth, specimen=project.specimen.with_seed(101)))
+    truth = dict(TWIN_BASE, **HIDDEN[a.effect])
+    specimen = twin_specimen_like(project.specimen)
+    path = make_twin(lab, project, truth, out / "measurements.csv", quantities=UNCONFINED_QUANTITIES,
+                     specimen=specimen, numerics=TWIN_NUMERICS)
+    numerics = {**TWIN_NUMERICS, **{k: v for k, v in truth.items() if k in NUMERICS}}
+    ucs = lab.run(lab.request("ucs", model=project.model, material={k: v for k, v in truth.items() if k not in NUMERICS},
+                              specimen=specimen.with_seed(101), numerics=numerics))
     with open(ucs.curve, newline="") as fh:
         rows = list(csv.DictReader(fh))
     with open(out / "ucs_curve.csv", "w", newline="") as fh:

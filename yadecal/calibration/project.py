@@ -51,6 +51,14 @@ DESIGNS = ("box_behnken", "central_composite", "full_factorial", "latin_hypercub
 SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio": ("-", 1.0, 10.0),
                     "clump_aspect": ("-", 1.0, 1.95)}      # grain_shape: clumps of 2 spheres
 ENGINES = ("yade", "liggghts")
+
+
+def parameter_unit(name: str) -> str:
+    """The SI unit of a project parameter: a micro-parameter, a numerical setting
+    (bond_detection_factor) or a specimen factor (clump_aspect)."""
+    if name in SPECIMEN_FACTORS:
+        return SPECIMEN_FACTORS[name][0]
+    return (MATERIAL.get(name) or NUMERICS[name]).unit
 LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 
 
@@ -228,10 +236,7 @@ class Project:
 
     @property
     def problem(self) -> Problem:
-        return Problem(tuple(Factor(n, float(lo), float(hi),
-                                    SPECIMEN_FACTORS[n][0] if n in SPECIMEN_FACTORS else
-                                    (MATERIAL.get(n) or NUMERICS[n]).unit)
-                             for n, (lo, hi) in self.free.items()))
+        return Problem(tuple(Factor(n, float(lo), float(hi), parameter_unit(n)) for n, (lo, hi) in self.free.items()))
 
     def material(self, free_values: dict) -> dict:
         """The full, validated micro-parameter set for one point of the free space."""

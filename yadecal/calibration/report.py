@@ -22,8 +22,7 @@ import pandas as pd
 from markdown_it import MarkdownIt
 
 from yadecal.calibration.curves import Curve, curve_misfit, seed_band
-from yadecal.calibration.project import SPECIMEN_FACTORS
-from yadecal.lab.parameters import MATERIAL
+from yadecal.calibration.project import parameter_unit
 from yadecal.stats import rsm_plots
 from yadecal.stats.rsm_plots import field_unit, new_figure, save_figure
 
@@ -40,10 +39,6 @@ def read_curve(path) -> dict:
 def _fig_path(out: Path, name: str) -> Path:
     (out / "figures").mkdir(parents=True, exist_ok=True)
     return out / "figures" / name
-
-
-def parameter_unit(name: str) -> str:
-    return MATERIAL[name].unit if name in MATERIAL else SPECIMEN_FACTORS[name][0]
 
 
 def show(value: float, unit: str) -> str:

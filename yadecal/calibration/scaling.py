@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from yadecal.calibration.project import SPECIMEN_FACTORS, Project
+from yadecal.calibration.project import SPECIMEN_FACTORS, Project, parameter_unit
 from yadecal.lab.parameters import MATERIAL
 from yadecal.stats.problem import Factor, Problem
 
@@ -66,8 +66,9 @@ class ScaledSpace:
         for name in free:
             if name in (STRENGTH, MODULUS, SHEAR) or name in SPECIMEN_FACTORS:
                 continue
-            if MATERIAL[name].unit not in ("-", "deg"):
-                return None, f"free parameter {name} has units of {MATERIAL[name].unit}"
+            unit = parameter_unit(name)
+            if unit not in ("-", "deg"):
+                return None, f"free parameter {name} has units of {unit}"
         for name in project.fixed:
             if name not in SCALED_FIXED and MATERIAL.get(name) and MATERIAL[name].unit not in ("-", "deg"):
                 return None, f"fixed parameter {name} ({MATERIAL[name].unit}) would not scale"

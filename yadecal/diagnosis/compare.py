@@ -416,8 +416,11 @@ def compare(measurements: Measurements, simulated: dict, simulated_std: dict,
 def plot_residuals(comparisons: dict, path, title: str = "") -> str:
     """Normalised residuals against each condition; one marker set per model version."""
     from yadecal.stats.rsm_plots import new_figure, save_figure
-    fig = new_figure(figsize=(9, 3.6))
-    axes = fig.subplots(1, 2)
+    fig = new_figure(figsize=(9, 4.4))
+    grid = fig.add_gridspec(2, 2, height_ratios=[5, 1])
+    axes = [fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])]
+    key = fig.add_subplot(grid[1, :])           # one legend for both panels, where it hides nothing
+    key.axis("off")
     for n, (name, comp) in enumerate(comparisons.items()):
         xs = [r["confining_pressure_MPa"] + 0.15 * n for r in comp.rows if r["z"] is not None]
         zs = [r["z"] for r in comp.rows if r["z"] is not None]
@@ -435,10 +438,9 @@ def plot_residuals(comparisons: dict, path, title: str = "") -> str:
         ax.axhline(0, c="k", lw=0.5)
         ax.set_xlabel("confining pressure σ3, MPa (▲: joint dip, deg)")
         ax.set_ylabel("normalised residual z")
-        ax.legend(fontsize=7)
+    key.legend(*axes[0].get_legend_handles_labels(), loc="center", ncol=2, fontsize=7, frameon=False)
     axes[1].axvline(0, c="k", lw=0.5)
     axes[1].set_xlabel("relative error, %")
-    axes[1].legend(fontsize=7)
     if title:
         fig.suptitle(title)
     return str(save_figure(fig, path))
