@@ -4,9 +4,9 @@ rendered by a real headless browser (Debian's chromium, installed by setup.sh).
 The engine part is one small calibration on real YADE (150 spheres, UCS only, two free
 parameters, a central composite design) against the tutorial's twin data: made by YADE with
 bonds across gaps, which this model lacks, on H/D 2.5 cylinders and packings 101-103 that the
-calibration never uses, with 2 % noise (workflows/tutorial_data.py).  Its report must render: the browser's DOM holds the
-first screen, the details are collapsed, the images are decoded, and the screenshot is not
-blank."""
+calibration never uses, with 2 % noise (workflows/tutorial_data.py).  Its report must render:
+the browser's DOM holds the first screen, the details are collapsed, the images are decoded,
+and the screenshot is not blank."""
 import csv
 import json
 import re

@@ -13,8 +13,8 @@ from pathlib import Path
 from yadecal.calibration.twin_data import TWIN_NUMERICS
 from yadecal.diagnosis.twin import (HIDDEN, TWIN_BASE, UNCONFINED_QUANTITIES, base_project, make_twin,
                                     twin_specimen_like)
-from yadecal.lab.parameters import NUMERICS
 from yadecal.lab.laboratory import Laboratory
+from yadecal.lab.parameters import NUMERICS
 
 
 def main():

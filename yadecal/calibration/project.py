@@ -51,6 +51,7 @@ DESIGNS = ("box_behnken", "central_composite", "full_factorial", "latin_hypercub
 SPECIMEN_FACTORS = {"compaction_friction_deg": ("deg", 0.0, 60.0), "size_ratio": ("-", 1.0, 10.0),
                     "clump_aspect": ("-", 1.0, 1.95)}      # grain_shape: clumps of 2 spheres
 ENGINES = ("yade", "liggghts")
+LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 
 
 def parameter_unit(name: str) -> str:
@@ -59,7 +60,6 @@ def parameter_unit(name: str) -> str:
     if name in SPECIMEN_FACTORS:
         return SPECIMEN_FACTORS[name][0]
     return (MATERIAL.get(name) or NUMERICS[name]).unit
-LIGGGHTS_TESTS = ("triaxial_compression", "uniaxial_strain")     # measured tests LIGGGHTS can run
 
 
 class ProjectError(ParameterError):

@@ -55,16 +55,16 @@ def headline(diag) -> str:
 
 
 def budget_lines(diag, base_calibration: dict | None, total_budget: int) -> list[str]:
-    """The budget, what each phase was planned to cost, and what was spent (new runs and runs
-    read from the run store)."""
+    """The budget, what each phase was planned to cost, and what was spent: what the budget
+    charged (the base calibration's runs, new or served by the store, and the diagnosis's new
+    runs), then the diagnosis's runs read from the run store, which it does not charge."""
     lines = []
     base_runs = (base_calibration or {}).get("dem_runs") or 0
-    used = base_runs + diag.dem_runs + diag.cached_runs
-    spent = (f"- DEM runs: {used} of the budget of {total_budget}"
+    spent = (f"- DEM runs: {base_runs + diag.dem_runs} of the budget of {total_budget}"
              + (f" — base calibration {base_runs} (pilot included; at most {base_calibration['budget']})"
                 if base_calibration else "")
-             + f", diagnosis {diag.dem_runs + diag.cached_runs} of the {diag.budget} left"
-             + (f" ({diag.dem_runs} new, {diag.cached_runs} read from the run store)" if diag.cached_runs else "")
+             + f", diagnosis {diag.dem_runs} new of the {diag.budget} left"
+             + (f"; {diag.cached_runs} more read from the run store" if diag.cached_runs else "")
              + ".")
     lines.append(spent)
     if base_calibration and base_calibration.get("verdict"):
