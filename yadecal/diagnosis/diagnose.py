@@ -109,7 +109,8 @@ def holds_on_unseen(comp: Comparison, ref: Comparison, need: float) -> tuple[boo
     reference's error, as at the confirmation; and it must do so by more than one standard
     error of the difference (the two or three packings' own scatter, ``Comparison.error_se``):
     a pass by less than that is the packings' luck as much as the model's (the 150-sphere
-    grain-shape twin passed by 0.01 points, session 13)."""
+    grain-shape twin passed by 0.01 points, session 13).  One unseen packing shows no
+    scatter (``error_se`` None): then the margin is zero."""
     limit = need if not comp.failing else min(need, EXPLAINS * ref.error)
     if comp.error >= limit:
         return False, "the explanation does not hold"
