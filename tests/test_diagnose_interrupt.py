@@ -104,6 +104,12 @@ def test_the_hold_out_comes_after_every_packing_the_given_calibration_used(stand
     r = invoke(Recorded, "--budget", "40")
     assert "Traceback" not in r.output, r.output
     assert seen["unseen"] == [10, 11]            # not 4-5, the seeds after the validation packings
+    monkeypatch.setattr("yadecal.cli.diagnose._load_calibration",
+                        lambda path: {"project": base_project(150), "factors": dict(BASE), "packings_used": "9"})
+    seen.clear()
+    r = invoke(Recorded)
+    assert r.exit_code == 2 and "packings_used must be a list of packing numbers" in r.output, r.output
+    assert not seen                              # refused before the diagnosis began
 
 
 @pytest.mark.parametrize("how", ["batch", "sigterm"])

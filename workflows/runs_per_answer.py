@@ -48,7 +48,8 @@ def unseen_check(lab, result: dict, particles: int, bond_detection_factor: float
                               "sd_rel": r["simulated_std"] / abs(r["simulated"]),
                               "se_rel": r["simulated_se"] / abs(r["measured"]),
                               "relative_error": r["relative_error"], "z": r["z"]}
-    out["rms"] = rms(q["relative_error"] for q in out.values() if isinstance(q, dict)) if len(out) > 2 else None
+    errors = [q["relative_error"] for q in out.values() if isinstance(q, dict)]
+    out["rms"] = rms(errors) if errors else None
     return out
 
 

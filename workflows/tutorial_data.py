@@ -12,9 +12,8 @@ from pathlib import Path
 
 from yadecal.calibration.twin_data import TWIN_NUMERICS
 from yadecal.diagnosis.twin import (HIDDEN, TWIN_BASE, UNCONFINED_QUANTITIES, base_project, make_twin,
-                                    twin_specimen_like)
+                                    split_numerics, twin_specimen_like)
 from yadecal.lab.laboratory import Laboratory
-from yadecal.lab.parameters import NUMERICS
 
 
 def main():
@@ -32,9 +31,9 @@ def main():
     specimen = twin_specimen_like(project.specimen)
     path = make_twin(lab, project, truth, out / "measurements.csv", quantities=UNCONFINED_QUANTITIES,
                      specimen=specimen, numerics=TWIN_NUMERICS)
-    numerics = {**TWIN_NUMERICS, **{k: v for k, v in truth.items() if k in NUMERICS}}
-    ucs = lab.run(lab.request("ucs", model=project.model, material={k: v for k, v in truth.items() if k not in NUMERICS},
-                              specimen=specimen.with_seed(101), numerics=numerics))
+    material, numerics = split_numerics(truth, TWIN_NUMERICS)      # the twin's own UCS run on packing 101
+    ucs = lab.run(lab.request("ucs", model=project.model, material=material, specimen=specimen.with_seed(101),
+                              numerics=numerics))
     with open(ucs.curve, newline="") as fh:
         rows = list(csv.DictReader(fh))
     with open(out / "ucs_curve.csv", "w", newline="") as fh:

@@ -478,6 +478,7 @@ class Calibrator:
             return cal
         finally:
             cal.dem_runs, cal.cached_runs = self.dem_runs, self.cached_runs     # runs_used: the answer's own
+            cal.points = self.points_record()                                  # the hold-out's runs too
         err, ok, _, _ = self._judge(rows)
         pooled_err, pooled_ok, _, _ = self._judge(pooled)
         # what holds is the answer's mean over every packing (with its standard error); the
@@ -495,6 +496,10 @@ class Calibrator:
     def measured(self, key):
         return next(m.value for m in self.measurements if m.key == key)
 
+    def points_record(self) -> list[dict]:
+        """Every evaluated point (factors, seed, responses) as a Calibration keeps it."""
+        return [{k: v for k, v in p.items() if k != "runs"} for p in self.points]
+
     def new_runs_for(self, factors: dict, plan=None) -> int:
         """New DEM runs a validation (or a probe, ``plan``) at ``factors`` would need."""
         n = 0
@@ -508,7 +513,7 @@ class Calibrator:
         """The Calibration of the best validated point; CalibrationStopped without one."""
         pr = self.project
         plan = self.plan.to_json() if getattr(self, "plan", None) else {}
-        pts = [{k: v for k, v in p.items() if k != "runs"} for p in self.points]
+        pts = self.points_record()
         complete = not undone
         if best is None:
             sentence = ("calibration stopped before any validated point: " + stop

@@ -46,7 +46,7 @@ class Calibration:
     iterations: list = field(default_factory=list)
     stop_reason: str = ""
     validation_curves: dict = field(default_factory=dict)   # measurement condition label -> curve path
-    points: list = field(default_factory=list)               # every evaluated (factors, seed, responses)
+    points: list = field(default_factory=list)               # every evaluated (factors, seed, responses), hold-out's too
     method: str = "full"                 # "scaled" (dimensionless design) or "full" (every factor)
     complete: bool = True                # False: stopped by the budget or a failure before the end
     left_undone: list = field(default_factory=list)          # what the stop left undone
@@ -72,12 +72,9 @@ class Calibration:
 
     @property
     def packings_used(self) -> list[int]:
-        """Every packing a run of this calibration used: its points' and its hold-out's (unless
-        the hold-out was not run).  A later step's "packings no step ran on" come after these."""
-        seeds = {p["seed"] for p in self.points}
-        if not str(self.unseen.get("note", "")).startswith("not run"):
-            seeds |= set(self.unseen.get("packings", []))
-        return sorted(seeds)
+        """Every packing a run of this calibration used (its points, the hold-out's included).
+        A later step's "packings no step ran on" come after these."""
+        return sorted({p["seed"] for p in self.points})
 
     @property
     def resolved(self) -> bool | None:

@@ -169,7 +169,11 @@ def _diagnose(ctx, measurements, rock, calibration, effects, budget, confirm, co
         project, factors = cal["project"], cal["factors"]
         # the hold-out's packings come after every packing that calibration used (an older
         # calibration.json does not say; then only the validation packings are excluded)
-        base_seeds = max(cal.get("packings_used") or [0])
+        used = cal.get("packings_used") or [0]
+        if not isinstance(used, list) or not all(isinstance(s, int) for s in used):
+            raise click.UsageError(f"{calibration}: packings_used must be a list of packing numbers, "
+                                   f"not {used!r}")
+        base_seeds = max(used)
         if workers is not None:
             project = replace(project, workers=workers)
     else:

@@ -20,6 +20,13 @@ DEFAULT_QUANTITIES = [("ucs", 0.0, None, "peak_stress"), ("ucs", 0.0, None, "you
                       ("triaxial_compression", 5e6, None, "peak_stress")]
 
 
+def split_numerics(parameters: dict, numerics: dict | None = None) -> tuple[dict, dict]:
+    """A twin's full parameter set as (material, numerics): a numerical setting among the
+    parameters (bond_detection_factor) goes to the scene's numerics, over ``numerics``."""
+    return ({k: v for k, v in parameters.items() if k not in NUMERICS},
+            {**(numerics or {}), **{k: v for k, v in parameters.items() if k in NUMERICS}})
+
+
 def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantities=None,
               noise: float = 0.02, seeds=TWIN_SEEDS, rng_seed: int = 0, progress: bool = False,
               specimen=None, numerics: dict | None = None) -> Path:
@@ -31,8 +38,7 @@ def make_twin(lab: Laboratory, project: Project, parameters: dict, path, quantit
     and ``numerics`` let the twin differ from the model that will diagnose it (another
     shape, thicker glued platens)."""
     quantities = quantities or DEFAULT_QUANTITIES
-    numerics = {**(numerics or {}), **{k: v for k, v in parameters.items() if k in NUMERICS}}
-    parameters = {k: v for k, v in parameters.items() if k not in NUMERICS}
+    parameters, numerics = split_numerics(parameters, numerics)
     specimen = specimen or project.specimen
     rng = np.random.default_rng(rng_seed)
     reqs = {}
