@@ -249,8 +249,8 @@ def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_pa
     """Grain shape's parameter builds another packing (``Effect.sampled``): its check runs every
     screen level on the check's packings, starts from the one that predicts best at its scales,
     takes the clump aspect's Jacobian column as the least-squares slope through the levels (no
-    finite difference in it), ends no worse than that start predicted, and costs what the plain
-    check costs (the levels' screen-packing runs are in the store)."""
+    finite difference in it), ends no worse than that start predicted, and costs what the plan
+    priced (the levels' screen-packing runs are in the store)."""
     truth = {**standin.BASE, "bond_tensile_strength": 14e6, "clump_aspect": 1.5}    # between levels 1.3 and 1.6
     meas = standin.twin(tmp_path, truth, ("grain_shape",), rock=rough_grains)
     e = get("grain_shape")
@@ -291,5 +291,33 @@ def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_pa
     slope = np.polyfit(u, R, 1)[0]
     got = d.screener.sampled_start(c, proj)[3]
     assert np.allclose(got, slope)
-    # the second packing's three levels replace the start and the clump aspect's finite difference
-    assert spent[True] <= priced[True] == priced[False], (spent, priced)
+    # the levels' second-packing runs and the screen's optimum on both packings replace the start and
+    # the clump aspect's finite difference: two points more than the plain check, and priced so
+    assert spent[True] <= priced[True] == priced[False] + 2, (spent, priced)
+    assert "the screen's optimum (" in words
+
+
+def test_a_sampled_check_starts_from_the_screens_optimum_when_it_predicts_best(tmp_path):
+    """The screen's optimum (its clump aspect between two levels, with the base it re-tuned) is a
+    start beside the levels: on the 500-sphere grain-shape twin the levels alone, at the screen's
+    base, started at 12.9 % where the projection had put 4.8 % (session 14).  Here the optimum sits
+    at the twin's own clump aspect, which no level reaches, and the check starts there."""
+    truth = {**standin.BASE, "bond_tensile_strength": 14e6, "clump_aspect": 1.5}
+    meas = standin.twin(tmp_path, truth, ("grain_shape",), rock=rough_grains)
+    d = RoughGrains(None, meas, standin.base_project(150, validation_seeds=2), standin.BASE,
+                    effects=["grain_shape"], budget=4000, log=lambda s: None)
+    d._state = {"baseline": None}
+    d.screener.prepare(dict(standin.BASE))
+    proj = apply_effects(d.project, ("grain_shape",))
+    optimum = {**standin.BASE, "clump_aspect": 1.5}
+    c = Candidate(("grain_shape",), ["clump_aspect"], screened_error=0.05, screened_point=dict(optimum),
+                  thetas=[0.5 / 0.9], curves=[((0.0, *LEVELS), None)])
+    level_best = min(
+        rms(scale_step(meas, d.project, p, runs)[1]) for p in
+        [{**standin.BASE, **get("grain_shape").value_at(t)} for t in LEVELS]
+        for runs in [linear_screen.mean_runs(d._runs_on_packings(proj, p, "level", d.rank_seeds))])
+    d.screener.check(c, optimum, None, None, steps=2)
+    assert "started at the screen's optimum" in c.evidence[-1], c.evidence[-1]
+    assert c.checked_error < 0.5 * level_best, (c.checked_error, level_best)
+    assert c.projected_point == optimum                       # kept for diagnosis.json
+    assert c.to_json()["projected_point"] == optimum

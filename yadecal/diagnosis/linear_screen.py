@@ -11,7 +11,8 @@ lower, one scale away, which a linear step in a bounded box cannot reach), the c
 Jacobian, and a bounded Gauss-Newton step.  A single the projection left off starts at the
 screen level whose runs, scaled in closed form, predict the least error (``level_start``).  A
 sampled single (grain shape: its parameter builds another packing) is not differentiated in its
-parameter: its check samples the screen levels on the check's packings (``sampled_start``).
+parameter: its check samples the screen levels, and the screen's optimum, on the check's packings
+(``sampled_start``).
 """
 from __future__ import annotations
 
@@ -192,20 +193,26 @@ class LinearScreen(Screen):
         (``Effect.sampled``: its parameter builds another packing, so a finite difference of 10 %
         of its range in it is rough; from the 300-sphere grain-shape twin's projected clump
         aspect 1.15 no step helped, session 10).  Each screen level (at the base the levels ran
-        at, whose screen-packing runs are in the store) runs on the check's packings; the start
-        is the one whose runs, at their closed-form scales, predict the least error; the column
-        is the least-squares slope of the levels' averaged residuals over the parameter's range
-        coordinate (a secant across the whole range, not a difference).  On two check packings
-        that costs what the plain check's start and finite difference cost.
+        at, whose screen-packing runs are in the store) and the screen's own optimum (its value
+        with the base factors the projection re-tuned with it) run on the check's packings; the
+        start is the one whose runs, at their closed-form scales, predict the least error.  The
+        levels alone would keep the screen's base: on the 500-sphere grain-shape twin (session
+        14) they started at 12.9 % where the projection, which re-tunes friction and kn/ks with
+        the clumps, had put 4.8 %.  The column is the least-squares slope of the levels'
+        averaged residuals over the parameter's range coordinate (a secant across the whole
+        range, not a difference).
         (start point, its averaged runs, its screen-packing runs, the column, the words)."""
         e, d = get(c.effects[0]), self.diagnoser
         (name, (lo, hi)), = e.free.items()
+        starts = [({**self.base_point, **e.value_at(t)}, f"level {_fmt(e.value_at(t))}", True) for t in LEVELS]
+        if c.screened_point and all(c.screened_point != p for p, _, _ in starts):
+            starts.append((dict(c.screened_point), f"the screen's optimum ({_fmt(c.screened_point)})", False))
         best, said, levels = None, [], []
-        for t in LEVELS:
-            point, what = {**self.base_point, **e.value_at(t)}, f"level {_fmt(e.value_at(t))}"
+        for point, what, is_level in starts:
             runs, screen_runs = self._ranked(proj, point, f"check {c.effect}: {what}")
             r = relative_residuals(d.measurements, runs)
-            levels.append(((point[name] - lo) / (hi - lo), r))
+            if is_level:
+                levels.append(((point[name] - lo) / (hi - lo), r))
             step = scale_step(d.measurements, self.project, point, runs)
             err = _rms(step[1] if step else r)
             said.append(f"{what} {100 * err:.1f} %")
@@ -214,17 +221,16 @@ class LinearScreen(Screen):
         u = np.array([x for x, _ in levels])
         R = np.array([r for _, r in levels])
         column = np.nan_to_num(((u - u.mean()) @ (R - R.mean(axis=0))) / ((u - u.mean()) @ (u - u.mean())))
-        words = (f"; {name} sampled at its screen levels, each at its scales ({', '.join(said)}): started "
-                 f"at {best[4]}, its Jacobian column the slope through the levels")
+        words = (f"; {name} sampled at its screen levels and the screen's optimum, each at its scales "
+                 f"({', '.join(said)}): started at {best[4]}, its Jacobian column the slope through the levels")
         return best[1], best[2], best[3], column, words
 
     def effect_points(self, effect) -> int:
         """Check points a single's own part costs beyond its start: its Jacobian columns, or for a
         sampled effect its screen levels on the check's other packings (their screen-packing runs
-        are stored) less the start they replace."""
+        are stored), and the screen's optimum on every check packing, less the start they replace."""
         if effect.sampled:
-            seeds = len(self.check_seeds())
-            return max(0, (seeds - 1) * len(LEVELS) - seeds)
+            return (len(self.check_seeds()) - 1) * len(LEVELS)
         return effect.n_parameters
 
     def fallback(self, c: Candidate, start: dict, error: float) -> dict | None:
@@ -244,7 +250,8 @@ class LinearScreen(Screen):
               steps: int) -> tuple[dict, np.ndarray]:
         """A cheap re-fit of ``c`` on the check's packings (``check_seeds``: the screen's and the
         next validation packings, their runs averaged), every parameter (base and effect) free:
-        run its start (``start``: the screen's optimum, or a sampled single's best level), take
+        run its start (``start``: the screen's optimum, or a sampled single's best of its levels and that
+        optimum), take
         the closed-form scale step from those runs, compute the candidate's own Jacobian there
         (``own_jacobian``, one point per parameter: bonds across gaps multiply the UCS 6-8x at
         the top screen level, so the base's Jacobian is no guide there; corrected by rank-one
@@ -273,6 +280,8 @@ class LinearScreen(Screen):
         Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor, anchor)
         best, said = self.tries(c, proj, names, (point, r), (anchor, r_anchor, scaled is None), Jc, steps,
                                 fallback=column is None)
+        if c.projected_point is None and c.screened_point:
+            c.projected_point = dict(c.screened_point)     # the screen's optimum, kept for diagnosis.json
         c.checked_error, c.screened_point = _rms(best[1]), best[0]
         c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
         c.evidence.append(f"checked on {d.checked_on} (re-fitted on its own Jacobian, {len(names)} parameters): "
@@ -283,7 +292,7 @@ class LinearScreen(Screen):
 
     def start(self, c: Candidate, proj) -> tuple[dict, dict, dict, np.ndarray | None, str]:
         """The check's start, run on its packings: the screen's optimum, or for a sampled single
-        the best of its levels (``sampled_start``, with its parameter's Jacobian column).
+        the best of its levels and that optimum (``sampled_start``, with its parameter's Jacobian column).
         (point, averaged runs, screen-packing runs, the sampled column or None, words)."""
         if self.sampled(c) is not None:
             return self.sampled_start(c, proj)

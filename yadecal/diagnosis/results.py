@@ -48,7 +48,8 @@ class Candidate:
     pointed_at: bool = False             # compare's symptoms point at it
     calibration: object = None           # the confirming Calibration (recalibration only)
     comparison: Comparison | None = None
-    screened_point: dict | None = None   # the screen's optimum: re-fitted base + effect values
+    screened_point: dict | None = None   # the screen's optimum: re-fitted base + effect values (the check moves it to its best point)
+    projected_point: dict | None = None  # where the check started from: the screen's optimum before the check moved it
     confirmed_point: dict | None = None
     earns_penalty: bool | None = None
     explains: bool | None = None
@@ -97,7 +98,8 @@ class Candidate:
                 "confirmed_error": number(self.confirmed_error),
                 "score": number(self.score), "earns_penalty": self.earns_penalty, "explains": self.explains,
                 "applicable": self.applicable, "pointed_at_by_compare": self.pointed_at,
-                "screened_point": self.screened_point, "confirmed_parameters": self.confirmed_point,
+                "screened_point": self.screened_point, "projected_point": self.projected_point,
+                "confirmed_parameters": self.confirmed_point,
                 "projected_factors": self.projected_factors,
                 "unseen_error": number(self.unseen_error), "unseen_reference_error": number(self.unseen_reference_error),
                 "holds_on_unseen_packings": self.holds_unseen, "unseen_judgement": self.unseen_judgement,
