@@ -108,6 +108,8 @@ def test_hidden_interaction_range_is_missing_with_proof(tmp_path):
     assert f"{100 * top.confirmed_error:.1f} %" in diag.explanation[0]
     # compare pointed at it before any run (UCS/T too low)
     assert "interaction_range" in {c["effect"] for c in diag.baseline.candidates}
+    # diagnosis.json keeps where the screen projected it, apart from where the check moved it
+    assert top.to_json()["projected_point"]["bond_detection_factor"] > 1.0
     # the confirmation says what each validation packing reads alone
     confirmed = next(e for e in top.evidence if e.startswith("confirmed"))
     assert all(f"% on packing {k}" in confirmed for k in top.comparison.per_packing) and " alone)" in confirmed

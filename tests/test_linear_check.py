@@ -319,5 +319,4 @@ def test_a_sampled_check_starts_from_the_screens_optimum_when_it_predicts_best(t
     d.screener.check(c, optimum, None, None, steps=2)
     assert "started at the screen's optimum" in c.evidence[-1], c.evidence[-1]
     assert c.checked_error < 0.5 * level_best, (c.checked_error, level_best)
-    assert c.projected_point == optimum                       # kept for diagnosis.json
-    assert c.to_json()["projected_point"] == optimum
+    assert c.screened_point != optimum                        # the check moved it to its best run

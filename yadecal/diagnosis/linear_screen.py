@@ -280,8 +280,6 @@ class LinearScreen(Screen):
         Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor, anchor)
         best, said = self.tries(c, proj, names, (point, r), (anchor, r_anchor, scaled is None), Jc, steps,
                                 fallback=column is None)
-        if c.projected_point is None and c.screened_point:
-            c.projected_point = dict(c.screened_point)     # the screen's optimum, kept for diagnosis.json
         c.checked_error, c.screened_point = _rms(best[1]), best[0]
         c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
         c.evidence.append(f"checked on {d.checked_on} (re-fitted on its own Jacobian, {len(names)} parameters): "

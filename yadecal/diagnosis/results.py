@@ -49,7 +49,7 @@ class Candidate:
     calibration: object = None           # the confirming Calibration (recalibration only)
     comparison: Comparison | None = None
     screened_point: dict | None = None   # the screen's optimum: re-fitted base + effect values (the check moves it to its best point)
-    projected_point: dict | None = None  # where the check started from: the screen's optimum before the check moved it
+    projected_point: dict | None = None  # the screen's projected optimum, as projected (screened_point moves on)
     confirmed_point: dict | None = None
     earns_penalty: bool | None = None
     explains: bool | None = None

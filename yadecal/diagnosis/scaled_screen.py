@@ -158,7 +158,7 @@ class ScaledScreen(Screen):
         best = self.project_scaled(base_point, [by[e].response["runs"] for e in c.effects], effects, together)
         c.response = {"levels": levels, "together": together}
         c.screened_error = best["error"]
-        c.screened_point = best["point"]
+        c.screened_point, c.projected_point = best["point"], dict(best["point"])
         c.projected_factors = best["factors"]
         c.thetas = list(best["theta"])
         c.score = penalised(best["error"], len(d.project.free) + len(c.parameters), len(d.measurements))

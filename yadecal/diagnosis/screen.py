@@ -151,7 +151,7 @@ class Screen(ABC):
             c.projected_factors = best.get("factors")
             c.screened_error = best["error"]
             c.score = penalised(best["error"], k_base + len(c.parameters), n)
-            c.screened_point = best["point"]
+            c.screened_point, c.projected_point = best["point"], dict(best["point"])
             c.curves, c.thetas = [(levels, g)], list(best["theta"])
             top = np.nan_to_num(g[-1])
             moved = sorted(zip(d.keys, top), key=lambda t: -abs(t[1]))[:3]
@@ -181,7 +181,7 @@ class Screen(ABC):
             c = Candidate((ea.name, eb.name), a.parameters + b.parameters,
                           pointed_at=a.pointed_at and b.pointed_at)
             c.screened_error = best["error"]
-            c.screened_point = best["point"]
+            c.screened_point, c.projected_point = best["point"], dict(best["point"])
             c.projected_factors = best.get("factors")
             c.curves, c.thetas = [(a.response["levels"], a.response["shift"]),
                                   (b.response["levels"], b.response["shift"])], list(best["theta"])
