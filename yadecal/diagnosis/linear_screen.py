@@ -317,7 +317,7 @@ class LinearScreen(Screen):
         does not halves the trust region; the last try runs the scaled anchor itself if it never
         ran, or (``fallback``, from a run start where no step helped) the single's best screen
         level at its scales.  The best (point, residual) run, ``start`` included, and the words."""
-        d, words = self.diagnoser, ""
+        d, words, ran = self.diagnoser, "", []
         point = start[0]
         (a_point, r_anchor, run_anchor), best, trust = anchor, start, TRUST
         for k in range(steps):
@@ -338,6 +338,8 @@ class LinearScreen(Screen):
                     du = np.zeros(len(names))
                 new = point_at(proj, a_point, names, u + du)
             r_new = relative_residuals(d.measurements, self._ranked(proj, new, f"check {c.effect}: step")[0])
+            ran.append(f"{100 * _rms(r_new):.1f} %")
+            d.log(f"check {c.effect}: try {k + 1} ran {ran[-1]} ({_fmt(new)})")
             if _rms(r_new) < _rms(best[1]):
                 best = (new, r_new)
             if _rms(r_new) <= _rms(r_anchor) and new is not a_point:
@@ -350,7 +352,7 @@ class LinearScreen(Screen):
             if new is a_point:
                 break
             trust /= 2
-        return best, words
+        return best, words + (f"; its tries ran {', '.join(ran)}" if ran else "")
 
     def check_words(self, steps: int) -> str:
         return "nothing (re-fitted on its own Jacobian before the screen)"
