@@ -320,3 +320,33 @@ def test_a_sampled_check_starts_from_the_screens_optimum_when_it_predicts_best(t
     assert "started at the screen's optimum" in c.evidence[-1], c.evidence[-1]
     assert c.checked_error < 0.5 * level_best, (c.checked_error, level_best)
     assert c.screened_point != optimum                        # the check moved it to its best run
+
+
+def test_a_nil_step_from_the_scaled_point_runs_it_and_the_next_try_steps_from_its_runs(tmp_path, monkeypatch):
+    """When the first step from the scaled (not yet run) point is nil, that try runs the scaled
+    point, and the next try is a step from its runs, not the same point again (unbonded contacts
+    on the 500-sphere grain-shape twin ran one point for both tries, session 15)."""
+    meas, d = _setup(tmp_path)
+    real, calls = linear_screen.bounded_step, []
+
+    def nil_first(r, J, u, trust):
+        calls.append(trust)
+        return np.zeros(len(u)) if len(calls) == 1 else real(r, J, u, trust)
+    monkeypatch.setattr(linear_screen, "bounded_step", nil_first)
+    scaled = linear_screen.scale_step           # the scales predict better than the point then runs
+
+    def optimistic(*args):
+        point, predicted, scales = scaled(*args)
+        return point, 0.5 * predicted, scales
+    monkeypatch.setattr(linear_screen, "scale_step", optimistic)
+    ran = []
+    ranked = d.screener._ranked
+    monkeypatch.setattr(d.screener, "_ranked", lambda p, pt, desc: (ran.append(dict(pt)) or ranked(p, pt, desc)))
+    start = {"bond_tensile_strength": 35e6, "contact_modulus": 30e9, "bond_detection_factor": 1.2}
+    c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1, screened_point=dict(start),
+                  thetas=[0.33], curves=[((0.0, *LEVELS), None)])
+    d.screener.check(c, start, None, None, steps=3)
+    tries = ran[1:]                                   # the start, then the tries
+    assert calls[1] == calls[0]                       # the nil step did not halve the trust region
+    assert len(tries) == 3 and all(tries[i] != tries[j] for i in range(3) for j in range(i)), tries
+    assert "its tries ran" in c.evidence[-1]

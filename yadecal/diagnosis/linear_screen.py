@@ -315,8 +315,9 @@ class LinearScreen(Screen):
         it ran), each run on the check's packings: one that helps (no worse than its anchor, run
         or predicted by the scales) is the next one's anchor, its Jacobian carried there; one that
         does not halves the trust region; the last try runs the scaled anchor itself if it never
-        ran, or (``fallback``, from a run start where no step helped) the single's best screen
-        level at its scales.  The best (point, residual) run, ``start`` included, and the words."""
+        ran (so does a try whose step from it is nil, and later tries step from its runs), or
+        (``fallback``, from a run start where no step helped) the single's best screen level at
+        its scales.  The best (point, residual) run, ``start`` included, and the words."""
         d, words, ran = self.diagnoser, "", []
         point = start[0]
         (a_point, r_anchor, run_anchor), best, trust = anchor, start, TRUST
@@ -335,8 +336,9 @@ class LinearScreen(Screen):
                 if np.max(np.abs(du), initial=0.0) < 1e-3:
                     if run_anchor:
                         break
-                    du = np.zeros(len(names))
-                new = point_at(proj, a_point, names, u + du)
+                    new = a_point              # no step from the scaled point: run it
+                else:
+                    new = point_at(proj, a_point, names, u + du)
             r_new = relative_residuals(d.measurements, self._ranked(proj, new, f"check {c.effect}: step")[0])
             ran.append(f"{100 * _rms(r_new):.1f} %")
             d.log(f"check {c.effect}: try {k + 1} ran {ran[-1]} ({_fmt(new)})")
@@ -350,7 +352,12 @@ class LinearScreen(Screen):
                 a_point, r_anchor, run_anchor = new, r_new, True
                 continue
             if new is a_point:
-                break
+                # the scaled point itself ran: a later try steps from its runs (until session 15
+                # the check stopped here, or ran it again: unbonded contacts on the 500-sphere
+                # grain-shape twin ran one point for both its tries)
+                Jc = rescaled_jacobian(Jc, names, r_anchor, a_point, r_new, new)
+                r_anchor, run_anchor = r_new, True
+                continue
             trust /= 2
         return best, words + (f"; its tries ran {', '.join(ran)}" if ran else "")
 
