@@ -39,17 +39,19 @@ def point_at(project: Project, point: dict, names, u) -> dict:
     return {**point, **{n: float(a + v * (b - a)) for n, a, b, v in zip(names, lo, hi, u)}}
 
 
-def jacobian(rel: Residuals, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
-    """d(relative residual) / d(normalised parameter), forward differences into the box."""
+def jacobian(rel: Residuals, project: Project, point: dict, names: list, r0: np.ndarray, desc: str,
+             step: float = STEP) -> np.ndarray:
+    """d(relative residual) / d(normalised parameter), forward differences of ``step`` (a fraction
+    of each range) into the box."""
     lo, hi = box(project, names)
     pts, signs = [], []
     for n, a, b in zip(names, lo, hi):
-        h = STEP * (b - a)
+        h = step * (b - a)
         sign = 1.0 if point[n] + h <= b else -1.0
         pts.append({**point, n: point[n] + sign * h})
         signs.append(sign)
     rs = rel(project, pts, desc)
-    J = np.column_stack([(r - r0) / (s * STEP) for r, s in zip(rs, signs)]) if rs else np.zeros((len(r0), 0))
+    J = np.column_stack([(r - r0) / (s * step) for r, s in zip(rs, signs)]) if rs else np.zeros((len(r0), 0))
     return np.nan_to_num(J, nan=0.0)      # a failed step run: that parameter is not moved
 
 
