@@ -1,19 +1,15 @@
 """``workflows/factor_grid.py``: the full-factorial grid over a candidate's dimensionless factors
 (pure parts, and its refusals before any DEM run)."""
-import importlib.util
 from pathlib import Path
 
 import pytest
 
-WORKFLOW = Path(__file__).resolve().parent.parent / "workflows" / "factor_grid.py"
+from _workflows import load_workflow
 
 
 @pytest.fixture(scope="module")
 def grid():
-    spec = importlib.util.spec_from_file_location("factor_grid", WORKFLOW)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_workflow("factor_grid")
 
 
 def test_every_combination_with_the_shear_bond_strength_from_its_ratio(grid):
@@ -93,9 +89,7 @@ def test_the_truth_check_runs_the_twin_s_truth_on_the_diagnosing_model(tmp_path,
     """default_diagnose.py --truth-check: the base truth in --at, the hidden effect on the grid,
     the project of the diagnosis's own base calibration, its error read back."""
     import json
-    spec = importlib.util.spec_from_file_location("default_diagnose", WORKFLOW.with_name("default_diagnose.py"))
-    dd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(dd)
+    dd = load_workflow("default_diagnose")
     seen = []
 
     def call(cmd):
@@ -117,9 +111,7 @@ def test_the_truth_check_runs_the_twin_s_truth_on_the_diagnosing_model(tmp_path,
 
 
 def test_a_truth_check_without_a_hidden_effect_is_refused_before_any_run(tmp_path, monkeypatch, capsys):
-    spec = importlib.util.spec_from_file_location("default_diagnose", WORKFLOW.with_name("default_diagnose.py"))
-    dd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(dd)
+    dd = load_workflow("default_diagnose")
     monkeypatch.setattr("sys.argv", ["default_diagnose.py", "--effect", "none", "--truth-check",
                                      "--out", str(tmp_path / "out")])
     with pytest.raises(SystemExit):

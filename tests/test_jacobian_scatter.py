@@ -1,20 +1,14 @@
 """``workflows/jacobian_scatter.py``: what several packings' finite-difference Jacobians agree on
 (its pure part), and its refusals before any DEM run."""
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-WORKFLOW = Path(__file__).resolve().parent.parent / "workflows" / "jacobian_scatter.py"
+from _workflows import load_workflow
 
 
 @pytest.fixture(scope="module")
 def scatter():
-    spec = importlib.util.spec_from_file_location("jacobian_scatter", WORKFLOW)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_workflow("jacobian_scatter")
 
 
 def test_packings_that_agree_give_one_step_and_packings_that_disagree_say_so(scatter):

@@ -1,22 +1,13 @@
 """``workflows/reading_change.py``: stored compression curves read again by the lab's current
 rule (``curves.compression_properties``), no DEM run."""
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
+from _workflows import load_workflow
 from yadecal.lab.scenes import curves
-
-WORKFLOW = Path(__file__).resolve().parent.parent / "workflows" / "reading_change.py"
-
-
-def load_workflow():
-    spec = importlib.util.spec_from_file_location("reading_change", WORKFLOW)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def rehardening_curve():
@@ -51,7 +42,7 @@ def test_a_curve_read_at_its_final_maximum_changes_and_one_read_by_the_rule_does
     store_run(tmp_path / "a", "aa0002", "triaxial_compression", current, rows)
     store_run(tmp_path / "b", "aa0001", "ucs", old, rows)             # the same run in a second store
     store_run(tmp_path / "b", "aa0003", "ucs", old, rows, status="failed")
-    assert load_workflow().main([str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    assert load_workflow("reading_change").main([str(tmp_path / "a"), str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
     ucs, triaxial = out.split("triaxial_compression:")
     assert "ucs: 1 curves" in ucs                      # counted once, the failed run left out
@@ -65,4 +56,4 @@ def test_a_curve_read_at_its_final_maximum_changes_and_one_read_by_the_rule_does
 
 def test_a_store_with_no_compression_curve_says_so_by_its_exit_status(tmp_path):
     (tmp_path / "runs").mkdir()
-    assert load_workflow().main([str(tmp_path)]) == 1
+    assert load_workflow("reading_change").main([str(tmp_path)]) == 1
