@@ -196,11 +196,11 @@ class LinearScreen(Screen):
         at, whose screen-packing runs are in the store) and the screen's own optimum (its value
         with the base factors the projection re-tuned with it) run on the check's packings; the
         start is the one whose runs, at their closed-form scales, predict the least error.  The
-        levels alone would keep the screen's base: on the 500-sphere grain-shape twin (session
-        14) they started at 12.9 % where the projection, which re-tunes friction and kn/ks with
-        the clumps, had put 4.8 %.  The column is the least-squares slope of the levels'
-        averaged residuals over the parameter's range coordinate (a secant across the whole
-        range, not a difference).
+        levels alone keep the screen's base: on the 500-sphere grain-shape twin (session 14) they
+        started at 12.9 % where the projection, which re-tunes friction and kn/ks with the
+        clumps, had put 4.8 % (run, that optimum read 138 % at its scales: session 15).  The
+        column is the least-squares slope of the levels' averaged residuals over the parameter's
+        range coordinate (a secant across the whole range, not a difference).
         (start point, its averaged runs, its screen-packing runs, the column, the words)."""
         e, d = get(c.effects[0]), self.diagnoser
         (name, (lo, hi)), = e.free.items()
@@ -250,13 +250,12 @@ class LinearScreen(Screen):
               steps: int) -> tuple[dict, np.ndarray]:
         """A cheap re-fit of ``c`` on the check's packings (``check_seeds``: the screen's and the
         next validation packings, their runs averaged), every parameter (base and effect) free:
-        run its start (``start``: the screen's optimum, or a sampled single's best of its levels and that
-        optimum), take
-        the closed-form scale step from those runs, compute the candidate's own Jacobian there
-        (``own_jacobian``, one point per parameter: bonds across gaps multiply the UCS 6-8x at
-        the top screen level, so the base's Jacobian is no guide there; corrected by rank-one
-        updates it ranked rolling resistance at 32.7 % where one step on its own Jacobian reached
-        7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton tries (``tries``).  The
+        run its start (``start``: the screen's optimum, or a sampled single's best of its levels
+        and that optimum), take the closed-form scale step from those runs, compute the
+        candidate's own Jacobian there (``own_jacobian``, one point per parameter: bonds across
+        gaps multiply the UCS 6-8x at the top screen level, so the base's Jacobian is no guide
+        there; corrected by rank-one updates it ranked rolling resistance at 32.7 % where one
+        step on its own Jacobian reached 7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton tries (``tries``).  The
         Jacobian is taken on the screen packing alone; the points that decide, start and tries,
         run on every check packing: one 300-sphere packing put grain shape's truth at 18.7 %
         where three put it at 7.8 %.  Sets ``checked_error`` and moves ``screened_point`` to the
