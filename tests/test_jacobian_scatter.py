@@ -32,6 +32,15 @@ def test_packings_that_agree_give_one_step_and_packings_that_disagree_say_so(sca
     assert other["packing_spread"] == pytest.approx(0.1)
 
 
+def test_the_steps_start_from_the_residual_they_are_given(scatter):
+    # as the check does: from the scaled point's predicted residual, not the packings' own
+    J = np.eye(3)
+    r = np.array([0.3, 0.3, 0.3])
+    out = scatter.agreement([r, r], [J, J], np.full(3, 0.5), r_from=np.array([0.1, 0.0, -0.1]))
+    assert out["step_mean"] == pytest.approx([-0.1, 0, 0.1], abs=1e-6)
+    assert out["packing_spread"] == 0
+
+
 def test_a_quantity_one_packing_could_not_simulate_is_left_out(scatter):
     J = np.eye(3)
     r = np.array([0.1, np.nan, -0.2])

@@ -28,7 +28,8 @@ from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.result import load_calibration
 from yadecal.diagnosis.effects import EFFECTS, apply_effects, effects_of, parse_point
 from yadecal.diagnosis.gauss_newton import STEP, TRUST, bounded_step, coordinates, jacobian
-from yadecal.diagnosis.scaled_refit import relative_residuals, rms
+from yadecal.diagnosis.linear_screen import boxed_around, rescaled_jacobian, scale_step
+from yadecal.diagnosis.scaled_refit import mean_runs, relative_residuals, rms
 from yadecal.lab.cluster import BatchInterrupted
 from yadecal.lab.laboratory import Laboratory
 
@@ -45,16 +46,17 @@ def mean_or_nan(values) -> float:
     return float(np.mean(finite)) if finite else float("nan")
 
 
-def agreement(r0s: list, Js: list, u0) -> dict:
+def agreement(r0s: list, Js: list, u0, r_from=None) -> dict:
     """Pure: what several packings' Jacobians at one point agree on.  ``r0s`` the residual on each
-    packing, ``Js`` the Jacobian on each (quantities x parameters), ``u0`` the point's
-    coordinates in [0, 1].  Per parameter the columns' size on each packing and their mean
-    pairwise cosine; the bounded Gauss-Newton step (trust ``TRUST``) from the packings' mean
-    residual with each packing's Jacobian and with their mean, and each step's cosine with the
-    mean Jacobian's step."""
+    packing, ``Js`` the Jacobian on each (quantities x parameters), ``u0`` the coordinates in
+    [0, 1] the step starts from.  Per parameter the columns' size on each packing and their
+    mean pairwise cosine; the bounded Gauss-Newton step (trust ``TRUST``) from ``r_from`` (by
+    default the packings' mean residual) with each packing's Jacobian and with their mean, and
+    each step's cosine with the mean Jacobian's step."""
     r0s, Js = [np.asarray(r, float) for r in r0s], [np.asarray(J, float) for J in Js]
     ok = np.all([np.isfinite(r) for r in r0s], axis=0)
-    r_mean = np.mean(r0s, axis=0)
+    r_mean = np.mean(r0s, axis=0) if r_from is None else np.asarray(r_from, float)
+    ok &= np.isfinite(r_mean)
     pairs = [(i, j) for i in range(len(Js)) for j in range(i + 1, len(Js))]
     columns = []
     for k in range(Js[0].shape[1]):
@@ -68,6 +70,25 @@ def agreement(r0s: list, Js: list, u0) -> dict:
     return {"columns": columns, "step_mean": step_mean.tolist(), "steps": [s.tolist() for s in steps],
             "step_cosines": [cosine(s, step_mean) for s in steps],
             "packing_spread": float(rms(r0s[0][ok] - r0s[1][ok])) if len(r0s) > 1 else float("nan")}
+
+
+def steps_at_scales(meas, base_project, project, point: dict, names: list, seeds: list, cal, r0s: list, Js: list):
+    """The steps as the check takes them (``LinearScreen.check``): from the closed-form scale
+    step of the packings' mean runs (``linear_screen.scale_step``, not run), in the box widened
+    to hold it (``boxed_around``), each packing's Jacobian carried there with its elasticities
+    held (``rescaled_jacobian``).  None when the scale step gains too little (the check then
+    steps from the point)."""
+    scaled = scale_step(meas, base_project, point, mean_runs([cal.runs_of(point, s) for s in seeds]))
+    if scaled is None:
+        return None
+    anchor, r_anchor, scales = scaled
+    boxed = boxed_around(project, [point, anchor])
+    widen = np.array([(boxed.free[n][1] - boxed.free[n][0]) / (project.free[n][1] - project.free[n][0])
+                      for n in names])
+    carried = [rescaled_jacobian(J, names, r0, point, r_anchor, anchor) * widen for J, r0 in zip(Js, r0s)]
+    out = agreement(r0s, carried, coordinates(boxed, anchor, names), r_from=r_anchor)
+    return {"anchor": anchor, "scales": list(scales), "predicted": float(rms(r_anchor)),
+            "step_mean": out["step_mean"], "steps": out["steps"], "step_cosines": out["step_cosines"]}
 
 
 def main(argv=None):
@@ -131,6 +152,7 @@ def main(argv=None):
         Js.append(jacobian(rel, project, point, names, r0, f"packing {seed}: differences", step=a.step))
     u0 = coordinates(project, point, names)
     out = agreement(r0s, Js, u0)
+    at_scales = steps_at_scales(meas, cal_json["project"], project, point, names, seeds, cal, r0s, Js)
     labels = [m.label for m in meas]
     print(f"\nrms error at the point: " + ", ".join(f"packing {s} {100 * rms(r):.1f} %" for s, r in zip(seeds, r0s))
           + f"; the packings differ by {100 * out['packing_spread']:.1f} % rms")
@@ -143,6 +165,19 @@ def main(argv=None):
               f"{out['step_mean'][k]:+.3f} | " + " | ".join(f"{s[k]:+.3f}" for s in out["steps"]) + " |")
     print("\nsteps in fractions of each range (trust region " + f"{TRUST}); cosine of each packing's step with the "
           "mean Jacobian's: " + ", ".join(f"packing {s} {c:+.2f}" for s, c in zip(seeds, out["step_cosines"])))
+    if at_scales is None:
+        print("\nthe closed-form scale step from the point gains too little: the check steps from the point itself")
+    else:
+        print(f"\nas the check steps: from the point's closed-form scales (bond strengths x {at_scales['scales'][0]:.3g}, "
+              f"contact modulus x {at_scales['scales'][1]:.3g}, predicted {100 * at_scales['predicted']:.1f} %), "
+              "each packing's Jacobian carried there (linear_screen.rescaled_jacobian):")
+        print("| parameter | step, mean Jacobian | " + " | ".join(f"step, packing {s}" for s in seeds) + " |")
+        print("|---|" + "---:|" * (1 + len(seeds)))
+        for k, n in enumerate(names):
+            print(f"| {n} | {at_scales['step_mean'][k]:+.3f} | "
+                  + " | ".join(f"{st[k]:+.3f}" for st in at_scales["steps"]) + " |")
+        print("cosine of each packing's step with the mean Jacobian's: "
+              + ", ".join(f"packing {s} {c:+.2f}" for s, c in zip(seeds, at_scales["step_cosines"])))
     print("\ncolumns (d residual / d range fraction), per quantity:")
     print("| quantity | " + " | ".join(f"{n} p{s}" for n in names for s in seeds) + " |")
     print("|---|" + "---:|" * (len(names) * len(seeds)))
@@ -153,6 +188,7 @@ def main(argv=None):
     (Path(a.out) / "jacobians.json").write_text(json.dumps(
         {"point": point, "names": names, "step": a.step, "seeds": seeds, "quantities": labels,
          "residuals": [r.tolist() for r in r0s], "jacobians": [J.tolist() for J in Js], **out,
+         "at_scales": at_scales,
          "new_dem_runs": cal.dem_runs}, indent=1, default=float))
     print(f"\n{cal.dem_runs} new DEM runs, {cal.cached_runs} from the store; wrote {a.out}/jacobians.json")
     return 0
