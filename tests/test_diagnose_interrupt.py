@@ -27,7 +27,7 @@ class StoppedAt(StandIn):
     """The stand-in, stopped by ``how`` at the first batch whose name starts with ``at``."""
     at, how = "screen: rolling", "batch"
 
-    def _rel(self, project, points, desc):
+    def _rel(self, project, points, desc, seed=None):
         self.doing = desc
         if desc.startswith(self.at):
             if self.how == "sigterm":                       # between batches: the CLI's handler
@@ -35,7 +35,7 @@ class StoppedAt(StandIn):
             raise BatchInterrupted("interrupted: 1 of 4 runs finished and are in the store, 1 running "
                                    "engine(s) stopped and recorded as interrupted, 2 queued run(s) cancelled",
                                    done=1, stopped=1, cancelled=2)
-        return super()._rel(project, points, desc)
+        return super()._rel(project, points, desc, seed)
 
 
 def hidden_range(tmp_path):

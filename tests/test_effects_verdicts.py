@@ -44,9 +44,10 @@ class StandIn(Diagnoser):
             raise BudgetExhausted(f"{desc} needs {n} new DEM runs, {self.budget - self.dem_runs} left in the budget")
         self.dem_runs += n
 
-    def _rel(self, project, points, desc):
+    def _rel(self, project, points, desc, seed=None):
         self._count(4 * len(points), desc)
-        return [(np.array([self.rock(p, project.effects, self.seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
+        seed = self.seed if seed is None else seed
+        return [(np.array([self.rock(p, project.effects, seed)[k] for k in self.keys]) - self.meas) / np.abs(self.meas)
                 for p in points]
 
     def _runs(self, project, points, desc, seed=None):

@@ -163,7 +163,7 @@ def test_rank_packings_is_a_whole_number_and_never_beyond_the_validation_packing
 
 
 def test_the_plan_prices_the_check_on_each_of_its_packings_and_the_check_keeps_to_it(tmp_path):
-    """Start and tries run on every check packing, the Jacobian on the screen packing only."""
+    """Start, tries and Jacobian run on every check packing."""
     meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
     tests = len(meas.conditions())
     checks = {}
@@ -177,10 +177,10 @@ def test_the_plan_prices_the_check_on_each_of_its_packings_and_the_check_keeps_t
                       screened_point=start, thetas=[0.5])
         before = d.dem_runs
         d.screener.check(c, start, None, None, steps=d.check_steps)
-        # one single of one parameter on a base of two: (start + tries) per packing + 3 Jacobian points
+        # one single of one parameter on a base of two: start + tries + 3 Jacobian points per packing
         # (the stand-in counts 4 runs per point)
-        assert (d.dem_runs - before) / 4 <= packings * (1 + d.check_steps) + 3
-    assert checks[2] - checks[1] == tests * (1 + 2) * 1        # one single checked, two tries, no pair
+        assert (d.dem_runs - before) / 4 <= packings * (1 + d.check_steps + 3)
+    assert checks[2] - checks[1] == tests * (1 + 2 + 3) * 1     # one single checked, two tries, no pair
 
 
 def test_a_try_that_helps_is_the_next_one_s_start(tmp_path, monkeypatch):
@@ -205,7 +205,7 @@ def test_when_no_step_helps_the_last_try_is_the_best_screen_level_at_its_scales(
     meas, d = _setup(tmp_path)
     d.screener.prepare(dict(standin.BASE))              # the screen's base: where its levels ran
     monkeypatch.setattr(linear_screen, "scale_step", lambda *a: None)
-    monkeypatch.setattr(linear_screen, "bounded_step", lambda r, J, u, trust: np.full(len(u), trust))  # always away
+    monkeypatch.setattr(linear_screen, "bounded_step", lambda r, J, u, trust, held=(): np.full(len(u), trust))  # always away
     start = {"bond_tensile_strength": 38e6, "contact_modulus": 36e9, "bond_detection_factor": 1.05}
     c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1, screened_point=dict(start),
                   thetas=[0.1], curves=[((0.0, *LEVELS), None)])
@@ -266,8 +266,8 @@ def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_pa
         proj = apply_effects(d.project, ("grain_shape",))
         d._runs(proj, [{**standin.BASE, **lv} for lv in levels], "screen: grain_shape")   # the store holds them
         jacobian = d._jacobian
-        monkeypatch.setattr(d, "_jacobian", lambda p, pt, names, r0, desc: (
-            differenced.__setitem__(sampled, list(names)) or jacobian(p, pt, names, r0, desc)))
+        monkeypatch.setattr(d, "_jacobian", lambda p, pt, names, r0, desc, seed=None: (
+            differenced.__setitem__(sampled, list(names)) or jacobian(p, pt, names, r0, desc, seed=seed)))
         start = {**standin.BASE, "clump_aspect": 1.15}
         c = Candidate(("grain_shape",), ["clump_aspect"], screened_error=0.1, screened_point=dict(start),
                       thetas=[0.15 / 0.9], curves=[((0.0, *LEVELS), None)])
@@ -292,8 +292,9 @@ def test_a_sampled_effect_is_checked_from_its_levels_with_a_secant_column(tmp_pa
     got = d.screener.sampled_start(c, proj)[3]
     assert np.allclose(got, slope)
     # the levels' second-packing runs and the screen's optimum on both packings replace the start and
-    # the clump aspect's finite difference: two points more than the plain check, and priced so
-    assert spent[True] <= priced[True] == priced[False] + 2, (spent, priced)
+    # the clump aspect's finite differences on both packings: one point more than the plain check,
+    # and priced so
+    assert spent[True] <= priced[True] == priced[False] + 1, (spent, priced)
     assert "the screen's optimum (" in words
 
 
@@ -329,9 +330,9 @@ def test_a_nil_step_from_the_scaled_point_runs_it_and_the_next_try_steps_from_it
     meas, d = _setup(tmp_path)
     real, calls = linear_screen.bounded_step, []
 
-    def nil_first(r, J, u, trust):
+    def nil_first(r, J, u, trust, held=()):
         calls.append(trust)
-        return np.zeros(len(u)) if len(calls) == 1 else real(r, J, u, trust)
+        return np.zeros(len(u)) if len(calls) == 1 else real(r, J, u, trust, held)
     monkeypatch.setattr(linear_screen, "bounded_step", nil_first)
     scaled = linear_screen.scale_step           # the scales predict better than the point then runs
 
@@ -350,3 +351,57 @@ def test_a_nil_step_from_the_scaled_point_runs_it_and_the_next_try_steps_from_it
     assert calls[1] == calls[0]                       # the nil step did not halve the trust region
     assert len(tries) == 3 and all(tries[i] != tries[j] for i in range(3) for j in range(i)), tries
     assert "its tries ran" in c.evidence[-1]
+
+
+def test_two_packings_columns_that_disagree_are_held_and_the_rest_averaged():
+    """``gauss_newton.agreed_jacobian``: the mean of the packings' Jacobians; a column whose
+    packings point apart (cosine below AGREE) or is nil on one of them is held; one packing
+    holds nothing."""
+    from yadecal.diagnosis.gauss_newton import AGREE, agreed_jacobian, bounded_step
+    a = np.array([[1.0, 0.5, 0.2, 0.0], [0.5, 0.1, 0.1, 0.0]])
+    b = np.array([[1.1, -0.4, 0.2, 0.3], [0.4, 0.0, 0.1, 0.1]])
+    mean, held, least = agreed_jacobian([a, b])
+    assert np.allclose(mean, (a + b) / 2)
+    assert held == [1, 3]                          # opposite signs; nil on the first packing
+    assert least[0] > 0.95 and least[1] < AGREE and least[2] == pytest.approx(1.0)
+    assert agreed_jacobian([a])[1] == []
+    # a held coordinate does not move, however much the residual asks for it
+    du = bounded_step(np.array([1.0, 0.5]), mean, np.full(4, 0.5), trust=0.35, held=held)
+    assert du[1] == 0.0 and du[3] == 0.0 and abs(du[0]) > 0.1
+
+
+def packing_friction(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
+    """The stand-in rock whose UCS responds to the friction angle one way on odd packings and the
+    other way on even ones (session 16: friction + 4 deg lowered the 500-sphere UCS by 11 % on
+    packing 1 and left it on packing 2)."""
+    out = standin.rock(p, effects, seed, nu_extra)
+    out["ucs_p0_peak_stress"] *= 1 + 0.03 * (p.get("friction_angle", 30.0) - 30.0) * (1 if seed % 2 else -1)
+    return out
+
+
+class PackingFriction(standin.StandIn):
+    rock = staticmethod(packing_friction)
+
+
+def test_the_check_holds_a_parameter_whose_packings_disagree_and_steps_the_others(tmp_path):
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
+    project = standin.base_project(150, validation_seeds=2, fixed={"stiffness_ratio": 2.0},
+                                   free={"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9),
+                                         "friction_angle": (20.0, 40.0)})
+    start = {**standin.BASE, "friction_angle": 34.0, "bond_tensile_strength": 25e6, "contact_modulus": 22e9,
+             "bond_detection_factor": 1.4}
+    checked = {}
+    for packings in (1, 2):
+        d = PackingFriction(None, meas, project, standin.BASE, effects=["interaction_range"], budget=4000,
+                            log=lambda s: None, rank_packings=packings)
+        d._state = {}
+        c = Candidate(("interaction_range",), ["bond_detection_factor"], screened_error=0.1,
+                      screened_point=dict(start), thetas=[0.5])
+        d.screener.check(c, start, None, None, steps=2)
+        checked[packings] = c
+    two = checked[2]
+    assert "friction_angle held" in two.evidence[-1] and "cosines" in two.evidence[-1]
+    assert two.screened_point["friction_angle"] == start["friction_angle"]
+    assert two.screened_point["bond_tensile_strength"] != start["bond_tensile_strength"]
+    assert two.checked_error < 0.05, two.evidence[-1]
+    assert "held" not in checked[1].evidence[-1]          # one packing: nothing to compare

@@ -63,12 +63,12 @@ class StandIn(Diagnoser):
             raise BudgetExhausted(f"{desc} needs {n} new DEM runs, {self.budget - self.dem_runs} left in the budget")
         self.dem_runs += n
 
-    def _runs(self, project, points, desc):
+    def _runs(self, project, points, desc, seed=None):
         self._count(len(CONDITIONS) * len(points), desc)
-        return [self.rock(p, project.effects, self.seed) for p in points]
+        return [self.rock(p, project.effects, self.seed if seed is None else seed) for p in points]
 
-    def _rel(self, project, points, desc):
-        return [relative_residuals(self.measurements, runs) for runs in self._runs(project, points, desc)]
+    def _rel(self, project, points, desc, seed=None):
+        return [relative_residuals(self.measurements, runs) for runs in self._runs(project, points, desc, seed)]
 
     def model_comparison(self, project, factors, desc, seeds=None):
         seeds = seeds or [self.seed + j for j in range(project.validation_seeds)]

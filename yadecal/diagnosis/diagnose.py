@@ -829,10 +829,11 @@ class Diagnoser:
             self.dem_runs += cal.dem_runs
             self.cached_runs += cal.cached_runs
 
-    def _rel(self, project: Project, points: list, desc: str) -> list[np.ndarray]:
-        """Relative residual per point (one packing, the screen seed); NaN where a run failed."""
+    def _rel(self, project: Project, points: list, desc: str, seed: int | None = None) -> list[np.ndarray]:
+        """Relative residual per point on one packing (default the screen's); NaN where a run failed."""
+        seed = self.seed if seed is None else seed
         with self._batch(project, desc) as cal:
-            out, _ = cal.evaluate([(p, self.seed) for p in points], desc, self.budget - self.dem_runs)
+            out, _ = cal.evaluate([(p, seed) for p in points], desc, self.budget - self.dem_runs)
         return [(np.array([r[k] for k in self.keys], dtype=float) - self.meas) / np.abs(self.meas) for r in out]
 
     def model_comparison(self, project: Project, factors: dict, desc: str, seeds: list | None = None) -> Comparison:
@@ -867,9 +868,11 @@ class Diagnoser:
         seeds = self.screener.check_seeds()
         return "one packing" if len(seeds) == 1 else f"packings {seeds[0]}–{seeds[-1]}"
 
-    def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str) -> np.ndarray:
-        """d(relative residual) / d(normalised parameter) on one packing (gauss_newton.jacobian)."""
-        return gauss_newton.jacobian(self._rel, project, point, names, r0, desc)
+    def _jacobian(self, project: Project, point: dict, names: list, r0: np.ndarray, desc: str,
+                  seed: int | None = None) -> np.ndarray:
+        """d(relative residual) / d(normalised parameter) on one packing, default the screen's
+        (gauss_newton.jacobian)."""
+        return gauss_newton.jacobian(lambda pr, pts, ds: self._rel(pr, pts, ds, seed), project, point, names, r0, desc)
 
     def gauss_newton(self, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
                      desc: str) -> tuple[dict, np.ndarray]:

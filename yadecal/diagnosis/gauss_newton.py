@@ -6,6 +6,7 @@ The functions that run points take ``rel(project, points, desc) -> [relative res
 the diagnosis's DEM entry point (``Diagnoser._rel``: one packing, within the budget)."""
 from __future__ import annotations
 
+import itertools
 from typing import Callable
 
 import numpy as np
@@ -16,6 +17,7 @@ from yadecal.diagnosis.scaled_refit import rms
 
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
+AGREE = 0.5             # least cosine between two packings' columns of a parameter that is stepped
 
 Residuals = Callable[[Project, list, str], list]
 
@@ -55,16 +57,38 @@ def jacobian(rel: Residuals, project: Project, point: dict, names: list, r0: np.
     return np.nan_to_num(J, nan=0.0)      # a failed step run: that parameter is not moved
 
 
-def bounded_step(r0, J, u0, trust=TRUST):
-    """Bounded least-squares step du: min |r0 + J du|, u0 + du in [0, 1], |du| <= trust."""
+def agreed_jacobian(jacobians: list) -> tuple[np.ndarray, list[int], np.ndarray]:
+    """One Jacobian from the same differences on several packings: their mean, and the columns
+    whose packings disagree, to be held.  A column is held when the least cosine between two
+    packings' columns is below ``AGREE`` (or one of them is nil: a failed run, or no response).
+    At 500 spheres friction + 4 deg lowered the UCS by 11 % on one packing and left it on
+    another, cosine -0.14, where kn/ks agreed at +0.98 (session 16, ``workflows/jacobian_scatter.py``).
+    (mean Jacobian, held column indices, each column's least cosine; +1 for one packing)."""
+    Js = [np.asarray(J, dtype=float) for J in jacobians]
+    mean = np.mean(Js, axis=0)
+    least = np.ones(mean.shape[1])
+    for a, b in itertools.combinations(Js, 2):
+        na, nb = np.linalg.norm(a, axis=0), np.linalg.norm(b, axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = np.where((na > 0) & (nb > 0), np.sum(a * b, axis=0) / (na * nb), -1.0)
+        least = np.minimum(least, cos)
+    return mean, [j for j, c in enumerate(least) if c < AGREE], least
+
+
+def bounded_step(r0, J, u0, trust=TRUST, held=()):
+    """Bounded least-squares step du: min |r0 + J du|, u0 + du in [0, 1], |du| <= trust; the
+    coordinates ``held`` (indices) do not move."""
     ok = np.isfinite(r0)
     if not J.size:
         return np.zeros(len(u0))
     lb = np.maximum(-u0, -trust)
     ub = np.minimum(1 - u0, trust)
     lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+    lb[list(held)], ub[list(held)] = 0.0, 0.0
     ub = np.where(ub - lb < 1e-12, lb + 1e-12, ub)
-    return lsq_linear(J[ok], -r0[ok], bounds=(lb, ub)).x
+    du = lsq_linear(J[ok], -r0[ok], bounds=(lb, ub)).x
+    du[list(held)] = 0.0
+    return du
 
 
 def gauss_newton(rel: Residuals, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,

@@ -8,7 +8,8 @@ is a cheap re-fit on the first validation packings (the Diagnoser's ``rank_packi
 runs averaged): the candidate's start run, the closed-form scale step from
 those runs (``scale_step``: an effect that puts 3x more bonds per sphere needs bond strengths 3x
 lower, one scale away, which a linear step in a bounded box cannot reach), the candidate's own
-Jacobian, and a bounded Gauss-Newton step.  A single the projection left off starts at the
+Jacobian on each check packing (their mean, a parameter whose packings disagree held), and
+bounded Gauss-Newton steps.  A single the projection left off starts at the
 screen level whose runs, scaled in closed form, predict the least error (``level_start``).  A
 sampled single (grain shape: its parameter builds another packing) is not differentiated in its
 parameter: its check samples the screen levels, and the screen's optimum, on the check's packings
@@ -24,7 +25,7 @@ from scipy.interpolate import PchipInterpolator
 
 from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.effects import apply_effects, get
-from yadecal.diagnosis.gauss_newton import TRUST, bounded_step, coordinates, point_at
+from yadecal.diagnosis.gauss_newton import AGREE, TRUST, agreed_jacobian, bounded_step, coordinates, point_at
 from yadecal.diagnosis.results import Candidate
 from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, mean_runs, relative_residuals,
                                             rms as _rms, scale_bounds, scaled_point)
@@ -157,10 +158,10 @@ class LinearScreen(Screen):
         return list(self.diagnoser.rank_seeds)
 
     def _ranked(self, project, point: dict, desc: str) -> tuple[dict, list[dict]]:
-        """``point`` run on the check's packings: (the runs averaged over them, the screen
-        packing's own runs)."""
+        """``point`` run on the check's packings: (the runs averaged over them, each packing's
+        own runs, the screen packing's first)."""
         per_packing = self.diagnoser._runs_on_packings(project, point, desc, self.check_seeds())
-        return mean_runs(per_packing), per_packing[0]
+        return mean_runs(per_packing), per_packing
 
     def level_start(self, c: Candidate):
         """Where to check a single that the projection left off: the level that ran whose runs,
@@ -188,7 +189,7 @@ class LinearScreen(Screen):
         e = get(c.effects[0])
         return e if e.sampled else None
 
-    def sampled_start(self, c: Candidate, proj) -> tuple[dict, dict, dict, np.ndarray, str]:
+    def sampled_start(self, c: Candidate, proj) -> tuple[dict, dict, list, np.ndarray, str]:
         """Where the check of a sampled single starts, and its parameter's Jacobian column
         (``Effect.sampled``: its parameter builds another packing, so a finite difference of 10 %
         of its range in it is rough; from the 300-sphere grain-shape twin's projected clump
@@ -201,7 +202,7 @@ class LinearScreen(Screen):
         clumps, had put 4.8 % (run, that optimum read 138 % at its scales: session 15).  The
         column is the least-squares slope of the levels' averaged residuals over the parameter's
         range coordinate (a secant across the whole range, not a difference).
-        (start point, its averaged runs, its screen-packing runs, the column, the words)."""
+        (start point, its averaged runs, each packing's runs, the column, the words)."""
         e, d = get(c.effects[0]), self.diagnoser
         (name, (lo, hi)), = e.free.items()
         starts = [({**self.base_point, **e.value_at(t)}, f"level {_fmt(e.value_at(t))}", True) for t in LEVELS]
@@ -209,7 +210,7 @@ class LinearScreen(Screen):
             starts.append((dict(c.screened_point), f"the screen's optimum ({_fmt(c.screened_point)})", False))
         best, said, levels = None, [], []
         for point, what, is_level in starts:
-            runs, screen_runs = self._ranked(proj, point, f"check {c.effect}: {what}")
+            runs, per_packing = self._ranked(proj, point, f"check {c.effect}: {what}")
             r = relative_residuals(d.measurements, runs)
             if is_level:
                 levels.append(((point[name] - lo) / (hi - lo), r))
@@ -217,7 +218,7 @@ class LinearScreen(Screen):
             err = _rms(step[1] if step else r)
             said.append(f"{what} {100 * err:.1f} %")
             if best is None or err < best[0]:
-                best = (err, point, runs, screen_runs, what)
+                best = (err, point, runs, per_packing, what)
         u = np.array([x for x, _ in levels])
         R = np.array([r for _, r in levels])
         column = np.nan_to_num(((u - u.mean()) @ (R - R.mean(axis=0))) / ((u - u.mean()) @ (u - u.mean())))
@@ -226,12 +227,13 @@ class LinearScreen(Screen):
         return best[1], best[2], best[3], column, words
 
     def effect_points(self, effect) -> int:
-        """Check points a single's own part costs beyond its start: its Jacobian columns, or for a
-        sampled effect its screen levels on the check's other packings (their screen-packing runs
-        are stored), and the screen's optimum on every check packing, less the start they replace."""
+        """Check points a single's own part costs beyond its start: its Jacobian columns on each
+        check packing, or for a sampled effect its screen levels on the check's other packings
+        (their screen-packing runs are stored), and the screen's optimum on every check packing,
+        less the start they replace."""
         if effect.sampled:
             return (len(self.check_seeds()) - 1) * len(LEVELS)
-        return effect.n_parameters
+        return effect.n_parameters * len(self.check_seeds())
 
     def fallback(self, c: Candidate, start: dict, error: float) -> dict | None:
         """The last try of a check in which no step helped: the single's best screen level at the
@@ -252,13 +254,14 @@ class LinearScreen(Screen):
         next validation packings, their runs averaged), every parameter (base and effect) free:
         run its start (``start``: the screen's optimum, or a sampled single's best of its levels
         and that optimum), take the closed-form scale step from those runs, compute the
-        candidate's own Jacobian there (``own_jacobian``, one point per parameter: bonds across
-        gaps multiply the UCS 6-8x at the top screen level, so the base's Jacobian is no guide
-        there; corrected by rank-one updates it ranked rolling resistance at 32.7 % where one
-        step on its own Jacobian reached 7.5 %, session 8), then up to ``steps`` bounded Gauss-Newton tries (``tries``).  The
-        Jacobian is taken on the screen packing alone; the points that decide, start and tries,
-        run on every check packing: one 300-sphere packing put grain shape's truth at 18.7 %
-        where three put it at 7.8 %.  Sets ``checked_error`` and moves ``screened_point`` to the
+        candidate's own Jacobian there (``own_jacobian``, one point per parameter on each check
+        packing: bonds across gaps multiply the UCS 6-8x at the top screen level, so the base's
+        Jacobian is no guide there; corrected by rank-one updates it ranked rolling resistance at
+        32.7 % where one step on its own Jacobian reached 7.5 %, session 8), then up to
+        ``steps`` bounded Gauss-Newton tries (``tries``), a parameter whose packings' columns
+        disagree held.  Every point, start, differences and tries, runs on every check packing:
+        one 300-sphere packing put grain shape's truth at 18.7 % where three put it at 7.8 %, and
+        one 500-sphere packing's friction column pointed away from another's (session 16).  Sets ``checked_error`` and moves ``screened_point`` to the
         best point run (its confirmation then only compares: ``Diagnoser.refitted``).  The base
         (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
         if c is None:
@@ -266,8 +269,8 @@ class LinearScreen(Screen):
         d = self.diagnoser
         proj = apply_effects(d.project, c.effects)
         names = list(proj.free)
-        point, runs, screen_runs, column, words = self.start(c, proj)
-        r, r_screen = relative_residuals(d.measurements, runs), relative_residuals(d.measurements, screen_runs)
+        point, runs, per_packing, column, words = self.start(c, proj)
+        r = relative_residuals(d.measurements, runs)
         anchor, r_anchor = point, r
         scaled = scale_step(d.measurements, self.project, point, runs)       # None when not scalable
         if scaled is not None:                 # the steps start where the scales put it (not run)
@@ -275,10 +278,11 @@ class LinearScreen(Screen):
             words += (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
                       f"{100 * _rms(r_anchor):.1f} %")
         proj = boxed_around(proj, [point, anchor])      # the scales may have left the base's box
-        Jc = self.own_jacobian(c, proj, names, point, r_screen, column)
-        Jc = rescaled_jacobian(Jc, names, r_screen, point, r_anchor, anchor)
+        Jc, held, said_held = self.own_jacobian(c, proj, names, point, per_packing, column)
+        Jc = rescaled_jacobian(Jc, names, r, point, r_anchor, anchor)
         best, said = self.tries(c, proj, names, (point, r), (anchor, r_anchor, scaled is None), Jc, steps,
-                                fallback=column is None)
+                                fallback=column is None, held=held)
+        said = said_held + said
         c.checked_error, c.screened_point = _rms(best[1]), best[0]
         c.thetas = [theta_of(get(e), best[0]) for e in c.effects]
         c.evidence.append(f"checked on {d.checked_on} (re-fitted on its own Jacobian, {len(names)} parameters): "
@@ -287,36 +291,50 @@ class LinearScreen(Screen):
                           f"({_fmt({k: v for k, v in best[0].items() if k not in self.project.free})})")
         return best
 
-    def start(self, c: Candidate, proj) -> tuple[dict, dict, dict, np.ndarray | None, str]:
+    def start(self, c: Candidate, proj) -> tuple[dict, dict, list, np.ndarray | None, str]:
         """The check's start, run on its packings: the screen's optimum, or for a sampled single
         the best of its levels and that optimum (``sampled_start``, with its parameter's Jacobian column).
-        (point, averaged runs, screen-packing runs, the sampled column or None, words)."""
+        (point, averaged runs, each packing's runs, the sampled column or None, words)."""
         if self.sampled(c) is not None:
             return self.sampled_start(c, proj)
         point = dict(c.screened_point)
-        runs, screen_runs = self._ranked(proj, point, f"check {c.effect}: start")
-        return point, runs, screen_runs, None, ""
+        runs, per_packing = self._ranked(proj, point, f"check {c.effect}: start")
+        return point, runs, per_packing, None, ""
 
-    def own_jacobian(self, c: Candidate, proj, names: list, point: dict, r_screen: np.ndarray,
-                     column: np.ndarray | None) -> np.ndarray:
-        """The candidate's Jacobian at its start, on the screen packing: one finite difference per
-        parameter, but a sampled parameter's column is the slope through its levels (``column``)."""
+    def own_jacobian(self, c: Candidate, proj, names: list, point: dict, per_packing: list,
+                     column: np.ndarray | None) -> tuple[np.ndarray, list[int], str]:
+        """The candidate's Jacobian at its start: one finite difference per parameter on each
+        check packing (``per_packing``: the start's runs there), their mean, with the parameters
+        whose packings' columns disagree held (``gauss_newton.agreed_jacobian``); a sampled
+        parameter's column is the slope through its levels (``column``), never held.
+        (the Jacobian, the held columns' indices in ``names``, the words)."""
         d, sampled = self.diagnoser, self.sampled(c)
         differenced = [n for n in names if column is None or n not in sampled.free]
-        Jd = d._jacobian(proj, point, differenced, r_screen, f"check {c.effect}: its Jacobian")
+        Js = [d._jacobian(proj, point, differenced, relative_residuals(d.measurements, runs),
+                          f"check {c.effect}: its Jacobian", seed=seed)
+              for seed, runs in zip(self.check_seeds(), per_packing)]
+        Jd, held_d, least = agreed_jacobian(Js)
+        held = [names.index(differenced[j]) for j in held_d]
+        words = ""
+        if len(Js) > 1:
+            words = (f"; its Jacobian on {d.checked_on}, the packings' columns' cosines "
+                     + ", ".join(f"{n} {c_:+.2f}" for n, c_ in zip(differenced, least))
+                     + (f": {', '.join(differenced[j] for j in held_d)} held (below {AGREE})" if held_d else ""))
         if column is None:
-            return Jd
-        return np.column_stack([Jd[:, differenced.index(n)] if n in differenced else column for n in names])
+            return Jd, held, words
+        J = np.column_stack([Jd[:, differenced.index(n)] if n in differenced else column for n in names])
+        return J, held, words
 
     def tries(self, c: Candidate, proj, names: list, start: tuple, anchor: tuple, Jc: np.ndarray, steps: int,
-              fallback: bool = True) -> tuple[tuple[dict, np.ndarray], str]:
+              fallback: bool = True, held=()) -> tuple[tuple[dict, np.ndarray], str]:
         """Up to ``steps`` bounded Gauss-Newton tries from ``anchor`` = (point, residual, whether
         it ran), each run on the check's packings: one that helps (no worse than its anchor, run
         or predicted by the scales) is the next one's anchor, its Jacobian carried there; one that
         does not halves the trust region; the last try runs the scaled anchor itself if it never
         ran (so does a try whose step from it is nil, and later tries step from its runs), or
         (``fallback``, from a run start where no step helped) the single's best screen level at
-        its scales.  The best (point, residual) run, ``start`` included, and the words."""
+        its scales.  The parameters ``held`` (indices in ``names``) are not stepped.  The best
+        (point, residual) run, ``start`` included, and the words."""
         d, words, ran = self.diagnoser, "", []
         point = start[0]
         (a_point, r_anchor, run_anchor), best, trust = anchor, start, TRUST
@@ -331,7 +349,7 @@ class LinearScreen(Screen):
                 words += "; no step helped, so the last try ran its best screen level at its scales"
             else:
                 u = coordinates(proj, a_point, names)
-                du = bounded_step(r_anchor, Jc, u, trust)
+                du = bounded_step(r_anchor, Jc, u, trust, held=held)
                 if np.max(np.abs(du), initial=0.0) < 1e-3:
                     if run_anchor:
                         break
@@ -365,8 +383,8 @@ class LinearScreen(Screen):
 
     def check_points(self, checked: int, steps: int, pairs: bool, base_parameters: int = 0,
                      effect_parameters: int = 1) -> int:
-        """Per checked single its start and its tries on each of the check's packings, and its
-        Jacobian (one point per parameter, on the screen packing); the pair likewise with both
+        """Per checked single its start, its tries and its Jacobian's base columns on each of the
+        check's packings, and its own part (``effect_points``); the pair likewise with both
         effects' parameters."""
-        single = len(self.check_seeds()) * (1 + steps) + base_parameters + effect_parameters
+        single = len(self.check_seeds()) * (1 + steps + base_parameters) + effect_parameters
         return checked * single + int(pairs) * (single + effect_parameters)
