@@ -30,6 +30,9 @@ def test_packings_that_agree_give_one_step_and_packings_that_disagree_say_so(sca
     assert other["columns"][1]["cosine"] == pytest.approx(1)
     assert other["step_cosines"][0] < 0.99 and other["step_cosines"][1] < 0.99
     assert other["packing_spread"] == pytest.approx(0.1)
+    # the check holds that parameter (the rule of gauss_newton.agreed_jacobian) and steps the others
+    assert same["held"] == [] and same["step_held"] == pytest.approx(same["step_mean"])
+    assert other["held"] == [0] and other["step_held"][0] == 0.0 and abs(other["step_held"][2]) > 0.05
 
 
 def test_the_steps_start_from_the_residual_they_are_given(scatter):

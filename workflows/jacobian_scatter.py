@@ -1,5 +1,5 @@
 """How far a finite-difference Jacobian on one packing can be trusted: the diagnosis's check
-differences every parameter on the screen packing alone (``gauss_newton.jacobian``, steps of 10 %
+differenced every parameter on the screen packing alone until session 17 (``gauss_newton.jacobian``, steps of 10 %
 of each range) and steps from the averaged residuals of two packings.  This runs the same
 differences at one point on several packings and says, per parameter, whether the packings'
 columns agree (their cosine, each one's size), and whether the bounded Gauss-Newton step each
@@ -27,7 +27,7 @@ from yadecal.calibration.calibrate import Calibrator
 from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.result import load_calibration
 from yadecal.diagnosis.effects import EFFECTS, apply_effects, effects_of, parse_point
-from yadecal.diagnosis.gauss_newton import STEP, TRUST, bounded_step, coordinates, jacobian
+from yadecal.diagnosis.gauss_newton import AGREE, STEP, TRUST, agreed_jacobian, bounded_step, coordinates, jacobian
 from yadecal.diagnosis.linear_screen import boxed_around, rescaled_jacobian, scale_step
 from yadecal.diagnosis.scaled_refit import mean_runs, relative_residuals, rms
 from yadecal.lab.cluster import BatchInterrupted
@@ -52,7 +52,9 @@ def agreement(r0s: list, Js: list, u0, r_from=None) -> dict:
     [0, 1] the step starts from.  Per parameter the columns' size on each packing and their
     mean pairwise cosine; the bounded Gauss-Newton step (trust ``TRUST``) from ``r_from`` (by
     default the packings' mean residual) with each packing's Jacobian and with their mean, and
-    each step's cosine with the mean Jacobian's step."""
+    each step's cosine with the mean Jacobian's step; and the step the check takes (since session
+    17): the mean Jacobian's with the parameters whose packings disagree held
+    (``gauss_newton.agreed_jacobian``)."""
     r0s, Js = [np.asarray(r, float) for r in r0s], [np.asarray(J, float) for J in Js]
     ok = np.all([np.isfinite(r) for r in r0s], axis=0)
     r_mean = np.mean(r0s, axis=0) if r_from is None else np.asarray(r_from, float)
@@ -67,7 +69,9 @@ def agreement(r0s: list, Js: list, u0, r_from=None) -> dict:
     r_in = np.where(ok, r_mean, np.nan)
     step_mean = bounded_step(r_in, J_mean, u0)
     steps = [bounded_step(r_in, J, u0) for J in Js]
+    _, held, _ = agreed_jacobian([J[ok] for J in Js])
     return {"columns": columns, "step_mean": step_mean.tolist(), "steps": [s.tolist() for s in steps],
+            "held": held, "step_held": bounded_step(r_in, J_mean, u0, held=held).tolist(),
             "step_cosines": [cosine(s, step_mean) for s in steps],
             "packing_spread": float(rms(r0s[0][ok] - r0s[1][ok])) if len(r0s) > 1 else float("nan")}
 
@@ -88,7 +92,8 @@ def steps_at_scales(meas, base_project, project, point: dict, names: list, seeds
     carried = [rescaled_jacobian(J, names, r0, point, r_anchor, anchor) * widen for J, r0 in zip(Js, r0s)]
     out = agreement(r0s, carried, coordinates(boxed, anchor, names), r_from=r_anchor)
     return {"anchor": anchor, "scales": list(scales), "predicted": float(rms(r_anchor)),
-            "step_mean": out["step_mean"], "steps": out["steps"], "step_cosines": out["step_cosines"]}
+            "step_mean": out["step_mean"], "steps": out["steps"], "step_cosines": out["step_cosines"],
+            "held": out["held"], "step_held": out["step_held"]}
 
 
 def main(argv=None):
@@ -163,6 +168,9 @@ def main(argv=None):
         col = out["columns"][k]
         print(f"| {n} | " + " | ".join(f"{x:.3f}" for x in col["size"]) + f" | {col['cosine']:+.2f} | "
               f"{out['step_mean'][k]:+.3f} | " + " | ".join(f"{s[k]:+.3f}" for s in out["steps"]) + " |")
+    print(f"\nthe check's step (the mean Jacobian, a parameter whose packings' columns' least cosine is below "
+          f"{AGREE} held): " + ", ".join(f"{n} {out['step_held'][k]:+.3f}" + (" (held)" if k in out["held"] else "")
+                                        for k, n in enumerate(names)))
     print("\nsteps in fractions of each range (trust region " + f"{TRUST}); cosine of each packing's step with the "
           "mean Jacobian's: " + ", ".join(f"packing {s} {c:+.2f}" for s, c in zip(seeds, out["step_cosines"])))
     if at_scales is None:
@@ -178,6 +186,9 @@ def main(argv=None):
                   + " | ".join(f"{st[k]:+.3f}" for st in at_scales["steps"]) + " |")
         print("cosine of each packing's step with the mean Jacobian's: "
               + ", ".join(f"packing {s} {c:+.2f}" for s, c in zip(seeds, at_scales["step_cosines"])))
+        print("the check's step from there: " + ", ".join(
+            f"{n} {at_scales['step_held'][k]:+.3f}" + (" (held)" if k in at_scales["held"] else "")
+            for k, n in enumerate(names)))
     print("\ncolumns (d residual / d range fraction), per quantity:")
     print("| quantity | " + " | ".join(f"{n} p{s}" for n in names for s in seeds) + " |")
     print("|---|" + "---:|" * (len(names) * len(seeds)))
