@@ -1,6 +1,8 @@
-"""How far a finite-difference Jacobian on one packing can be trusted: the diagnosis's check
-differenced every parameter on the screen packing alone until session 17 (``gauss_newton.jacobian``, steps of 10 %
-of each range) and steps from the averaged residuals of two packings.  This runs the same
+"""How far a finite-difference Jacobian on one packing can be trusted: until session 17 the
+diagnosis's check differenced every parameter on the screen packing alone
+(``gauss_newton.jacobian``, steps of 10 % of each range) and stepped from the averaged
+residuals of two packings; now it differences on both and holds a parameter whose packings'
+columns disagree (``gauss_newton.agreed_jacobian``).  This runs the same
 differences at one point on several packings and says, per parameter, whether the packings'
 columns agree (their cosine, each one's size), and whether the bounded Gauss-Newton step each
 packing's Jacobian gives from the packings' mean residual points the same way (issue 15: grain

@@ -261,9 +261,10 @@ class LinearScreen(Screen):
         ``steps`` bounded Gauss-Newton tries (``tries``), a parameter whose packings' columns
         disagree held.  Every point, start, differences and tries, runs on every check packing:
         one 300-sphere packing put grain shape's truth at 18.7 % where three put it at 7.8 %, and
-        one 500-sphere packing's friction column pointed away from another's (session 16).  Sets ``checked_error`` and moves ``screened_point`` to the
-        best point run (its confirmation then only compares: ``Diagnoser.refitted``).  The base
-        (``c`` None) was re-fitted on its own Jacobian before the screen: returned as it is."""
+        one 500-sphere packing's friction column pointed away from another's (session 16).  Sets
+        ``checked_error`` and moves ``screened_point`` to the best point run (its confirmation
+        then only compares: ``Diagnoser.refitted``).  The base (``c`` None) was re-fitted on its
+        own Jacobian before the screen: returned as it is."""
         if c is None:
             return base_point, r_base
         d = self.diagnoser
