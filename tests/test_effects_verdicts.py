@@ -304,3 +304,37 @@ def test_the_hold_out_packings_come_after_every_packing_an_earlier_step_used(tmp
     later = StandIn(None, meas, base_project(150), BASE, effects=["interaction_range"], unseen_after=7,
                     log=lambda s: None)
     assert later.unseen_seeds == [8, 9]                      # e.g. a base calibration's extra seeds up to 7
+
+
+DEFAULT_PATH_CSV = """test,confining_pressure_MPa,property,value,unit,std
+ucs,0,peak_stress,66.4,MPa,4.8
+ucs,0,youngs_modulus,11.6,GPa,0.37
+ucs,0,poissons_ratio,0.177,-,0.031
+direct_tension,0,tensile_strength,14.7,MPa,0.43
+triaxial_compression,5,peak_stress,73.6,MPa,2.0
+triaxial_compression,10,peak_stress,92.0,MPa,2.1
+triaxial_compression,20,peak_stress,129.3,MPa,2.5
+"""
+
+
+def test_the_default_budget_keeps_the_default_path_s_full_effort_after_a_base_that_stops_early(tmp_path):
+    """The default path's shape (UCS, E, nu, direct tension, triaxials at 5/10/20 MPa; five free
+    base parameters; the whole catalogue) after a base calibration that stopped out of reach at
+    100 runs, as on the 500-sphere twins of sessions 16 and 18: the default budget leaves three
+    candidates checked with two tries and the hold-out.  The old default, 540, left two checked
+    with one try and no hold-out once the check differenced on both of its packings."""
+    from yadecal.cli.diagnose import DEFAULT_BUDGET
+    (tmp_path / "m.csv").write_text(DEFAULT_PATH_CSV)
+    meas = load_measurements(tmp_path / "m.csv")
+    free = {"bond_tensile_strength": (38e6, 151e6), "bond_shear_strength": (38e6, 151e6),
+            "contact_modulus": (24e9, 121e9), "stiffness_ratio": (1.0, 6.0), "friction_angle": (10.0, 50.0)}
+    project = base_project(500, free=free, fixed={}, tied={}, model="cohfrict", validation_seeds=3)
+    point = {k: 0.5 * (lo + hi) for k, (lo, hi) in free.items()}
+    effort = {}
+    for budget in (540, DEFAULT_BUDGET):
+        d = Diagnoser(None, meas, project, point, budget=budget - 100, log=lambda s: None)
+        d._state = {"baseline": None}
+        d.plan()
+        effort[budget] = (d.checked, d.check_steps, d.holding_out)
+    assert effort[DEFAULT_BUDGET] == (3, 2, True)
+    assert effort[540] == (2, 1, False)

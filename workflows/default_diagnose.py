@@ -12,7 +12,7 @@ triaxial peaks at 5, 10 and 20 MPa) that hides an effect, made unlike the model:
 
 ``--particles`` is the sphere count of the default D x 2D specimen whose sphere size the twin
 keeps (500 is the default of `yadecal diagnose`; another count is passed to it as --particles).  The diagnose command runs with the default
-budget (540) and the default specimen; ``--workers 1`` is added (machine rule: one engine
+budget (``yadecal.cli.diagnose.DEFAULT_BUDGET``) and the default specimen; ``--workers 1`` is added (machine rule: one engine
 process at a time), which changes the wall time only.  Set YADECAL_STORE to keep the runs.
 
 ``--hidden`` sets the hidden effect's values (default: ``yadecal.diagnosis.twin.HIDDEN``), so

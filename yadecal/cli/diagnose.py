@@ -19,6 +19,13 @@ from yadecal.cli.options import out_dir_option, particles_option, setting_option
 
 
 BASE_SHARE = 0.4     # of the diagnose budget, for the base calibration when none is given
+# The default budget keeps the default path's full effort (three candidates checked with two
+# tries each on two packings, one confirmed, the hold-out: 525 runs at 7 quantities, 5 tests,
+# 5 base parameters) after a base calibration that stops out of reach at 100 runs, as it did on
+# the 500-sphere twins of sessions 16 and 18.  It rose from 540 in session 18, when the check
+# came to difference on both its packings (session 17): 440 runs then left 2 checked with 1 try
+# and no hold-out (tests/test_effects_verdicts.py).
+DEFAULT_BUDGET = 640
 
 
 @contextmanager
@@ -109,7 +116,7 @@ def compare_cmd(measurements, rock, calibration, store, out_dir, quiet):
 @click.option("--calibration", "calibration", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Base calibration.json; without it the base model is calibrated first.")
 @click.option("--effects", default=None, metavar="A,B,...", help="Candidate effects (default: all; see `yadecal effects`).")
-@setting_option("budget", type=int, default=540, show_default=True,
+@setting_option("budget", type=int, default=DEFAULT_BUDGET, show_default=True,
                 help="New DEM runs at most, the base calibration's share (at most 40 %) included.")
 @click.option("--confirm", type=click.IntRange(min=0), default=2, show_default=True,
               help="Candidates to confirm with real DEM runs.")
