@@ -181,13 +181,13 @@ def test_nothing_in_the_catalogue_explains_a_poisson_ratio_far_off(tmp_path):
 
 def test_the_budget_stops_gracefully_and_marks_the_diagnosis_incomplete(tmp_path):
     meas = twin(tmp_path, {**BASE, "bond_detection_factor": 1.3}, ("interaction_range",))
-    diag = diagnose(meas, budget=40)
-    assert not diag.complete and diag.verdict == "undecided" and diag.dem_runs <= 40
+    diag = diagnose(meas, budget=60)
+    assert not diag.complete and diag.verdict == "undecided" and diag.dem_runs <= 60
     assert "budget" in diag.stopped
     assert any(c.screened_error is not None for c in diag.ranking)    # what was screened is kept
     write_diagnosis(diag, meas, tmp_path / "out")
     data = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
-    assert data["complete"] is False and data["verdict"] == "undecided" and data["budget"] == 40
+    assert data["complete"] is False and data["verdict"] == "undecided" and data["budget"] == 60
     assert "Incomplete" in (tmp_path / "out" / "report.md").read_text()
     # not even the baseline fits in the budget: still a verdict object, no traceback
     assert diagnose(meas, budget=5).verdict == "undecided"

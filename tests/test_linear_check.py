@@ -353,21 +353,27 @@ def test_a_nil_step_from_the_scaled_point_runs_it_and_the_next_try_steps_from_it
     assert "its tries ran" in c.evidence[-1]
 
 
-def test_two_packings_columns_that_disagree_are_held_and_the_rest_averaged():
-    """``gauss_newton.agreed_jacobian``: the mean of the packings' Jacobians; a column whose
-    packings point apart (cosine below AGREE) or is nil on one of them is held; one packing
-    holds nothing."""
-    from yadecal.diagnosis.gauss_newton import AGREE, agreed_jacobian, bounded_step
-    a = np.array([[1.0, 0.5, 0.2, 0.0], [0.5, 0.1, 0.1, 0.0]])
-    b = np.array([[1.1, -0.4, 0.2, 0.3], [0.4, 0.0, 0.1, 0.1]])
-    mean, held, least = agreed_jacobian([a, b])
+def test_a_parameter_two_packings_step_opposite_ways_is_held_and_the_rest_averaged():
+    """``gauss_newton.agreed_jacobian``: the mean of the packings' Jacobians; a column that two
+    packings' Jacobians step opposite ways, or that is nil on one of them, is held; columns that
+    look unalike but step the same way are not (session 18: friction columns of cosine +0.34
+    both stepped it -0.35); one packing holds nothing."""
+    from yadecal.diagnosis.gauss_newton import agreed_jacobian, bounded_step
+    a = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    b = np.array([[1.1, 0.0, 0.0, 0.3], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.9, 0.0]])
+    r0, u0 = np.array([0.1, 0.1, -0.1]), np.full(4, 0.5)
+    mean, held, least = agreed_jacobian([a, b], r0, u0)
     assert np.allclose(mean, (a + b) / 2)
-    assert held == [1, 3]                          # opposite signs; nil on the first packing
-    assert least[0] > 0.95 and least[1] < AGREE and least[2] == pytest.approx(1.0)
-    assert agreed_jacobian([a])[1] == []
+    assert held == [1, 3]                          # opposite steps; nil on the first packing
+    assert least[0] == pytest.approx(1.0) and least[1] == pytest.approx(-1.0)
+    assert agreed_jacobian([a], r0, u0)[1] == []
+    # unalike columns (cosine 0.38) that both ask for a lower value: stepped
+    unalike = agreed_jacobian([np.array([[1.0], [0.2]]), np.array([[0.2], [1.0]])], np.array([0.1, 0.1]),
+                              np.full(1, 0.5))
+    assert unalike[2][0] < 0.5 and unalike[1] == []
     # a held coordinate does not move, however much the residual asks for it
-    du = bounded_step(np.array([1.0, 0.5]), mean, np.full(4, 0.5), trust=0.35, held=held)
-    assert du[1] == 0.0 and du[3] == 0.0 and abs(du[0]) > 0.1
+    du = bounded_step(r0, mean, u0, trust=0.35, held=held)
+    assert du[1] == 0.0 and du[3] == 0.0 and abs(du[0]) > 0.05
 
 
 def packing_friction(p: dict, effects, seed: int, nu_extra: float = 0.0) -> dict:
@@ -405,3 +411,36 @@ def test_the_check_holds_a_parameter_whose_packings_disagree_and_steps_the_other
     assert two.screened_point["bond_tensile_strength"] != start["bond_tensile_strength"]
     assert two.checked_error < 0.05, two.evidence[-1]
     assert "held" not in checked[1].evidence[-1]          # one packing: nothing to compare
+
+
+def test_the_base_s_jacobian_holds_a_parameter_whose_packings_disagree_in_its_re_fit_and_the_screen(tmp_path):
+    """The base's re-fit differences on the check's packings too (session 18): a parameter whose
+    packings' columns disagree is held in its step and in the screen's projections, which until
+    then stepped the friction on one packing's column (the 500-sphere grain-shape twin: every
+    projection moved it from 36 to about 26 deg, the twin has 35)."""
+    meas = standin.twin(tmp_path, TRUTH, ("interaction_range",))
+    project = standin.base_project(150, validation_seeds=2, fixed={"stiffness_ratio": 2.0},
+                                   free={"bond_tensile_strength": (10e6, 40e6), "contact_modulus": (10e9, 40e9),
+                                         "friction_angle": (20.0, 40.0)})
+    base = {**standin.BASE, "friction_angle": 34.0}
+    names = list(project.free)
+    held, steps, said = {}, {}, []
+    for packings in (1, 2):
+        d = PackingFriction(None, meas, project, base, effects=["interaction_range"], budget=4000,
+                            log=said.append, rank_packings=packings)
+        d._state = {}
+        r0 = d._rel(project, [base], "the base")[0]
+        J = d.base_jacobian(base, names, r0)
+        held[packings] = list(d.base_held)
+        steps[packings] = d.gauss_newton(project, base, names, r0, J, "re-fit the base", held=d.base_held)[0]
+        # a screen level that asks for a lower UCS: the projection may move every base parameter but the held
+        level = np.array([-0.3 if m.property == "peak_stress" else 0.0 for m in meas])
+        response = {"levels": [0.0] + list(LEVELS), "shift": np.array([t * level for t in [0.0] + list(LEVELS)])}
+        best = d.screener.projection(base, r0, J, [response], [get("interaction_range")])
+        steps[f"projection {packings}"] = best["point"]
+    assert held == {1: [], 2: ["friction_angle"]}
+    assert any("the base's Jacobian on packings 1–2" in s and "friction_angle held" in s for s in said)
+    assert steps[2]["friction_angle"] == base["friction_angle"]
+    assert steps["projection 2"]["friction_angle"] == base["friction_angle"]
+    assert steps[1]["friction_angle"] != base["friction_angle"] or \
+        steps["projection 1"]["friction_angle"] != base["friction_angle"]     # one packing: friction moves

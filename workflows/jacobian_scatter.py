@@ -1,8 +1,9 @@
 """How far a finite-difference Jacobian on one packing can be trusted: until session 17 the
 diagnosis's check differenced every parameter on the screen packing alone
 (``gauss_newton.jacobian``, steps of 10 % of each range) and stepped from the averaged
-residuals of two packings; now it differences on both and holds a parameter whose packings'
-columns disagree (``gauss_newton.agreed_jacobian``).  This runs the same
+residuals of two packings; now it differences on both and holds a parameter that two packings'
+Jacobians step opposite ways (``gauss_newton.agreed_jacobian``; the base's re-fit too, since
+session 18).  This runs the same
 differences at one point on several packings and says, per parameter, whether the packings'
 columns agree (their cosine, each one's size), and whether the bounded Gauss-Newton step each
 packing's Jacobian gives from the packings' mean residual points the same way (issue 15: grain
@@ -29,7 +30,7 @@ from yadecal.calibration.calibrate import Calibrator
 from yadecal.calibration.measurements import MeasurementError, load_measurements
 from yadecal.calibration.result import load_calibration
 from yadecal.diagnosis.effects import EFFECTS, apply_effects, effects_of, parse_point
-from yadecal.diagnosis.gauss_newton import AGREE, STEP, TRUST, agreed_jacobian, bounded_step, coordinates, jacobian
+from yadecal.diagnosis.gauss_newton import STEP, TRUST, agreed_jacobian, bounded_step, coordinates, jacobian
 from yadecal.diagnosis.linear_screen import boxed_around, rescaled_jacobian, scale_step
 from yadecal.diagnosis.scaled_refit import mean_runs, relative_residuals, rms
 from yadecal.lab.cluster import BatchInterrupted
@@ -55,7 +56,7 @@ def agreement(r0s: list, Js: list, u0, r_from=None) -> dict:
     mean pairwise cosine; the bounded Gauss-Newton step (trust ``TRUST``) from ``r_from`` (by
     default the packings' mean residual) with each packing's Jacobian and with their mean, and
     each step's cosine with the mean Jacobian's step; and the step the check takes (since session
-    17): the mean Jacobian's with the parameters whose packings disagree held
+    17): the mean Jacobian's with the parameters that two packings step opposite ways held
     (``gauss_newton.agreed_jacobian``)."""
     r0s, Js = [np.asarray(r, float) for r in r0s], [np.asarray(J, float) for J in Js]
     ok = np.all([np.isfinite(r) for r in r0s], axis=0)
@@ -71,7 +72,7 @@ def agreement(r0s: list, Js: list, u0, r_from=None) -> dict:
     r_in = np.where(ok, r_mean, np.nan)
     step_mean = bounded_step(r_in, J_mean, u0)
     steps = [bounded_step(r_in, J, u0) for J in Js]
-    _, held, _ = agreed_jacobian([J[ok] for J in Js])
+    _, held, _ = agreed_jacobian([J[ok] for J in Js], r_in[ok], u0)
     return {"columns": columns, "step_mean": step_mean.tolist(), "steps": [s.tolist() for s in steps],
             "held": held, "step_held": bounded_step(r_in, J_mean, u0, held=held).tolist(),
             "step_cosines": [cosine(s, step_mean) for s in steps],
@@ -170,8 +171,8 @@ def main(argv=None):
         col = out["columns"][k]
         print(f"| {n} | " + " | ".join(f"{x:.3f}" for x in col["size"]) + f" | {col['cosine']:+.2f} | "
               f"{out['step_mean'][k]:+.3f} | " + " | ".join(f"{s[k]:+.3f}" for s in out["steps"]) + " |")
-    print(f"\nthe check's step (the mean Jacobian, a parameter whose packings' columns' least cosine is below "
-          f"{AGREE} held): " + ", ".join(f"{n} {out['step_held'][k]:+.3f}" + (" (held)" if k in out["held"] else "")
+    print("\nthe check's step (the mean Jacobian, a parameter that two packings' Jacobians step opposite ways "
+          "held): " + ", ".join(f"{n} {out['step_held'][k]:+.3f}" + (" (held)" if k in out["held"] else "")
                                         for k, n in enumerate(names)))
     print("\nsteps in fractions of each range (trust region " + f"{TRUST}); cosine of each packing's step with the "
           "mean Jacobian's: " + ", ".join(f"packing {s} {c:+.2f}" for s, c in zip(seeds, out["step_cosines"])))

@@ -20,12 +20,12 @@ from yadecal.cli.options import out_dir_option, particles_option, setting_option
 
 BASE_SHARE = 0.4     # of the diagnose budget, for the base calibration when none is given
 # The default budget keeps the default path's full effort (three candidates checked with two
-# tries each on two packings, one confirmed, the hold-out: 525 runs at 7 quantities, 5 tests,
+# tries each on two packings, one confirmed, the hold-out: 550 runs at 7 quantities, 5 tests,
 # 5 base parameters) after a base calibration that stops out of reach at 100 runs, as it did on
 # the 500-sphere twins of sessions 16 and 18.  It rose from 540 in session 18, when the check
-# came to difference on both its packings (session 17): 440 runs then left 2 checked with 1 try
-# and no hold-out (tests/test_effects_verdicts.py).
-DEFAULT_BUDGET = 640
+# (session 17) and the base's re-fit (session 18) came to difference on both their packings:
+# 440 runs then left 2 checked with 1 try and no hold-out (tests/test_effects_verdicts.py).
+DEFAULT_BUDGET = 660
 
 
 @contextmanager

@@ -142,6 +142,7 @@ class Diagnoser:
             raise ValueError(f"unseen_packings = {unseen_packings!r}: the hold-out's packings must be a whole "
                              "number, 0 (no hold-out) or more")
         self.unseen_packings = int(unseen_packings)
+        self.base_held: list[str] = []      # base parameters whose packings' columns disagree (base_jacobian)
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
         self.effects = list(effects or EFFECTS)
         for name in self.effects:
@@ -226,12 +227,13 @@ class Diagnoser:
                           for e in self.effects]
             return
         pointed = {c["effect"] for c in base.candidates}
-        # 2. re-fit the base (one packing)
+        # 2. re-fit the base (one packing; its Jacobian on the check's packings)
         names = list(self.project.free)
         point = {k: float(v) for k, v in self.factors.items()}
         r_given = self._rel(self.project, [point], "screen: the base on one packing")[0]
-        J = self._jacobian(self.project, point, names, r_given, "screen: the base's Jacobian")
-        refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base")
+        J = self.base_jacobian(point, names, r_given)
+        refit, r_base = self.gauss_newton(self.project, point, names, r_given, J, "re-fit the base",
+                                          held=self.base_held)
         moved = refit is not point
         if moved:
             s["base_refit"] = refit
@@ -874,7 +876,30 @@ class Diagnoser:
         (gauss_newton.jacobian)."""
         return gauss_newton.jacobian(lambda pr, pts, ds: self._rel(pr, pts, ds, seed), project, point, names, r0, desc)
 
+    def base_jacobian(self, point: dict, names: list, r_screen: np.ndarray) -> np.ndarray:
+        """The base's Jacobian at ``point``: the same differences on each of the check's packings
+        (the screen's first, whose residual is ``r_screen``), their mean, and the parameters that
+        two packings' Jacobians would step opposite ways from ``r_screen`` kept in ``base_held``
+        (``gauss_newton.agreed_jacobian``); the re-fit's step and the screen's projections leave
+        those where they are (session 18; until then one packing's differences: at the 500-sphere
+        range twin's base its friction column stepped the friction -0.01 of its range and the
+        other packing's +0.19, session 16).  Said in the log; one packing holds nothing."""
+        seeds = self.screener.check_seeds()
+        r_on = [r_screen] + [self._rel(self.project, [point], "screen: the base on the check's packings", seed=s)[0]
+                             for s in seeds[1:]]
+        Js = [self._jacobian(self.project, point, names, r, "screen: the base's Jacobian", seed=s)
+              for s, r in zip(seeds, r_on)]
+        J, held, least = gauss_newton.agreed_jacobian(Js, r_screen, gauss_newton.coordinates(self.project, point, names))
+        self.base_held = [names[j] for j in held]
+        if len(Js) > 1:
+            self.log(f"the base's Jacobian on {self.checked_on} (the packings' columns' cosines "
+                     + ", ".join(f"{n} {c:+.2f}" for n, c in zip(names, least)) + ")"
+                     + (f": {', '.join(self.base_held)} held (its packings step it opposite ways)" if held else ""))
+        return J
+
     def gauss_newton(self, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
-                     desc: str) -> tuple[dict, np.ndarray]:
-        """One bounded Gauss-Newton step on one packing (gauss_newton.gauss_newton); the better point."""
-        return gauss_newton.gauss_newton(self._rel, project, point, names, r0, J, desc)
+                     desc: str, held=()) -> tuple[dict, np.ndarray]:
+        """One bounded Gauss-Newton step on one packing (gauss_newton.gauss_newton), the parameters
+        ``held`` (names) not moved; the better point."""
+        return gauss_newton.gauss_newton(self._rel, project, point, names, r0, J, desc,
+                                         held=[names.index(n) for n in held if n in names])

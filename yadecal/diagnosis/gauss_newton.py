@@ -17,7 +17,7 @@ from yadecal.diagnosis.scaled_refit import rms
 
 STEP = 0.1              # finite-difference step, fraction of each parameter's range
 TRUST = 0.35            # largest Gauss-Newton step, fraction of each range
-AGREE = 0.5             # least cosine between two packings' columns of a parameter that is stepped
+NIL = 1e-3              # a step shorter than this (fraction of the range) moves nothing
 
 Residuals = Callable[[Project, list, str], list]
 
@@ -57,13 +57,17 @@ def jacobian(rel: Residuals, project: Project, point: dict, names: list, r0: np.
     return np.nan_to_num(J, nan=0.0)      # a failed step run: that parameter is not moved
 
 
-def agreed_jacobian(jacobians: list) -> tuple[np.ndarray, list[int], np.ndarray]:
+def agreed_jacobian(jacobians: list, r0, u0, trust: float = TRUST) -> tuple[np.ndarray, list[int], np.ndarray]:
     """One Jacobian from the same differences on several packings: their mean, and the columns
-    whose packings disagree, to be held.  A column is held when the least cosine between two
-    packings' columns is below ``AGREE`` (or one of them is nil: a failed run, or no response).
-    At 500 spheres friction + 4 deg lowered the UCS by 11 % on one packing and left it on
-    another, cosine -0.14, where kn/ks agreed at +0.98 (session 16, ``workflows/jacobian_scatter.py``).
-    (mean Jacobian, held column indices, each column's least cosine; +1 for one packing)."""
+    whose packings disagree on the way to move that parameter, to be held.  Each packing's
+    Jacobian gives its bounded step from the residual ``r0`` at the coordinates ``u0``; a column
+    is held when two packings step it opposite ways (by more than ``NIL`` each), or is nil on
+    one of them (a failed run, or no response).  How alike two columns look is not the test:
+    at the 500-sphere range twin's base the friction columns (cosine -0.14) stepped it -0.01
+    and +0.19 of its range (session 16), at the grain-shape twin's (cosine +0.34) both stepped
+    it -0.35, from 50 deg towards the twin's 35 (session 18, ``workflows/jacobian_scatter.py``).
+    (mean Jacobian, held column indices, each column's least cosine between two packings, for
+    the words; +1 for one packing, which holds nothing)."""
     Js = [np.asarray(J, dtype=float) for J in jacobians]
     mean = np.mean(Js, axis=0)
     least = np.ones(mean.shape[1])
@@ -72,7 +76,12 @@ def agreed_jacobian(jacobians: list) -> tuple[np.ndarray, list[int], np.ndarray]
         with np.errstate(invalid="ignore", divide="ignore"):
             cos = np.where((na > 0) & (nb > 0), np.sum(a * b, axis=0) / (na * nb), -1.0)
         least = np.minimum(least, cos)
-    return mean, [j for j, c in enumerate(least) if c < AGREE], least
+    if len(Js) < 2:
+        return mean, [], least
+    nil = np.any([np.linalg.norm(J, axis=0) == 0 for J in Js], axis=0)
+    steps = np.array([bounded_step(np.asarray(r0, dtype=float), J, np.asarray(u0, dtype=float), trust) for J in Js])
+    opposite = (steps.max(axis=0) > NIL) & (steps.min(axis=0) < -NIL)
+    return mean, [j for j in range(mean.shape[1]) if nil[j] or opposite[j]], least
 
 
 def bounded_step(r0, J, u0, trust=TRUST, held=()):
@@ -92,13 +101,14 @@ def bounded_step(r0, J, u0, trust=TRUST, held=()):
 
 
 def gauss_newton(rel: Residuals, project: Project, point: dict, names: list, r0: np.ndarray, J: np.ndarray,
-                 desc: str) -> tuple[dict, np.ndarray]:
-    """One bounded Gauss-Newton step (halved once if it does not help); the better point."""
+                 desc: str, held=()) -> tuple[dict, np.ndarray]:
+    """One bounded Gauss-Newton step (halved once if it does not help), the coordinates ``held``
+    (indices) not moved; the better point."""
     u0 = coordinates(project, point, names)
     best, rbest = point, r0
     for trust in (TRUST, TRUST / 2):
-        du = bounded_step(r0, J, u0, trust)
-        if np.max(np.abs(du), initial=0.0) < 1e-3:
+        du = bounded_step(r0, J, u0, trust, held=held)
+        if np.max(np.abs(du), initial=0.0) < NIL:
             break
         new = point_at(project, point, names, u0 + du)
         r = rel(project, [new], desc)[0]

@@ -8,7 +8,7 @@ is a cheap re-fit on the first validation packings (the Diagnoser's ``rank_packi
 runs averaged): the candidate's start run, the closed-form scale step from
 those runs (``scale_step``: an effect that puts 3x more bonds per sphere needs bond strengths 3x
 lower, one scale away, which a linear step in a bounded box cannot reach), the candidate's own
-Jacobian on each check packing (their mean, a parameter whose packings disagree held), and
+Jacobian on each check packing (their mean, a parameter two packings step opposite ways held), and
 bounded Gauss-Newton steps.  A single the projection left off starts at the
 screen level whose runs, scaled in closed form, predict the least error (``level_start``).  A
 sampled single (grain shape: its parameter builds another packing) is not differentiated in its
@@ -25,7 +25,7 @@ from scipy.interpolate import PchipInterpolator
 
 from yadecal.calibration.scaling import MODULUS, SHEAR, STRENGTH
 from yadecal.diagnosis.effects import apply_effects, get
-from yadecal.diagnosis.gauss_newton import AGREE, TRUST, agreed_jacobian, bounded_step, coordinates, point_at
+from yadecal.diagnosis.gauss_newton import NIL, TRUST, agreed_jacobian, bounded_step, coordinates, point_at
 from yadecal.diagnosis.results import Candidate
 from yadecal.diagnosis.scaled_refit import (SCALE_STEP, best_scales, fmt as _fmt, mean_runs, relative_residuals,
                                             rms as _rms, scale_bounds, scaled_point)
@@ -41,10 +41,11 @@ def curve(levels, shift):
     return PchipInterpolator(levels, shift, axis=0)
 
 
-def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
+def project_residual(r0, J, u0, effects, trust: float = 1.0, held=()) -> dict:
     """min over theta (one per effect, in [0, top level that ran]) and the base change du of
-    |r0 + J du + sum g_i(theta_i)|, each g_i the PCHIP through its screen levels.  Quantities
-    the base could not simulate (NaN) are left out."""
+    |r0 + J du + sum g_i(theta_i)|, each g_i the PCHIP through its screen levels, the base
+    coordinates ``held`` (indices) not moved.  Quantities the base could not simulate (NaN) are
+    left out."""
     ok = np.isfinite(r0)
     curves = [curve(levels, np.asarray(shift)[:, ok]) for levels, shift in effects]
     grids = [np.linspace(0, levels[-1], 13 if len(effects) == 1 else 9) for levels, _ in effects]
@@ -52,7 +53,7 @@ def project_residual(r0, J, u0, effects, trust: float = 1.0) -> dict:
     for thetas in itertools.product(*grids) if grids else [()]:
         shift = sum((f(th) for f, th in zip(curves, thetas)), np.zeros(int(ok.sum())))
         r = r0[ok] + shift
-        du = bounded_step(r, J[ok], u0, trust=trust) if J.size else np.zeros(len(u0))
+        du = bounded_step(r, J[ok], u0, trust=trust, held=held) if J.size else np.zeros(len(u0))
         res = r + (J[ok] @ du if J.size else 0.0)
         err = float(np.sqrt(np.mean(res ** 2)))
         if best is None or err < best["error"]:
@@ -145,7 +146,8 @@ class LinearScreen(Screen):
     def projection(self, base_point, r_base, J, responses, effects):
         names = list(self.project.free)
         u0 = coordinates(self.project, base_point, names)
-        best = project_residual(r_base, J, u0, [(r["levels"], r["shift"]) for r in responses])
+        held = [names.index(n) for n in self.diagnoser.base_held if n in names]    # their packings disagree
+        best = project_residual(r_base, J, u0, [(r["levels"], r["shift"]) for r in responses], held=held)
         best["point"] = {**point_at(self.project, base_point, names, u0 + best["du"]),
                          **{k: v for e, t in zip(effects, best["theta"]) for k, v in e.value_at(t).items()}}
         return best
@@ -254,17 +256,17 @@ class LinearScreen(Screen):
         next validation packings, their runs averaged), every parameter (base and effect) free:
         run its start (``start``: the screen's optimum, or a sampled single's best of its levels
         and that optimum), take the closed-form scale step from those runs, compute the
-        candidate's own Jacobian there (``own_jacobian``, one point per parameter on each check
+        candidate's own Jacobian there (``own_jacobians``, one point per parameter on each check
         packing: bonds across gaps multiply the UCS 6-8x at the top screen level, so the base's
         Jacobian is no guide there; corrected by rank-one updates it ranked rolling resistance at
         32.7 % where one step on its own Jacobian reached 7.5 %, session 8), then up to
-        ``steps`` bounded Gauss-Newton tries (``tries``), a parameter whose packings' columns
-        disagree held.  Every point, start, differences and tries, runs on every check packing:
+        ``steps`` bounded Gauss-Newton tries (``tries``), a parameter that two packings' Jacobians
+        step opposite ways from the scaled start held (``agreed``).  Every point, start, differences and tries, runs on every check packing:
         one 300-sphere packing put grain shape's truth at 18.7 % where three put it at 7.8 %, and
         one 500-sphere packing's friction column pointed away from another's (session 16).  Sets
         ``checked_error`` and moves ``screened_point`` to the best point run (its confirmation
         then only compares: ``Diagnoser.refitted``).  The base (``c`` None) was re-fitted on its
-        own Jacobian before the screen: returned as it is."""
+        Jacobian on the same packings before the screen: returned as it is."""
         if c is None:
             return base_point, r_base
         d = self.diagnoser
@@ -279,8 +281,9 @@ class LinearScreen(Screen):
             words += (f"; scale step (bond strengths x {fs:.3g}, contact modulus x {fm:.3g}) predicted "
                       f"{100 * _rms(r_anchor):.1f} %")
         proj = boxed_around(proj, [point, anchor])      # the scales may have left the base's box
-        Jc, held, said_held = self.own_jacobian(c, proj, names, point, per_packing, column)
-        Jc = rescaled_jacobian(Jc, names, r, point, r_anchor, anchor)
+        Js = [rescaled_jacobian(J, names, r, point, r_anchor, anchor)
+              for J in self.own_jacobians(c, proj, names, point, per_packing, column)]
+        Jc, held, said_held = self.agreed(c, names, Js, r_anchor, coordinates(proj, anchor, names))
         best, said = self.tries(c, proj, names, (point, r), (anchor, r_anchor, scaled is None), Jc, steps,
                                 fallback=column is None, held=held)
         said = said_held + said
@@ -302,29 +305,35 @@ class LinearScreen(Screen):
         runs, per_packing = self._ranked(proj, point, f"check {c.effect}: start")
         return point, runs, per_packing, None, ""
 
-    def own_jacobian(self, c: Candidate, proj, names: list, point: dict, per_packing: list,
-                     column: np.ndarray | None) -> tuple[np.ndarray, list[int], str]:
-        """The candidate's Jacobian at its start: one finite difference per parameter on each
-        check packing (``per_packing``: the start's runs there), their mean, with the parameters
-        whose packings' columns disagree held (``gauss_newton.agreed_jacobian``); a sampled
-        parameter's column is the slope through its levels (``column``), never held.
-        (the Jacobian, the held columns' indices in ``names``, the words)."""
+    def own_jacobians(self, c: Candidate, proj, names: list, point: dict, per_packing: list,
+                      column: np.ndarray | None) -> list[np.ndarray]:
+        """The candidate's Jacobian at its start on each check packing: one finite difference per
+        parameter there (``per_packing``: the start's runs on each); a sampled parameter's column
+        is the slope through its levels (``column``), the same on every packing."""
         d, sampled = self.diagnoser, self.sampled(c)
         differenced = [n for n in names if column is None or n not in sampled.free]
         Js = [d._jacobian(proj, point, differenced, relative_residuals(d.measurements, runs),
                           f"check {c.effect}: its Jacobian", seed=seed)
               for seed, runs in zip(self.check_seeds(), per_packing)]
-        Jd, held_d, least = agreed_jacobian(Js)
-        held = [names.index(differenced[j]) for j in held_d]
-        words = ""
-        if len(Js) > 1:
-            words = (f"; its Jacobian on {d.checked_on}, the packings' columns' cosines "
-                     + ", ".join(f"{n} {c_:+.2f}" for n, c_ in zip(differenced, least))
-                     + (f": {', '.join(differenced[j] for j in held_d)} held (below {AGREE})" if held_d else ""))
         if column is None:
-            return Jd, held, words
-        J = np.column_stack([Jd[:, differenced.index(n)] if n in differenced else column for n in names])
-        return J, held, words
+            return Js
+        return [np.column_stack([J[:, differenced.index(n)] if n in differenced else column for n in names])
+                for J in Js]
+
+    def agreed(self, c: Candidate, names: list, Js: list, r0: np.ndarray, u0: np.ndarray
+               ) -> tuple[np.ndarray, list[int], str]:
+        """The packings' Jacobians as one (``gauss_newton.agreed_jacobian``: their mean, a parameter
+        two packings would step opposite ways from ``r0`` held; a sampled parameter never held).
+        (the Jacobian, the held columns' indices in ``names``, the words)."""
+        J, held, least = agreed_jacobian(Js, r0, u0)
+        sampled = self.sampled(c)
+        held = [j for j in held if sampled is None or names[j] not in sampled.free]
+        if len(Js) < 2:
+            return J, held, ""
+        return J, held, (f"; its Jacobian on {self.diagnoser.checked_on} (the packings' columns' cosines "
+                         + ", ".join(f"{n} {x:+.2f}" for n, x in zip(names, least)) + ")"
+                         + (f": {', '.join(names[j] for j in held)} held (its packings step it opposite ways)"
+                            if held else ""))
 
     def tries(self, c: Candidate, proj, names: list, start: tuple, anchor: tuple, Jc: np.ndarray, steps: int,
               fallback: bool = True, held=()) -> tuple[tuple[dict, np.ndarray], str]:
@@ -351,7 +360,7 @@ class LinearScreen(Screen):
             else:
                 u = coordinates(proj, a_point, names)
                 du = bounded_step(r_anchor, Jc, u, trust, held=held)
-                if np.max(np.abs(du), initial=0.0) < 1e-3:
+                if np.max(np.abs(du), initial=0.0) < NIL:
                     if run_anchor:
                         break
                     new = a_point              # no step from the scaled point: run it

@@ -116,7 +116,10 @@ class BudgetPlan:
         """New DEM runs per phase at most."""
         tests, v = self.costs.tests, self.costs.validation_seeds
         return {"baseline": v * tests if self.baseline_to_run else 0,
-                "base re-fit (Jacobian, step)": (1 + self.costs.base_parameters + 2) * tests,
+                # the start, one difference per parameter on each check packing (the start on the
+                # others is a baseline run), the step and one retry
+                "base re-fit (Jacobian, step)": (1 + len(self.screen.check_seeds()) * self.costs.base_parameters
+                                                 + 2) * tests,
                 "screen": (len(LEVELS) * self.screened + self.screen.factor_points()) * tests,
                 "check": (self.screen.check_points(min(effort.checked, self.screened), effort.check_steps,
                                                    self.pairs and effort.check_pair, self.costs.base_parameters,
