@@ -142,7 +142,7 @@ class Diagnoser:
             raise ValueError(f"unseen_packings = {unseen_packings!r}: the hold-out's packings must be a whole "
                              "number, 0 (no hold-out) or more")
         self.unseen_packings = int(unseen_packings)
-        self.base_held: list[str] = []      # base parameters whose packings' columns disagree (base_jacobian)
+        self.base_held: list[str] = []      # base parameters two packings step opposite ways (base_jacobian)
         self.lab, self.measurements, self.project, self.factors = lab, measurements, project, dict(factors)
         self.effects = list(effects or EFFECTS)
         for name in self.effects:
