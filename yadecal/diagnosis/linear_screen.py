@@ -262,8 +262,9 @@ class LinearScreen(Screen):
         32.7 % where one step on its own Jacobian reached 7.5 %, session 8), then up to
         ``steps`` bounded Gauss-Newton tries (``tries``), a parameter that two packings' Jacobians
         step opposite ways from the scaled start held (``agreed``).  Every point, start,
-        differences and tries, runs on every check packing: one 300-sphere packing put grain shape's truth at 18.7 % where three put it at 7.8 %, and
-        one 500-sphere packing's friction column pointed away from another's (session 16).  Sets
+        differences and tries, runs on every check packing: one 300-sphere packing put grain
+        shape's truth at 18.7 % where three put it at 7.8 %, and one 500-sphere packing's
+        friction column pointed away from another's (session 16).  Sets
         ``checked_error`` and moves ``screened_point`` to the best point run (its confirmation
         then only compares: ``Diagnoser.refitted``).  The base (``c`` None) was re-fitted on its
         Jacobian on the same packings before the screen: returned as it is."""
